@@ -1,0 +1,76 @@
+"""The one home of viewpoint geometry: directions, HEALPix anchors, cameras, samplers, camera files.
+
+Frames, units and conventions are documented in ``cameras`` (poses, pixels, depth) and ``sphere``
+(spherical coordinates); every other module imports them from here.
+"""
+
+from pun_lightning.geometry.anchors import (
+    DEFAULT_NSIDE,
+    canonical_anchors,
+    check_nside,
+    healpix_directions,
+    nside_for_num_anchors,
+    num_anchors,
+    view_anchors,
+    view_rotations,
+)
+from pun_lightning.geometry.cameras import (
+    DEFAULT_FOV_DEG,
+    DEFAULT_RADIUS_M,
+    focal_length_px,
+    intrinsics,
+    look_at,
+    look_at_directions,
+    project,
+    unproject,
+    world_to_camera,
+)
+from pun_lightning.geometry.samplers import (
+    SAMPLERS,
+    fibonacci_sphere,
+    sample_area_uniform,
+    sample_directions,
+    sample_polar_uniform,
+)
+from pun_lightning.geometry.sphere import (
+    angular_distance,
+    cartesian_to_spherical,
+    minimal_rotation,
+    normalize,
+    spherical_to_cartesian,
+)
+from pun_lightning.geometry.transforms_json import CameraSet, load_eval_poses, read_transforms, write_transforms
+
+__all__ = [
+    "DEFAULT_FOV_DEG",
+    "DEFAULT_NSIDE",
+    "DEFAULT_RADIUS_M",
+    "SAMPLERS",
+    "CameraSet",
+    "angular_distance",
+    "canonical_anchors",
+    "cartesian_to_spherical",
+    "check_nside",
+    "fibonacci_sphere",
+    "focal_length_px",
+    "healpix_directions",
+    "intrinsics",
+    "load_eval_poses",
+    "look_at",
+    "look_at_directions",
+    "minimal_rotation",
+    "normalize",
+    "nside_for_num_anchors",
+    "num_anchors",
+    "project",
+    "read_transforms",
+    "sample_area_uniform",
+    "sample_directions",
+    "sample_polar_uniform",
+    "spherical_to_cartesian",
+    "unproject",
+    "view_anchors",
+    "view_rotations",
+    "world_to_camera",
+    "write_transforms",
+]

@@ -1,0 +1,133 @@
+"""Pinhole cameras on a sphere around the object: poses, intrinsics and projection.
+
+Conventions (PROTOCOL §1), defined here once for the whole project:
+
+- World: right-handed, Z up, object centred on the origin, bounding-box diagonal 1.
+- Pose: a 4×4 camera-to-world matrix ``c2w`` in the OpenGL/Blender convention: the camera looks
+  down its own −Z axis, +X is image right, +Y is image up. Columns 0–2 are the camera axes in world
+  coordinates, column 3 the camera centre. This is the ``transform_matrix`` of NeRF/nerfstudio
+  ``transforms.json``.
+- Look-at: the camera looks at the origin with its +Y as close as possible to world +Z (Blender's
+  ``to_track_quat('-Z', 'Y')``). At the poles, where that is undefined, the pose is the limit of the
+  regular pose as the camera approaches the pole along the meridian φ = 90° (the +Y half-plane): camera
+  +X = world −X at both poles, camera +Y = world −Y at the north pole and world +Y at the south pole.
+  This reproduces the reference's evaluation poses.
+- Pixels: image coordinates ``(u, v)`` in pixels with the origin at the top-left corner of the image,
+  ``u`` to the right, ``v`` down; pixel ``(i, j)`` (row, column) covers ``[j, j+1) × [i, i+1)`` so its
+  centre is ``(j + 0.5, i + 0.5)``. The principal point of a centred camera is ``(W/2, H/2)``.
+- Depth: distance along the camera's −Z axis (Blender's Z pass), not along the ray.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pun_lightning.geometry.sphere import normalize
+
+#: Camera distance from the object centre, in Blender units (PROTOCOL §1).
+DEFAULT_RADIUS_M = 2.732
+#: Full field of view of the square images, in degrees.
+DEFAULT_FOV_DEG = 30.0
+
+# A camera whose direction is within this sine of the Z axis uses the pole fallback.
+_POLE_SINE_EPS = 1e-9
+
+
+def look_at(camera_positions: np.ndarray) -> np.ndarray:
+    """Camera-to-world poses of cameras looking at the origin, Z up.
+
+    Args:
+        camera_positions: (..., 3) camera centres in world coordinates (non-zero).
+
+    Returns:
+        (..., 4, 4) ``c2w`` matrices (see the module docstring for the convention and pole fallback).
+    """
+    positions = np.asarray(camera_positions, dtype=np.float64)
+    backward = normalize(positions, name="camera_positions")  # camera +Z, pointing away from the target
+    world_up = np.array([0.0, 0.0, 1.0])
+    right = np.cross(world_up, backward)
+    right_norm = np.linalg.norm(right, axis=-1, keepdims=True)
+    at_pole = right_norm[..., 0] < _POLE_SINE_EPS
+    right = np.where(at_pole[..., None], np.array([-1.0, 0.0, 0.0]), right / np.maximum(right_norm, 1e-300))
+    up = np.cross(backward, right)
+
+    pose = np.zeros((*positions.shape[:-1], 4, 4))
+    pose[..., :3, 0] = right
+    pose[..., :3, 1] = up
+    pose[..., :3, 2] = backward
+    pose[..., :3, 3] = positions
+    pose[..., 3, 3] = 1.0
+    return pose
+
+
+def look_at_directions(directions: np.ndarray, radius_m: float = DEFAULT_RADIUS_M) -> np.ndarray:
+    """(..., 3) view directions → (..., 4, 4) look-at poses at distance ``radius_m``."""
+    return look_at(normalize(directions, name="directions") * radius_m)
+
+
+def focal_length_px(fov_deg: float, size_px: int) -> float:
+    """Focal length in pixels for a full field of view across ``size_px`` pixels."""
+    if not 0.0 < fov_deg < 180.0:
+        raise ValueError(f"fov_deg must be in (0, 180), got {fov_deg!r}")
+    if size_px <= 0:
+        raise ValueError(f"image size must be a positive number of pixels, got {size_px!r}")
+    return 0.5 * size_px / np.tan(0.5 * np.radians(fov_deg))
+
+
+def intrinsics(fov_deg: float = DEFAULT_FOV_DEG, width_px: int = 64, height_px: int | None = None) -> np.ndarray:
+    """(3, 3) pinhole intrinsics ``K`` for a horizontal field of view and a resolution.
+
+    Square pixels, principal point at the image centre ``(W/2, H/2)``. For 512 px and 30°,
+    ``fx = 955.405``.
+    """
+    height_px = width_px if height_px is None else height_px
+    focal = focal_length_px(fov_deg, width_px)
+    if height_px <= 0:
+        raise ValueError(f"image size must be a positive number of pixels, got {height_px!r}")
+    return np.array([[focal, 0.0, 0.5 * width_px], [0.0, focal, 0.5 * height_px], [0.0, 0.0, 1.0]])
+
+
+def world_to_camera(c2w: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) camera-to-world poses → (..., 4, 4) world-to-camera matrices (rigid inverse)."""
+    c2w = np.asarray(c2w, dtype=np.float64)
+    rotation_t = np.swapaxes(c2w[..., :3, :3], -1, -2)
+    w2c = np.zeros_like(c2w)
+    w2c[..., :3, :3] = rotation_t
+    w2c[..., :3, 3] = -np.einsum("...ij,...j->...i", rotation_t, c2w[..., :3, 3])
+    w2c[..., 3, 3] = 1.0
+    return w2c
+
+
+def project(points_world: np.ndarray, c2w: np.ndarray, intrinsics_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project world points into a camera.
+
+    Args:
+        points_world: (..., N, 3) points.
+        c2w: (..., 4, 4) camera-to-world pose.
+        intrinsics_px: (3, 3) or (..., 3, 3) ``K``.
+
+    Returns:
+        ``(uv_px, depth)``: (..., N, 2) pixel coordinates (module convention: origin top-left, v down)
+        and (..., N) depth along the camera's −Z (positive in front of the camera).
+    """
+    w2c = world_to_camera(c2w)
+    points = np.asarray(points_world, dtype=np.float64)
+    camera = np.einsum("...ij,...nj->...ni", w2c[..., :3, :3], points) + w2c[..., None, :3, 3]
+    depth = -camera[..., 2]
+    k = np.asarray(intrinsics_px, dtype=np.float64)
+    safe_depth = np.where(np.abs(depth) < 1e-12, 1e-12, depth)
+    u = k[..., None, 0, 2] + k[..., None, 0, 0] * camera[..., 0] / safe_depth
+    v = k[..., None, 1, 2] - k[..., None, 1, 1] * camera[..., 1] / safe_depth
+    return np.stack([u, v], axis=-1), depth
+
+
+def unproject(uv_px: np.ndarray, depth: np.ndarray, c2w: np.ndarray, intrinsics_px: np.ndarray) -> np.ndarray:
+    """Inverse of ``project``: (..., N, 2) pixels with (..., N) depth → (..., N, 3) world points."""
+    uv = np.asarray(uv_px, dtype=np.float64)
+    depth = np.asarray(depth, dtype=np.float64)
+    k = np.asarray(intrinsics_px, dtype=np.float64)
+    x = (uv[..., 0] - k[..., None, 0, 2]) / k[..., None, 0, 0] * depth
+    y = -(uv[..., 1] - k[..., None, 1, 2]) / k[..., None, 1, 1] * depth
+    camera = np.stack([x, y, -depth], axis=-1)
+    c2w = np.asarray(c2w, dtype=np.float64)
+    return np.einsum("...ij,...nj->...ni", c2w[..., :3, :3], camera) + c2w[..., None, :3, 3]

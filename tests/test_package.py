@@ -1,0 +1,67 @@
+"""The installed layout: importable packages, no bpy in the core, the CLI entry point, README ↔ CI."""
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pun_lightning import cli
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _run_python(code: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
+
+
+def test_core_imports_without_bpy_from_any_directory(tmp_path):
+    result = _run_python(
+        "import sys, pun_lightning, pun_lightning.geometry, pun_lightning.cli, data_gen, callbacks; "
+        "assert 'bpy' not in sys.modules, 'the core imported bpy'; "
+        "print(pun_lightning.geometry.load_eval_poses().c2w.shape)",
+        cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "(40, 4, 4)" in result.stdout
+
+
+@pytest.mark.parametrize("subcommand", cli.SUBCOMMANDS)
+def test_cli_subcommands_exist_and_say_they_are_not_yet_available(subcommand, capsys):
+    status = cli.main([subcommand, "--config", str(REPO / "configs" / "quickstart.yaml")])
+    assert status == cli.NOT_YET_AVAILABLE
+    assert "not yet available" in capsys.readouterr().err
+
+
+def test_cli_rejects_a_missing_or_broken_config(tmp_path):
+    with pytest.raises(SystemExit, match="no such file"):
+        cli.main(["fit", "--config", str(tmp_path / "absent.yaml")])
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("trainer: [unclosed\n")
+    with pytest.raises(SystemExit, match="not valid YAML"):
+        cli.main(["fit", "--config", str(broken)])
+
+
+def test_module_entry_point_runs(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "pun_lightning", "fit", "--config", str(REPO / "configs" / "quickstart.yaml")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == cli.NOT_YET_AVAILABLE
+    assert "not yet available" in result.stderr
+
+
+def test_readme_commands_are_the_ci_commands():
+    ci_script = (REPO / ".ci" / "run").read_text()
+    readme = (REPO / "README.md").read_text()
+    for name in ("SETUP_COMMAND", "TEST_COMMAND"):
+        match = re.search(rf"^{name}='([^']+)'$", ci_script, flags=re.MULTILINE)
+        assert match, f".ci/run must define {name}='...'"
+        assert f"\n{match.group(1)}\n" in readme, f"README.md must show .ci/run's {name} verbatim: {match.group(1)}"
+    assert "python -m pun_lightning fit --config configs/quickstart.yaml" in readme
