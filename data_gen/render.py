@@ -25,9 +25,11 @@ read back with OpenEXR, and overwritten by the next frame; the folder is removed
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import shutil
+import sys
 import tempfile
 import warnings
 from collections.abc import Iterable, Iterator
@@ -410,7 +412,8 @@ class BlenderRenderer:
 
     def _render_one(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.camera.matrix_world = Matrix(pose.tolist())
-        bpy.ops.render.render(write_still=True)
+        with _blender_stdout_silenced():  # Blender prints a "Saved: ..." line per frame
+            bpy.ops.render.render(write_still=True)
         return read_frame(self._frame_path)
 
     def close(self) -> None:
@@ -423,6 +426,21 @@ class BlenderRenderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+@contextlib.contextmanager
+def _blender_stdout_silenced() -> Iterator[None]:
+    """Send file descriptor 1 to /dev/null (Blender's C code prints there); errors still raise."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def read_frame(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
