@@ -49,7 +49,13 @@ def main(args: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     options = parser.parse_args(args)
     sheet = render_gallery(
-        options.categories, options.instances, options.resolution_px, options.samples, options.theta_deg, options.phi_deg, options.seed
+        options.categories,
+        options.instances,
+        options.resolution_px,
+        options.samples,
+        options.theta_deg,
+        options.phi_deg,
+        options.seed,
     )
     options.out.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(options.out)

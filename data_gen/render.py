@@ -34,7 +34,6 @@ import tempfile
 import warnings
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Literal
 
 import bpy
 import numpy as np
@@ -45,13 +44,8 @@ from data_gen.objects.mesh import Material, ObjectMesh, normalization, write_ply
 from data_gen.objects.procedural import make_object
 from data_gen.objects.sources import ObjectRef
 from data_gen.objects.validate import missing_obj_textures, non_finite_vertex_count
-from pun_lightning.geometry import DEFAULT_FOV_DEG, intrinsics
-
-#: Lighting presets (PROTOCOL §5 for ``num_light``). Every preset has a uniform white environment.
-LIGHTING_PRESETS: dict[str, str] = {
-    "default": "uniform white environment (strength 0.6) plus a sun key light (strength 2.5) from upper front right",
-    "num_light": "the default plus the NUM-light variant's 1000 W white point light at (2, -2, 3)",
-}
+from data_gen.settings import RenderSettings
+from pun_lightning.geometry import intrinsics
 
 _BACKGROUND_DEPTH = 1e9  # Cycles writes ~1e10 where a ray hits nothing
 _OBJECT_COLLECTION = "pun_object"
@@ -65,41 +59,6 @@ class ObjectLoadError(RuntimeError):
         super().__init__(f"{where}: {reason}")
         self.ref = ref
         self.reason = reason
-
-
-@dataclasses.dataclass(frozen=True)
-class RenderSettings:
-    """Renderer settings; every field is a config key.
-
-    Attributes:
-        resolution_px: width = height of the square images.
-        samples: Cycles samples per pixel.
-        fov_deg: full field of view across the image.
-        device: ``CPU``, or ``GPU`` (CUDA/OptiX/HIP/Metal; an error when none is available).
-        lighting: a ``LIGHTING_PRESETS`` name.
-        color_space: ``srgb`` or ``linear`` colour in the returned images.
-        threads: CPU render threads (0: all cores).
-        denoise: run Cycles' denoiser (off by default: it costs more than the render at small sizes).
-    """
-
-    resolution_px: int = 64
-    samples: int = 16
-    fov_deg: float = DEFAULT_FOV_DEG
-    device: Literal["CPU", "GPU"] = "CPU"
-    lighting: str = "default"
-    color_space: Literal["srgb", "linear"] = "srgb"
-    threads: int = 0
-    denoise: bool = False
-
-    def __post_init__(self) -> None:
-        if self.lighting not in LIGHTING_PRESETS:
-            raise ValueError(f"lighting: unknown preset {self.lighting!r}; known: {', '.join(LIGHTING_PRESETS)}")
-        if self.color_space not in ("srgb", "linear"):
-            raise ValueError(f"color_space must be 'srgb' or 'linear', got {self.color_space!r}")
-        if self.device not in ("CPU", "GPU"):
-            raise ValueError(f"device must be 'CPU' or 'GPU', got {self.device!r}")
-        if self.resolution_px < 1 or self.samples < 1:
-            raise ValueError(f"resolution_px and samples must be positive, got {self.resolution_px}, {self.samples}")
 
 
 @dataclasses.dataclass(frozen=True)

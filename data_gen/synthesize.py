@@ -1,0 +1,210 @@
+"""Single-view synthesis: from one input view, images of the object at other poses.
+
+The ground-truth uncertainty maps of the NUM dataset measure how well a reconstruction made from
+one image predicts the object at each anchor view. The paper uses Splatter-Image (one 3D Gaussian
+per pixel, predicted by a network pretrained on ShapeNet); its weights cannot be fetched here.
+
+The protocol (``Synthesizer``): ``synthesizer(view, target_c2w)`` takes an ``InputView`` (colour,
+alpha, depth, pose, intrinsics) and (T, 4, 4) target poses with the same intrinsics, and returns
+(T, H, W, 3) float32 images composited on white, in the input's colour space. A synthesizer is
+selected by class path in the data config (``synthesizer: {class_path: ..., init_args: {...}}``),
+so a user with Splatter-Image weights and a GPU can plug it in.
+
+The default, ``DepthSplatSynthesizer``, un-projects the input's pixels with their true depth into
+coloured points (one per pixel, the representation Splatter-Image predicts, but with true depth and
+no learned prior) and renders them with a z-buffered splatting rasteriser. What the input view does
+not see is simply missing (white), so the error at an anchor measures exactly what the view leaves
+unknown, with none of a learned model's hallucination. This differs from the paper's labels, whose
+errors also include the network's shape and colour prior; see docs/num_dataset.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from pun_lightning.geometry import unproject
+
+
+@dataclasses.dataclass(frozen=True)
+class InputView:
+    """One rendered view of an object.
+
+    Attributes:
+        rgb: (H, W, 3) straight colour in [0, 1].
+        alpha: (H, W) coverage in [0, 1].
+        depth: (H, W) depth along the camera's −Z, ``inf`` where nothing was hit.
+        c2w: (4, 4) camera-to-world pose (OpenGL convention, ``pun_lightning.geometry.cameras``).
+        intrinsics: (3, 3) pinhole ``K`` in pixels.
+    """
+
+    rgb: np.ndarray
+    alpha: np.ndarray
+    depth: np.ndarray
+    c2w: np.ndarray
+    intrinsics: np.ndarray
+
+
+class Synthesizer(Protocol):
+    """From one input view, (T, H, W, 3) images on white at (T, 4, 4) target poses."""
+
+    def __call__(self, view: InputView, target_c2w: np.ndarray) -> np.ndarray: ...
+
+
+class DepthSplatSynthesizer:
+    """Z-buffered point splatting of the input view's pixels at their true depth.
+
+    Each pixel with ``alpha > 0`` becomes a point carrying its straight colour and alpha. Pixels on the
+    silhouette whose Z pass missed the object (``alpha > 0``, depth ``inf``) take the nearest depth of
+    their 3×3 neighbourhood. In a target view a point covers a disc of radius
+    ``footprint · (source pixel size at its depth) · f_target / z_target`` pixels, so the surface seen
+    by the input has no holes at the distances of the anchor views. Per target pixel the nearest
+    surface wins: among points within ``surface_thickness`` of the closest depth, the one projecting
+    closest to the pixel centre. The result is ``α·rgb + (1 − α)`` (white background); at the input
+    pose itself this reproduces the input image.
+
+    Args:
+        footprint: disc radius in source pixels (0.71 = half the pixel diagonal, plus margin).
+        surface_thickness: depth tolerance (scene units) of the nearest-surface test.
+        max_radius_px: cap on a disc's radius in target pixels.
+        device: torch device for the rasteriser (``cpu``, ``cuda``).
+    """
+
+    def __init__(
+        self, footprint: float = 0.85, surface_thickness: float = 0.02, max_radius_px: int = 3, device: str = "cpu"
+    ):
+        self.footprint = footprint
+        self.surface_thickness = surface_thickness
+        self.max_radius_px = max_radius_px
+        self.device = torch.device(device)
+
+    def points(self, view: InputView) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(P, 3) world points, (P, 4) straight RGBA, (P,) source-pixel size at each point's depth."""
+        depth = _fill_silhouette_depth(view.depth, view.alpha)
+        rows, cols = np.nonzero((view.alpha > 0) & np.isfinite(depth))
+        uv = np.stack([cols + 0.5, rows + 0.5], axis=-1)
+        points = unproject(uv, depth[rows, cols], view.c2w, view.intrinsics)
+        rgba = np.concatenate([view.rgb[rows, cols], view.alpha[rows, cols, None]], axis=-1)
+        pixel_size = depth[rows, cols] / view.intrinsics[0, 0]
+        as_tensor = lambda array: torch.as_tensor(np.ascontiguousarray(array), dtype=torch.float32, device=self.device)  # noqa: E731
+        return as_tensor(points), as_tensor(rgba), as_tensor(pixel_size)
+
+    def __call__(self, view: InputView, target_c2w: np.ndarray) -> np.ndarray:
+        height, width = view.alpha.shape
+        points, rgba, pixel_size = self.points(view)
+        targets = np.asarray(target_c2w, np.float64).reshape(-1, 4, 4)
+        targets = torch.as_tensor(targets, dtype=torch.float32, device=self.device)
+        k = torch.as_tensor(view.intrinsics, dtype=torch.float32, device=self.device)
+        image = splat(points, rgba, pixel_size * self.footprint, targets, k, height, width,
+                      self.surface_thickness, self.max_radius_px)  # fmt: skip
+        return image.cpu().numpy()
+
+
+def _fill_silhouette_depth(depth: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Give covered pixels without a Z sample the minimum finite depth of their 3×3 neighbourhood."""
+    padded = np.pad(depth, 1, constant_values=np.inf)
+    height, width = depth.shape
+    neighbourhood = np.stack([padded[dr : dr + height, dc : dc + width] for dr in range(3) for dc in range(3)])
+    nearest = neighbourhood.min(axis=0)
+    return np.where(np.isinf(depth) & (alpha > 0), nearest, depth)
+
+
+def splat(
+    points: torch.Tensor,
+    rgba: torch.Tensor,
+    radius_world: torch.Tensor,
+    c2w: torch.Tensor,
+    intrinsics: torch.Tensor,
+    height: int,
+    width: int,
+    surface_thickness: float = 0.02,
+    max_radius_px: int = 3,
+) -> torch.Tensor:
+    """Render coloured points as discs with a z-buffer, vectorised over points and views.
+
+    Args:
+        points: (P, 3) world points.
+        rgba: (P, 4) straight colour and alpha.
+        radius_world: (P,) disc radius in scene units.
+        c2w: (T, 4, 4) target poses; intrinsics: (3, 3).
+        height, width: target image size.
+
+    Returns:
+        (T, H, W, 3) images composited on white.
+    """
+    views = c2w.shape[0]
+    rotation_t = c2w[:, :3, :3].transpose(1, 2)  # world → camera
+    centres = torch.einsum("tij,tj->ti", rotation_t, c2w[:, :3, 3])
+    camera = torch.einsum("tij,pj->tpi", rotation_t, points) - centres[:, None]
+    depth = -camera[..., 2]  # (T, P)
+    in_front = depth > 1e-6
+    safe_depth = torch.where(in_front, depth, torch.ones_like(depth))
+    u = intrinsics[0, 2] + intrinsics[0, 0] * camera[..., 0] / safe_depth
+    v = intrinsics[1, 2] - intrinsics[1, 1] * camera[..., 1] / safe_depth
+    radius_px = (radius_world[None] * intrinsics[0, 0] / safe_depth).clamp(max=float(max_radius_px))
+
+    # Candidates (pixel, depth, squared distance to the pixel centre, point) per disc. Points are
+    # grouped by the reach their largest disc needs, so that most use only the 3×3 neighbourhood.
+    pixels = views * height * width
+    reach_needed = torch.ceil(radius_px.amax(dim=0)).clamp_(1, max_radius_px).long()  # (P,)
+    parts = [
+        _disc_candidates(
+            u, v, depth, radius_px, in_front, (reach_needed == reach).nonzero()[:, 0], reach, height, width
+        )
+        for reach in torch.unique(reach_needed).tolist()
+    ]
+    flat_pixel, candidate_depth, distance2, point_index = (torch.cat(column) for column in zip(*parts, strict=True))
+
+    nearest = torch.full((pixels + 1,), float("inf"), device=points.device)
+    nearest.scatter_reduce_(0, flat_pixel, candidate_depth, reduce="amin")
+    on_surface = candidate_depth <= nearest[flat_pixel] + surface_thickness
+    # Among the nearest surface's points, the one closest to the pixel centre: pack (distance, index)
+    # into one int64 so a single scatter-min picks both.
+    never = torch.iinfo(torch.int64).max
+    key = (distance2 * 1e6).long().clamp_(max=2**30) * (2**31) + point_index
+    key = torch.where(on_surface, key, never)
+    best = torch.full((pixels + 1,), never, dtype=torch.int64, device=points.device)
+    best.scatter_reduce_(0, flat_pixel, key, reduce="amin")
+    best = best[:pixels]
+    hit = best != never
+    chosen = rgba[best[hit] % (2**31)]
+    image = torch.ones((pixels, 3), device=points.device)
+    image[hit] = chosen[:, :3] * chosen[:, 3:4] + (1.0 - chosen[:, 3:4])
+    return image.reshape(views, height, width, 3)
+
+
+def _disc_candidates(
+    u: torch.Tensor,
+    v: torch.Tensor,
+    depth: torch.Tensor,
+    radius_px: torch.Tensor,
+    in_front: torch.Tensor,
+    point_ids: torch.Tensor,
+    reach: int,
+    height: int,
+    width: int,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Pixels within ``(2·reach + 1)²`` of the points ``point_ids`` that their discs cover.
+
+    Returns flat pixel indices into (T·H·W + 1) (uncovered candidates point at the extra last slot,
+    cheaper than compacting them out), depths, squared distances to the pixel centre and point ids.
+    """
+    views = u.shape[0]
+    u, v, depth, radius_px, in_front = (tensor[:, point_ids] for tensor in (u, v, depth, radius_px, in_front))
+    offsets = torch.arange(-reach, reach + 1, device=u.device, dtype=torch.float32)
+    dy, dx = torch.meshgrid(offsets, offsets, indexing="ij")
+    col = torch.floor(u)[..., None] + dx.reshape(-1)  # (T, P, O)
+    row = torch.floor(v)[..., None] + dy.reshape(-1)
+    distance2 = (col + 0.5 - u[..., None]).square_() + (row + 0.5 - v[..., None]).square_()
+    covered = (
+        in_front[..., None]
+        & (distance2 <= radius_px[..., None].square() + 0.25)  # +0.25: a disc always covers its own pixel
+        & (col >= 0) & (col < width) & (row >= 0) & (row < height)
+    )  # fmt: skip
+    view_base = (torch.arange(views, device=u.device, dtype=torch.float32) * (height * width))[:, None, None]
+    flat_pixel = torch.where(covered, view_base + row * width + col, float(views * height * width)).long()
+    ids = point_ids[None, :, None].expand_as(col)
+    return flat_pixel.reshape(-1), depth[..., None].expand_as(col).reshape(-1), distance2.reshape(-1), ids.reshape(-1)
