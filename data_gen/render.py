@@ -137,6 +137,7 @@ class BlenderRenderer:
         cycles.use_adaptive_sampling = False
         cycles.use_denoising = settings.denoise
         cycles.max_bounces = 4
+        cycles.use_animated_seed = True  # sampling seed = f(frame); render(seed=...) sets the frame
         if settings.device == "GPU":
             self._enable_gpu()
         else:
@@ -359,10 +360,17 @@ class BlenderRenderer:
         """(3, 3) ``K`` of every render."""
         return intrinsics(self.settings.fov_deg, self.settings.resolution_px)
 
-    def render(self, c2w: np.ndarray) -> RenderBatch:
-        """Render the loaded object at (N, 4, 4) or (4, 4) camera-to-world poses."""
+    def render(self, c2w: np.ndarray, seed: int = 0) -> RenderBatch:
+        """Render the loaded object at (N, 4, 4) or (4, 4) camera-to-world poses.
+
+        ``seed`` is Cycles' sampling seed: the same pose, object and seed give the same pixels; another
+        seed gives an independent render (other sampling noise) of the same view.
+        """
         if self._object_ref is None:
             raise RuntimeError("no object is loaded; call load(ref) first")
+        # Persistent data ignores changes of cycles.seed; the animated seed follows the frame number.
+        if self.scene.frame_current != seed + 1:
+            self.scene.frame_set(seed + 1)
         poses = np.asarray(c2w, dtype=np.float64).reshape(-1, 4, 4)
         frames = [self._render_one(pose) for pose in poses]
         combined = np.stack([frame[0] for frame in frames])

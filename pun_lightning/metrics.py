@@ -74,9 +74,8 @@ class ImageMetrics:
     def __call__(self, prediction: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
         """(N, H, W, 3) predictions and targets → {metric: (N,) values}."""
         if prediction.shape != target.shape or prediction.shape[-1] != 3:
-            raise ValueError(
-                f"expected two (N, H, W, 3) tensors of one shape, got {tuple(prediction.shape)} and {tuple(target.shape)}"
-            )
+            shapes = f"{tuple(prediction.shape)} and {tuple(target.shape)}"
+            raise ValueError(f"expected two (N, H, W, 3) tensors of one shape, got {shapes}")
         prediction = prediction.to(self.device, torch.float32).permute(0, 3, 1, 2).clamp(0, 1)
         target = target.to(self.device, torch.float32).permute(0, 3, 1, 2).clamp(0, 1)
         mse = (prediction - target).square().mean(dim=(1, 2, 3))

@@ -1,0 +1,103 @@
+"""``python -m data_gen {generate,merge,verify,import-num}``: build, combine, check and import NUM shards.
+
+    python -m data_gen generate --config configs/data/quickstart.yaml [--workers 2]
+    python -m data_gen generate --config ... --shard-index $SLURM_ARRAY_TASK_ID --num-shards 16
+    python -m data_gen merge data/quickstart          # after all parts of a job array are done
+    python -m data_gen verify data/quickstart
+    python -m data_gen import-num --src /data/NUM --out data/num_official
+
+Every key of a generate config is also a command-line option (``--render.samples 4``); ``--help``
+lists them with their documentation, ``--print_config`` prints the resolved config.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from collections.abc import Sequence
+
+from jsonargparse import ActionConfigFile, ArgumentParser
+
+from data_gen.generate import GenerateConfig, config_from_dict, generate, merge
+
+
+def _parser() -> ArgumentParser:
+    parser = ArgumentParser(prog="python -m data_gen", description=__doc__.splitlines()[0])
+    subcommands = parser.add_subcommands(dest="command")
+
+    make = ArgumentParser(description="Generate (or resume) NUM shards from a data config.")
+    make.add_argument("--config", action=ActionConfigFile, help="a data config YAML (configs/data/*.yaml)")
+    make.add_class_arguments(GenerateConfig, as_positional=False)
+    make.add_argument("--workers", type=int, default=1, help="local processes, one Blender each")
+    make.add_argument("--shard-index", "--shard_index", dest="shard_index", type=int, default=0,
+                      help="this job's part, 0-based (a job array's task id)")  # fmt: skip
+    make.add_argument("--num-shards", "--num_shards", dest="num_shards", type=int, default=1,
+                      help="number of parts the plan is split into")  # fmt: skip
+    make.add_argument("--progress", type=bool, default=True, help="show a progress bar")
+    subcommands.add_subcommand("generate", make, help="render and score objects into shards")
+
+    combine = ArgumentParser(description="Write manifest.json from the sidecars of every part.")
+    combine.add_argument("out_dir", type=str, help="the dataset folder")
+    subcommands.add_subcommand("merge", combine, help="combine the parts of a job array into one manifest")
+
+    check = ArgumentParser(description="Decode every sample and check it against the manifest.")
+    check.add_argument("out_dir", type=str, help="the dataset folder")
+    subcommands.add_subcommand("verify", check, help="check a dataset; exits non-zero on the first problem")
+
+    official = ArgumentParser(description="Convert the official NUM release into this project's shards.")
+    official.add_argument(
+        "--src", type=str, required=True, help="folder with <synset>/<instance>/{images,uncertainties}"
+    )
+    official.add_argument("--out", type=str, required=True, help="output dataset folder")
+    official.add_argument("--objects_per_shard", type=int, default=8)
+    official.add_argument("--heldout_categories", type=list[str], default=["car", "chair"])
+    official.add_argument("--split_seed", type=int, default=0)
+    subcommands.add_subcommand("import-num", official, help="import the official NUM folder layout")
+    return parser
+
+
+def _dataset_config(namespace) -> GenerateConfig:
+    data = namespace.as_dict()
+    return config_from_dict({field.name: data[field.name] for field in dataclasses.fields(GenerateConfig)})
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    parser = _parser()
+    namespace = parser.parse_args(args)
+    command = namespace.command
+    options = namespace[command]
+    if command == "generate":
+        config = _dataset_config(options)
+        manifest = generate(config, options.workers, options.shard_index, options.num_shards, options.progress)
+        if manifest is None:
+            print(f"part {options.shard_index + 1}/{options.num_shards} done; run `python -m data_gen merge "
+                  f"{config.out_dir}` when every part has finished")  # fmt: skip
+        else:
+            counts = ", ".join(f"{split} {entry['samples']}" for split, entry in manifest["splits"].items())
+            print(f"{config.out_dir}: manifest written ({counts} samples, {len(manifest['failures'])} failures)")
+        return 0
+    if command == "merge":
+        manifest = merge(options.out_dir)
+        print(f"{options.out_dir}: manifest written ({len(manifest['shards'])} shards)")
+        return 0
+    if command == "verify":
+        from data_gen.verify import VerificationError, verify
+
+        try:
+            report = verify(options.out_dir)
+        except VerificationError as error:
+            print(f"verify: {error}", file=sys.stderr)
+            return 1
+        print(f"{options.out_dir}: {report}")
+        return 0
+    if command == "import-num":
+        from data_gen.import_num import import_num
+        from data_gen.splits import SplitConfig
+
+        splits = SplitConfig(heldout_categories=tuple(options.heldout_categories), seed=options.split_seed)
+        manifest = import_num(options.src, options.out, splits, options.objects_per_shard)
+        print(f"{options.out}: imported {sum(s['samples'] for s in manifest['splits'].values())} samples, "
+              f"{len(manifest['failures'])} problems")  # fmt: skip
+        return 0 if not manifest["failures"] else 1
+    raise AssertionError(command)

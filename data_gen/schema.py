@@ -1,0 +1,63 @@
+"""The NUM shard format: sample keys, defined once for the writers (``generate``, ``import-num``) and
+every reader (``verify``, the training DataModule).
+
+One WebDataset sample per (object, input view). Members of a sample, by key (the part after the
+sample's base name; WebDataset decodes by the last extension):
+
+=====================  =========================================================================
+key                    content
+=====================  =========================================================================
+``input.png``          the input image, RGB on white, 8-bit sRGB
+``umap.<m>.n<k>.npy``  the UMap of metric ``m`` (psnr, ssim, mse, lpips) for HEALPix nside ``k``:
+                       float32 (12·k²,), entry ``a`` = anchor ``a`` of this view, raw values
+``pose.npy``           float64 (4, 4) camera-to-world pose of the input view (OpenGL convention)
+``intrinsics.npy``     float64 (3, 3) pinhole K in pixels of ``input.png``
+``meta.json``          ``view_index``, ``category``, ``instance_id``, ``source``, ``frame``,
+                       ``radius_m``
+=====================  =========================================================================
+
+``frame`` says which world axis is the object's up: ``z_up`` (this project's renders) or ``y_up``
+(the official NUM release, which kept ShapeNet's raw frame). Shards are named
+``<split>-<chunk:06d>.tar`` with a sidecar ``<split>-<chunk:06d>.json``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+
+IMAGE_KEY = "input.png"
+POSE_KEY = "pose.npy"
+INTRINSICS_KEY = "intrinsics.npy"
+META_KEY = "meta.json"
+FRAMES = ("z_up", "y_up")
+SPLITS = ("train", "val", "test", "heldout")
+SCHEMA_VERSION = 1
+
+_UMAP_KEY = re.compile(r"^umap\.(?P<metric>[a-z]+)\.n(?P<nside>\d+)\.npy$")
+
+
+def umap_key(metric: str, nside: int) -> str:
+    """The member key of a UMap: ``umap.<metric>.n<nside>.npy``."""
+    return f"umap.{metric}.n{nside}.npy"
+
+
+def parse_umap_key(key: str) -> tuple[str, int] | None:
+    """``(metric, nside)`` of a UMap member key, or None for other keys."""
+    match = _UMAP_KEY.match(key)
+    return (match["metric"], int(match["nside"])) if match else None
+
+
+def sample_key(category: str, instance_id: str, view_index: int) -> str:
+    """A WebDataset base name (no dots or slashes) unique per (category, instance, view)."""
+    safe = re.sub(r"[^A-Za-z0-9_-]", "-", instance_id)
+    if safe != instance_id:  # keep sanitised ids unique
+        safe += "-" + hashlib.sha1(instance_id.encode()).hexdigest()[:8]
+    return f"{category}__{safe}__v{view_index:03d}"
+
+
+def shard_name(split: str, chunk: int) -> str:
+    """``<split>-<chunk:06d>.tar``."""
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+    return f"{split}-{chunk:06d}.tar"
