@@ -28,6 +28,7 @@ import json
 import multiprocessing
 import os
 import platform
+import queue
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -104,9 +105,9 @@ class GenerateConfig:
     """
 
     out_dir: str
-    objects: ObjectsConfig = ObjectsConfig()
-    render: RenderSettings = RenderSettings()
-    splits: SplitConfig = SplitConfig()
+    objects: ObjectsConfig = dataclasses.field(default_factory=ObjectsConfig)
+    render: RenderSettings = dataclasses.field(default_factory=RenderSettings)
+    splits: SplitConfig = dataclasses.field(default_factory=SplitConfig)
     input_views: tuple[int, ...] | None = None
     radius_m: float = DEFAULT_RADIUS_M
     nsides: tuple[int, ...] = (2,)
@@ -250,8 +251,10 @@ class ObjectProcessor:
                 self.timings["writing"] += time.perf_counter() - clock
             yield sample
 
-    def write_chunk(self, chunk: Chunk, out_dir: Path) -> dict[str, Any]:
-        """Write one shard (temporary name, then rename) and its sidecar; returns the sidecar."""
+    def write_chunk(self, chunk: Chunk, out_dir: Path, on_object=None) -> dict[str, Any]:
+        """Write one shard (temporary name, then rename) and its sidecar; returns the sidecar.
+
+        ``on_object(failed: bool)`` is called after each object (progress reporting)."""
         from data_gen.render import ObjectLoadError
 
         temporary = out_dir / (chunk.name + ".tmp")
@@ -262,6 +265,8 @@ class ObjectProcessor:
                     samples = list(self.samples(ref))
                 except ObjectLoadError as error:
                     failures.append({"object": ref.name, "reason": str(error)})
+                    if on_object is not None:
+                        on_object(True)
                     continue
                 clock = time.perf_counter()
                 for sample in samples:
@@ -269,24 +274,30 @@ class ObjectProcessor:
                 self.timings["writing"] += time.perf_counter() - clock
                 objects.append(ref.name)
                 count += len(samples)
-        sidecar = {
-            "shard": chunk.name,
-            "split": chunk.split,
-            "chunk": chunk.index,
-            "objects": objects,
-            "samples": count,
-            "failures": failures,
-            "sha256": _sha256(temporary),
-            "metrics": list(self.metrics.available),
-            "lpips_unavailable_reason": self.metrics.lpips_unavailable_reason,
-            "versions": package_versions(),
-        }
-        _write_json(out_dir / (chunk.name.removesuffix(".tar") + ".json"), sidecar)
-        temporary.replace(out_dir / chunk.name)
-        return sidecar
+                if on_object is not None:
+                    on_object(False)
+        return finish_shard(
+            temporary,
+            out_dir,
+            chunk,
+            objects=objects,
+            samples=count,
+            failures=failures,
+            metrics=list(self.metrics.available),
+            lpips_unavailable_reason=self.metrics.lpips_unavailable_reason,
+        )
 
     def close(self) -> None:
         self.renderer.close()
+
+
+def finish_shard(temporary: Path, out_dir: Path, chunk: Chunk, **fields: Any) -> dict[str, Any]:
+    """Checksum a completed temporary shard, write its sidecar, then rename the shard into place."""
+    sidecar = {"shard": chunk.name, "split": chunk.split, "chunk": chunk.index, "sha256": _sha256(temporary),
+               "versions": package_versions(), **fields}  # fmt: skip
+    _write_json(out_dir / (chunk.name.removesuffix(".tar") + ".json"), sidecar)
+    temporary.replace(out_dir / chunk.name)
+    return sidecar
 
 
 def _sha256(path: Path) -> str:
@@ -355,18 +366,20 @@ def _check_generation_file(config: GenerateConfig, out_dir: Path) -> None:
 # -- processes --------------------------------------------------------------------------------------
 
 _WORKER: ObjectProcessor | None = None
+_PROGRESS = None  # a multiprocessing queue of per-object events, in worker processes
 
 
-def _init_worker(config: GenerateConfig, threads: int) -> None:
-    global _WORKER
+def _init_worker(config: GenerateConfig, threads: int, progress) -> None:
+    global _WORKER, _PROGRESS
     torch.set_num_threads(threads)
+    _PROGRESS = progress
     _WORKER = ObjectProcessor(dataclasses.replace(config, render=dataclasses.replace(config.render, threads=threads)))
 
 
 def _run_chunk(arguments: tuple[Chunk, str]) -> dict[str, Any]:
     chunk, out_dir = arguments
     assert _WORKER is not None
-    return _WORKER.write_chunk(chunk, Path(out_dir))
+    return _WORKER.write_chunk(chunk, Path(out_dir), on_object=_PROGRESS.put)
 
 
 def generate(
@@ -395,26 +408,33 @@ def generate(
     from tqdm import tqdm
 
     bar = tqdm(total=total_objects, unit="obj", desc=f"part {shard_index + 1}/{num_shards}", disable=not progress)
-    failures = 0
+    failed = 0
+
+    def on_object(object_failed: bool) -> None:
+        nonlocal failed
+        failed += object_failed
+        bar.update(1)
+        bar.set_postfix(failed=failed, refresh=False)
+
     if workers == 1 or len(todo) <= 1:
         processor = ObjectProcessor(config)
         try:
             for chunk in todo:
-                sidecar = processor.write_chunk(chunk, out_dir)
-                failures += len(sidecar["failures"])
-                bar.update(len(chunk.refs))
-                bar.set_postfix(failed=failures)
+                processor.write_chunk(chunk, out_dir, on_object)
         finally:
             processor.close()
     else:
         threads = max(1, (os.cpu_count() or 1) // workers)
         context = multiprocessing.get_context("spawn")  # one fresh Blender per process
-        with context.Pool(workers, initializer=_init_worker, initargs=(config, threads)) as pool:
-            sizes = {chunk.name: len(chunk.refs) for chunk in todo}
-            for sidecar in pool.imap_unordered(_run_chunk, [(chunk, str(out_dir)) for chunk in todo]):
-                failures += len(sidecar["failures"])
-                bar.update(sizes[sidecar["shard"]])
-                bar.set_postfix(failed=failures)
+        events = context.Queue()
+        with context.Pool(workers, initializer=_init_worker, initargs=(config, threads, events)) as pool:
+            pending = pool.map_async(_run_chunk, [(chunk, str(out_dir)) for chunk in todo])
+            while not pending.ready() or not events.empty():
+                try:
+                    on_object(events.get(timeout=0.2))
+                except queue.Empty:
+                    continue
+            pending.get()  # re-raise a worker's exception
     bar.close()
     if all(chunk_done(chunk, out_dir) for chunk in chunks):
         return merge(out_dir)
@@ -443,6 +463,18 @@ def merge(out_dir: str | Path) -> dict[str, Any]:
             f"{out_dir}: {len(missing)} of {len(chunks)} shards are not done yet, e.g. {missing[:3]}"
         )
     sidecars = [json.loads((out_dir / (chunk.name.removesuffix(".tar") + ".json")).read_text()) for chunk in chunks]
+    header = {
+        "config": recorded["config"],
+        "frame": "z_up",
+        "image_size_px": config.render.resolution_px,
+        "nsides": list(config.nsides),
+        "views_per_object": len(config.view_indices),
+    }
+    return write_manifest(out_dir, header, sidecars)
+
+
+def write_manifest(out_dir: Path, header: dict[str, Any], sidecars: list[dict[str, Any]]) -> dict[str, Any]:
+    """``manifest.json`` from a header (config, frame, image size, nsides) and the shards' sidecars."""
     splits: dict[str, dict[str, Any]] = {}
     for sidecar in sidecars:
         entry = splits.setdefault(sidecar["split"], {"objects": [], "samples": 0, "shards": []})
@@ -451,19 +483,14 @@ def merge(out_dir: str | Path) -> dict[str, Any]:
         entry["shards"].append(sidecar["shard"])
     for entry in splits.values():
         entry["objects"].sort()
-    metrics = sidecars[0]["metrics"]
     manifest = {
         "schema_version": schema.SCHEMA_VERSION,
         "format": "pun-lightning NUM shards",
-        "config": recorded["config"],
-        "frame": "z_up",
-        "image_size_px": config.render.resolution_px,
-        "nsides": list(config.nsides),
-        "num_anchors": {str(nside): 12 * nside * nside for nside in config.nsides},
-        "metrics": metrics,
-        "lpips_unavailable_reason": sidecars[0]["lpips_unavailable_reason"],
-        "views_per_object": len(config.view_indices),
-        "versions": sidecars[0]["versions"],
+        **header,
+        "num_anchors": {str(nside): 12 * nside * nside for nside in header["nsides"]},
+        "metrics": sidecars[0]["metrics"] if sidecars else [],
+        "lpips_unavailable_reason": sidecars[0]["lpips_unavailable_reason"] if sidecars else None,
+        "versions": sidecars[0]["versions"] if sidecars else package_versions(),
         "splits": splits,
         "shards": {
             sidecar["shard"]: {key: sidecar[key] for key in ("split", "samples", "objects", "sha256")}

@@ -1,0 +1,93 @@
+"""NUM generation cost per object, split into render / synthesis / metrics / writing.
+
+    python benchmarks/data_gen.py [--objects 3]
+
+Two settings: the quickstart config (configs/data/quickstart.yaml) and the full protocol (48 input
+views × 48 anchors at 128 px). For each it prints seconds per object per stage, the total, and the
+ratio of total to pure render time (target: ≤ 2×). Then the synthesis of 48 anchor images from one
+input view at 128 px alone (target: ≤ 50 ms on the CPU). One process, this machine's cores.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+# This script shares its name with the data_gen package: keep its own folder off the import path.
+sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != Path(__file__).resolve().parent]
+
+import argparse
+import dataclasses
+import tempfile
+import time
+
+import numpy as np
+import torch
+import yaml
+
+from data_gen.generate import Chunk, ObjectProcessor, config_from_dict
+from data_gen.objects.sources import procedural_objects
+from data_gen.synthesize import DepthSplatSynthesizer, InputView
+from pun_lightning.geometry import DEFAULT_RADIUS_M, canonical_anchors, look_at_directions, view_anchors
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _per_object(config, objects: int) -> dict[str, float]:
+    processor = ObjectProcessor(config)
+    refs = procedural_objects(["chair", "mug", "sofa", "lamp", "car"][:objects], instances_per_category=1)
+    with tempfile.TemporaryDirectory() as folder:
+        processor.write_chunk(Chunk("train", 0, tuple(refs[:1])), Path(folder))  # warm-up
+        processor.timings = dict.fromkeys(processor.timings, 0.0)
+        start = time.perf_counter()
+        processor.write_chunk(Chunk("train", 1, tuple(refs)), Path(folder))
+        total = time.perf_counter() - start
+    processor.close()
+    result = {stage: seconds / len(refs) for stage, seconds in processor.timings.items()}
+    result["total"] = total / len(refs)
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", type=int, default=3, help="objects per measurement (at most 5)")
+    args = parser.parse_args()
+
+    quickstart = yaml.safe_load((REPO / "configs" / "data" / "quickstart.yaml").read_text())
+    quickstart_config = config_from_dict({**quickstart, "out_dir": "unused"})
+    full = dataclasses.replace(
+        quickstart_config, input_views=None, render=dataclasses.replace(quickstart_config.render, resolution_px=128)
+    )
+    print(f"{'setting':<34} {'render':>7} {'synth':>7} {'metrics':>7} {'write':>7} {'total':>7} {'total/render':>12}")
+    for name, config in (
+        ("quickstart (8 views, 64 px)", quickstart_config),
+        ("full (48 views × 48 anchors, 128 px)", full),
+    ):
+        stages = _per_object(config, args.objects if name.startswith("quick") else 1)
+        print(
+            f"{name:<34} {stages['render']:>7.2f} {stages['synthesis']:>7.2f} {stages['metrics']:>7.2f} "
+            f"{stages['writing']:>7.2f} {stages['total']:>7.2f} {stages['total'] / stages['render']:>12.2f}"
+        )
+    print("(seconds per object)")
+
+    from data_gen.render import BlenderRenderer, RenderSettings
+
+    with BlenderRenderer(RenderSettings(resolution_px=128, samples=8)) as renderer:
+        renderer.load(procedural_objects(["sofa"], instances_per_category=1)[0])
+        direction = canonical_anchors(2)[5]
+        poses = look_at_directions(view_anchors(direction, 2), DEFAULT_RADIUS_M)
+        batch = renderer.render(poses[:1])
+    view = InputView(batch.rgba[0, ..., :3], batch.rgba[0, ..., 3], batch.depth[0], batch.c2w[0], batch.intrinsics)
+    synthesizer = DepthSplatSynthesizer()
+    synthesizer(view, poses)
+    runs = []
+    for _ in range(5):
+        start = time.perf_counter()
+        synthesizer(view, poses)
+        runs.append(time.perf_counter() - start)
+    print(f"synthesis of 48 anchors from one 128 px view: {1000 * np.median(runs):.0f} ms (median of 5, "
+          f"{torch.get_num_threads()} threads)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

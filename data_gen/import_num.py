@@ -1,0 +1,130 @@
+"""``python -m data_gen import-num``: the official NUM release as this project's shards.
+
+Layout read (PROTOCOL §2): ``<src>/<synset>/<instance>/images/viewpoint_{i}_offset_phi_0.png``
+(64×64 RGB on white) and ``<src>/<synset>/<instance>/uncertainties/viewpoint_{i}_offset_phi_0.json``
+(``PSNR``, ``SSIM``, ``MSE``, ``LPIPS``: 48 floats each, entry k = anchor k of view i), i = 0..47.
+Values are kept as given (LPIPS included). Input view i sits at canonical nside-2 anchor i at radius
+2.732; the official renders kept ShapeNet's raw Y-up frame, so every sample records ``frame: y_up``.
+Missing or bad files are reported by path in the manifest's ``failures`` (the view is skipped),
+and the command exits non-zero.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import webdataset
+from PIL import Image
+
+from data_gen import schema
+from data_gen.generate import Chunk, finish_shard, write_manifest
+from data_gen.objects.sources import SHAPENET_SYNSETS
+from data_gen.splits import SplitConfig, assign_split, unit_hash
+from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, canonical_anchors, intrinsics, look_at_directions
+
+OFFICIAL_METRICS = {"psnr": "PSNR", "ssim": "SSIM", "mse": "MSE", "lpips": "LPIPS"}
+OFFICIAL_VIEWS = 48
+OFFICIAL_SIZE_PX = 64
+
+
+def _official_sample(instance_dir: Path, category: str, view: int, poses: np.ndarray) -> dict[str, Any]:
+    """One sample, or a ValueError/FileNotFoundError naming the bad file and key."""
+    image_path = instance_dir / "images" / f"viewpoint_{view}_offset_phi_0.png"
+    umap_path = instance_dir / "uncertainties" / f"viewpoint_{view}_offset_phi_0.json"
+    for path in (image_path, umap_path):
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: missing")
+    try:
+        image = Image.open(image_path)
+        image.load()
+    except OSError as error:
+        raise ValueError(f"{image_path}: unreadable image ({error})") from error
+    if image.mode == "RGBA":  # alpha-0 pixels to white, as the reference does
+        white = Image.new("RGBA", image.size, (255, 255, 255, 255))
+        image = Image.alpha_composite(white, image)
+    image = image.convert("RGB")
+    if image.size != (OFFICIAL_SIZE_PX, OFFICIAL_SIZE_PX):
+        raise ValueError(f"{image_path}: size {image.size}, expected {OFFICIAL_SIZE_PX}×{OFFICIAL_SIZE_PX}")
+    try:
+        values = json.loads(umap_path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{umap_path}: not valid JSON ({error})") from error
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG")
+    meta = {"view_index": view, "category": category, "instance_id": instance_dir.name, "source": "num_official",
+            "frame": "y_up", "radius_m": DEFAULT_RADIUS_M}  # fmt: skip
+    sample = {
+        "__key__": schema.sample_key(category, instance_dir.name, view),
+        schema.IMAGE_KEY: buffer.getvalue(),
+        schema.POSE_KEY: _npy(poses[view]),
+        schema.INTRINSICS_KEY: _npy(intrinsics(DEFAULT_FOV_DEG, OFFICIAL_SIZE_PX)),
+        schema.META_KEY: json.dumps(meta).encode(),
+    }
+    for metric, official in OFFICIAL_METRICS.items():
+        if official not in values:
+            raise ValueError(f"{umap_path}: key {official!r} is missing (keys: {sorted(values)})")
+        umap = np.asarray(values[official], dtype=np.float32)
+        if umap.shape != (OFFICIAL_VIEWS,) or not np.all(np.isfinite(umap)):
+            raise ValueError(
+                f"{umap_path}: key {official!r} must be {OFFICIAL_VIEWS} finite numbers, got shape {umap.shape}"
+            )
+        sample[schema.umap_key(metric, 2)] = _npy(umap)
+    return sample
+
+
+def _npy(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, array, allow_pickle=False)
+    return buffer.getvalue()
+
+
+def import_num(
+    src: str | Path, out: str | Path, splits: SplitConfig | None = None, objects_per_shard: int = 8
+) -> dict[str, Any]:
+    """Convert an official NUM folder; returns the manifest (its ``failures`` list what was skipped)."""
+    src, out = Path(src), Path(out)
+    splits = splits or SplitConfig()
+    if not src.is_dir():
+        raise FileNotFoundError(f"import-num: --src {src} is not a folder")
+    instances = sorted(p for p in src.glob("*/*") if p.is_dir() and (p / "uncertainties").is_dir())
+    if not instances:
+        raise FileNotFoundError(f"import-num: {src} has no <synset>/<instance>/uncertainties folders")
+    out.mkdir(parents=True, exist_ok=True)
+    poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
+    by_split: dict[str, list[tuple[str, Path]]] = {split: [] for split in schema.SPLITS}
+    for instance_dir in instances:
+        category = SHAPENET_SYNSETS.get(instance_dir.parent.name, instance_dir.parent.name)
+        by_split[assign_split(category, instance_dir.name, splits)].append((category, instance_dir))
+    sidecars = []
+    for split, members in by_split.items():
+        members.sort(key=lambda item: unit_hash(splits.seed, "order", f"{item[0]}/{item[1].name}"))
+        for start in range(0, len(members), objects_per_shard):
+            chunk = Chunk(split, start // objects_per_shard, ())
+            temporary = out / (chunk.name + ".tmp")
+            objects, failures, count = [], [], 0
+            with webdataset.TarWriter(str(temporary)) as sink:
+                for category, instance_dir in members[start : start + objects_per_shard]:
+                    written = 0
+                    for view in range(OFFICIAL_VIEWS):
+                        try:
+                            sink.write(_official_sample(instance_dir, category, view, poses))
+                            written += 1
+                        except (OSError, ValueError) as error:
+                            failures.append({"object": f"{category}/{instance_dir.name}", "reason": str(error)})
+                    if written:
+                        objects.append(f"{category}/{instance_dir.name}")
+                        count += written
+            sidecars.append(finish_shard(temporary, out, chunk, objects=objects, samples=count, failures=failures,
+                                         metrics=list(OFFICIAL_METRICS), lpips_unavailable_reason=None))  # fmt: skip
+    header = {
+        "config": {"import_num": {"src": str(src), "splits": json.loads(json.dumps(splits.__dict__, default=list))}},
+        "frame": "y_up",
+        "image_size_px": OFFICIAL_SIZE_PX,
+        "nsides": [2],
+        "views_per_object": OFFICIAL_VIEWS,
+    }
+    return write_manifest(out, header, sidecars)

@@ -1,0 +1,128 @@
+"""``python -m data_gen verify <dir>``: decode every sample and check it against the manifest.
+
+Checks: every shard in the manifest exists with its SHA-256 and sample count; each sample decodes
+(a truncated or corrupt tar is reported with the shard); the image is (S, S, 3) at the manifest's
+size; every UMap listed by the manifest is present, has 12·nside² finite values within the metric's
+range; the pose is a rigid 4×4 matrix; the metadata names the sample's category and instance.
+The first problem raises ``VerificationError`` naming the shard, the sample and the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import tarfile
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from data_gen import schema
+
+#: Plausible ranges of raw metric values (PSNR capped at 100 dB for identical images).
+METRIC_RANGES: dict[str, tuple[float, float]] = {
+    "psnr": (0.0, 100.0),
+    "ssim": (-1.0, 1.0),
+    "mse": (0.0, 1.0),
+    "lpips": (0.0, 2.0),
+}
+
+
+class VerificationError(RuntimeError):
+    """A dataset problem; the message names the file, sample and key."""
+
+
+def _samples(path: Path):
+    """(key, {member key: bytes}) per sample of a tar, in order; raises VerificationError on a bad tar."""
+    try:
+        with tarfile.open(path) as archive:
+            current, members = None, {}
+            for member in archive:
+                if not member.isfile():
+                    continue
+                base, _, key = member.name.partition(".")
+                if base != current and current is not None:
+                    yield current, members
+                    members = {}
+                current = base
+                members[key] = archive.extractfile(member).read()
+            if current is not None:
+                yield current, members
+    except (tarfile.TarError, EOFError, OSError) as error:
+        raise VerificationError(f"{path}: unreadable tar ({error})") from error
+
+
+def verify(out_dir: str | Path) -> str:
+    """Check a dataset folder; returns a one-line summary or raises ``VerificationError``."""
+    out_dir = Path(out_dir)
+    manifest_path = out_dir / "manifest.json"
+    if not manifest_path.is_file():
+        raise VerificationError(f"{manifest_path}: missing (run `python -m data_gen merge {out_dir}` after generation)")
+    manifest = json.loads(manifest_path.read_text())
+    size = manifest["image_size_px"]
+    metrics, nsides = manifest["metrics"], manifest["nsides"]
+    total = 0
+    for shard, entry in sorted(manifest["shards"].items()):
+        path = out_dir / shard
+        if not path.is_file():
+            raise VerificationError(f"{path}: listed in the manifest but missing")
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        if digest != entry["sha256"]:
+            raise VerificationError(
+                f"{path}: SHA-256 {digest[:12]}… differs from the manifest's {entry['sha256'][:12]}…"
+            )
+        count = 0
+        for key, members in _samples(path):
+            _check_sample(path, key, members, size, metrics, nsides, manifest.get("frame"))
+            count += 1
+        if count != entry["samples"]:
+            raise VerificationError(f"{path}: {count} samples, the manifest says {entry['samples']}")
+        total += count
+    expected = sum(split["samples"] for split in manifest["splits"].values())
+    if total != expected:
+        raise VerificationError(f"{out_dir}: {total} samples in shards, the manifest's splits say {expected}")
+    return (
+        f"{total} samples in {len(manifest['shards'])} shards verified (metrics {', '.join(metrics)}; nside {nsides})"
+    )
+
+
+def _check_sample(path: Path, key: str, members: dict[str, bytes], size: int, metrics, nsides, frame) -> None:
+    where = f"{path} sample {key}"
+    for required in (schema.IMAGE_KEY, schema.POSE_KEY, schema.INTRINSICS_KEY, schema.META_KEY):
+        if required not in members:
+            raise VerificationError(f"{where}: key {required!r} is missing (present: {sorted(members)})")
+    try:
+        image = np.asarray(Image.open(io.BytesIO(members[schema.IMAGE_KEY])))
+    except OSError as error:
+        raise VerificationError(f"{where}: key {schema.IMAGE_KEY!r} is not a readable PNG ({error})") from error
+    if image.shape != (size, size, 3):
+        raise VerificationError(
+            f"{where}: key {schema.IMAGE_KEY!r} has shape {image.shape}, expected {(size, size, 3)}"
+        )
+    pose = np.load(io.BytesIO(members[schema.POSE_KEY]))
+    if pose.shape != (4, 4) or not np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-4):
+        raise VerificationError(f"{where}: key {schema.POSE_KEY!r} is not a rigid 4×4 pose")
+    meta = json.loads(members[schema.META_KEY])
+    if frame is not None and meta.get("frame") != frame:
+        raise VerificationError(
+            f"{where}: key {schema.META_KEY!r} frame {meta.get('frame')!r}, manifest says {frame!r}"
+        )
+    for metric in metrics:
+        low, high = METRIC_RANGES[metric]
+        for nside in nsides:
+            umap_key = schema.umap_key(metric, nside)
+            if umap_key not in members:
+                raise VerificationError(f"{where}: key {umap_key!r} is missing")
+            values = np.load(io.BytesIO(members[umap_key]))
+            if values.shape != (12 * nside * nside,):
+                raise VerificationError(
+                    f"{where}: key {umap_key!r} has shape {values.shape}, expected ({12 * nside * nside},)"
+                )
+            if not np.all(np.isfinite(values)):
+                raise VerificationError(
+                    f"{where}: key {umap_key!r} has {int(np.sum(~np.isfinite(values)))} non-finite values"
+                )
+            if values.min() < low or values.max() > high:
+                found = f"[{values.min():.4g}, {values.max():.4g}]"
+                raise VerificationError(f"{where}: key {umap_key!r} has values in {found}, outside [{low}, {high}]")
