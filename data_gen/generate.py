@@ -20,6 +20,7 @@ shard boundaries follow chunks of objects, not sample counts, and each goes thro
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import importlib
@@ -29,6 +30,7 @@ import multiprocessing
 import os
 import platform
 import queue
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -316,7 +318,6 @@ def _write_json(path: Path, data: Any) -> None:
 
 def package_versions() -> dict[str, str]:
     """Versions of what shaped the data (bpy only when it is already imported)."""
-    import sys
 
     import healpy
     import torchmetrics
@@ -366,20 +367,42 @@ def _check_generation_file(config: GenerateConfig, out_dir: Path) -> None:
 # -- processes --------------------------------------------------------------------------------------
 
 _WORKER: ObjectProcessor | None = None
+_WORKER_ERROR: BaseException | None = None
 _PROGRESS = None  # a multiprocessing queue of per-object events, in worker processes
 
 
 def _init_worker(config: GenerateConfig, threads: int, progress) -> None:
-    global _WORKER, _PROGRESS
+    global _WORKER, _WORKER_ERROR, _PROGRESS
     torch.set_num_threads(threads)
     _PROGRESS = progress
-    _WORKER = ObjectProcessor(dataclasses.replace(config, render=dataclasses.replace(config.render, threads=threads)))
+    try:
+        _WORKER = ObjectProcessor(
+            dataclasses.replace(config, render=dataclasses.replace(config.render, threads=threads))
+        )
+    except Exception as error:  # reported by the first task; a failing initializer would be respawned forever
+        _WORKER_ERROR = error
 
 
 def _run_chunk(arguments: tuple[Chunk, str]) -> dict[str, Any]:
     chunk, out_dir = arguments
-    assert _WORKER is not None
+    if _WORKER is None:
+        raise RuntimeError(f"a generation worker could not start: {_WORKER_ERROR!r}") from _WORKER_ERROR
     return _WORKER.write_chunk(chunk, Path(out_dir), on_object=_PROGRESS.put)
+
+
+@contextlib.contextmanager
+def _without_blender_script_paths() -> Iterator[None]:
+    """Hide the folders that importing bpy adds to sys.path while processes are spawned.
+
+    Spawned children start with the parent's sys.path; with Blender's ``scripts/modules`` on it,
+    ``import bpy`` finds Blender's pure-Python ``bpy`` package before the bpy module itself.
+    """
+    saved = list(sys.path)
+    sys.path[:] = [entry for entry in saved if f"{os.sep}bpy{os.sep}" not in entry]
+    try:
+        yield
+    finally:
+        sys.path[:] = saved
 
 
 def generate(
@@ -427,7 +450,9 @@ def generate(
         threads = max(1, (os.cpu_count() or 1) // workers)
         context = multiprocessing.get_context("spawn")  # one fresh Blender per process
         events = context.Queue()
-        with context.Pool(workers, initializer=_init_worker, initargs=(config, threads, events)) as pool:
+        with _without_blender_script_paths():
+            pool = context.Pool(workers, initializer=_init_worker, initargs=(config, threads, events))
+        with pool:
             pending = pool.map_async(_run_chunk, [(chunk, str(out_dir)) for chunk in todo])
             while not pending.ready() or not events.empty():
                 try:

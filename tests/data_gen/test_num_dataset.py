@@ -1,0 +1,239 @@
+"""The NUM pipeline end to end with real bpy at tiny size: generate, verify, read back, resume, import."""
+
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import tarfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import webdataset as wds
+import yaml
+
+from data_gen import schema
+from data_gen.generate import config_from_dict, generate, plan_chunks
+from data_gen.import_num import import_num
+from data_gen.verify import VerificationError, verify
+
+pytestmark = pytest.mark.blender
+pytest.importorskip("bpy", reason="needs bpy: pip install -e '.[blender]' on Python 3.11")
+
+FIXTURE = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "num_official"
+TINY = {
+    "objects": {"categories": ["mug", "car", "table", "bottle"], "instances_per_category": 2},
+    "render": {"resolution_px": 24, "samples": 2},
+    "input_views": [0, 17],
+    "nsides": [1, 2],
+    "objects_per_shard": 1,
+}
+
+
+def _tiny(out_dir, **changes):
+    return config_from_dict({**TINY, **changes, "out_dir": str(out_dir)})
+
+
+def _write_config(path: Path, out_dir: Path) -> Path:
+    path.write_text(yaml.safe_dump({**TINY, "out_dir": str(out_dir)}))
+    return path
+
+
+def _all_samples(out_dir: Path) -> dict[str, dict[str, bytes]]:
+    samples = {}
+    for shard in sorted(out_dir.glob("*.tar")):
+        with tarfile.open(shard) as archive:
+            for member in archive:
+                base, _, key = member.name.partition(".")
+                samples.setdefault(base, {})[key] = archive.extractfile(member).read()
+    return samples
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out_dir = tmp_path_factory.mktemp("num") / "tiny"
+    manifest = generate(_tiny(out_dir), progress=False)
+    return out_dir, manifest
+
+
+def test_generate_verify_and_read_back(dataset):
+    out_dir, manifest = dataset
+    assert verify(out_dir).startswith("16 samples")
+    assert manifest["metrics"] == ["psnr", "ssim", "mse"] and "not zeroed" in manifest["lpips_unavailable_reason"]
+    assert manifest["num_anchors"] == {"1": 12, "2": 48} and manifest["frame"] == "z_up"
+    # Splits by object: car is held out; no object is in two splits; counts add up.
+    objects = {split: set(entry["objects"]) for split, entry in manifest["splits"].items()}
+    assert objects["heldout"] == {"car/proc-0000", "car/proc-0001"}
+    assert sum(len(names) for names in objects.values()) == len(set().union(*objects.values())) == 8
+    for split, entry in manifest["splits"].items():
+        assert all(name.startswith(f"{split}-") for name in entry["shards"])
+    # Read back with webdataset, the way the DataModule will.
+    urls = [str(out_dir / name) for name in manifest["splits"]["heldout"]["shards"]]
+    samples = list(wds.WebDataset(urls, shardshuffle=False).decode("rgb"))
+    assert len(samples) == 4
+    sample = samples[0]
+    assert sample[schema.IMAGE_KEY].shape == (24, 24, 3)
+    assert sample[schema.umap_key("psnr", 2)].shape == (48,) and sample[schema.umap_key("ssim", 1)].shape == (12,)
+    assert sample[schema.META_KEY]["category"] == "car" and sample[schema.META_KEY]["frame"] == "z_up"
+    np.testing.assert_allclose(np.linalg.norm(sample[schema.POSE_KEY][:3, 3]), 2.732)
+    psnr = np.stack([s[schema.umap_key("psnr", 2)] for s in samples])
+    # Anchor 0 (the input pose, an independent render) is the best-predicted view; the antipode (46) is not.
+    assert np.all(psnr[:, 0] > psnr[:, 1:].mean(axis=1) + 3)
+    assert np.all(psnr[:, 46] < psnr[:, 0])
+
+
+def test_synthesis_reproduces_the_input_render_at_anchor_0(tmp_path):
+    from data_gen.objects.sources import procedural_objects
+    from data_gen.render import BlenderRenderer, RenderSettings
+    from data_gen.synthesize import DepthSplatSynthesizer, InputView
+    from pun_lightning.geometry import canonical_anchors, look_at_directions, view_anchors
+
+    with BlenderRenderer(RenderSettings(resolution_px=64, samples=8)) as renderer:
+        for ref in procedural_objects(["chair", "mug", "lamp"], instances_per_category=1):
+            renderer.load(ref)
+            poses = look_at_directions(view_anchors(canonical_anchors(2)[9], 2))
+            batch = renderer.render(poses)
+            view = InputView(
+                batch.rgba[0, ..., :3], batch.rgba[0, ..., 3], batch.depth[0], batch.c2w[0], batch.intrinsics
+            )
+            synthesized = DepthSplatSynthesizer()(view, poses)
+            mse = ((synthesized - batch.rgb_white) ** 2).mean(axis=(1, 2, 3))
+            psnr = -10 * np.log10(np.maximum(mse, 1e-10))
+            assert psnr[0] >= 35.0, f"{ref.name}: anchor 0 at {psnr[0]:.1f} dB"
+            assert np.median(psnr[1:]) < 30.0  # other anchors show what the view does not see
+
+
+def test_kill_and_resume_gives_the_samples_of_an_uninterrupted_run(tmp_path, dataset):
+    reference_dir, _ = dataset
+    out_dir = tmp_path / "resumed"
+    config = _write_config(tmp_path / "tiny.yaml", out_dir)
+    command = [sys.executable, "-m", "data_gen", "generate", "--config", str(config), "--progress", "false"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not list(out_dir.glob("*.tar")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    done_before = {p.name for p in out_dir.glob("*.tar")}
+    assert done_before, "the first run never finished a shard"
+    assert not (out_dir / "manifest.json").exists()
+    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    assert not list(out_dir.glob("*.tmp")), "temporary files must be replaced"
+    verify(out_dir)
+    resumed, reference = _all_samples(out_dir), _all_samples(reference_dir)
+    assert sorted(resumed) == sorted(reference)  # same samples, no duplicates
+    for key, members in reference.items():
+        for member in (schema.IMAGE_KEY, schema.umap_key("psnr", 2), schema.umap_key("mse", 1)):
+            assert resumed[key][member] == members[member], f"{key} {member} differs after resuming"
+
+
+def test_parts_of_a_job_array_combine_into_one_dataset(tmp_path, dataset):
+    reference_dir, reference_manifest = dataset
+    out_dir = tmp_path / "parts"
+    config = _tiny(out_dir)
+    assert generate(config, shard_index=1, num_shards=2, progress=False) is None  # not complete yet
+    manifest = generate(config, workers=2, shard_index=0, num_shards=2, progress=False)
+    assert manifest is not None and manifest["splits"] == reference_manifest["splits"]
+    assert sorted(_all_samples(out_dir)) == sorted(_all_samples(reference_dir))
+    with pytest.raises(ValueError, match=r"different config \(keys \['render'\] differ\)"):
+        generate(_tiny(out_dir, render={"resolution_px": 32, "samples": 2}), progress=False)
+
+
+def test_chunk_plan_is_stable_and_respects_splits():
+    chunks = plan_chunks(_tiny("unused"))
+    assert chunks == plan_chunks(_tiny("unused"))
+    assert {chunk.split for chunk in chunks} <= set(schema.SPLITS)
+    assert sorted(ref.name for chunk in chunks for ref in chunk.refs) == sorted(
+        f"{c}/proc-000{i}" for c in ("bottle", "car", "mug", "table") for i in range(2)
+    )
+
+
+def _rewrite_member(shard: Path, member_key: str, transform) -> None:
+    """Rewrite one member of the first sample of a shard."""
+    buffer = io.BytesIO()
+    with tarfile.open(shard) as source, tarfile.open(fileobj=buffer, mode="w") as target:
+        first = None
+        for member in source:
+            data = source.extractfile(member).read()
+            base, _, key = member.name.partition(".")
+            first = first or base
+            if base == first and key == member_key:
+                data = transform(data)
+            member.size = len(data)
+            target.addfile(member, io.BytesIO(data))
+    shard.write_bytes(buffer.getvalue())
+
+
+def test_verify_catches_a_truncated_shard_and_a_nan_umap(tmp_path, dataset):
+    import hashlib
+    import shutil
+
+    source_dir, _ = dataset
+    broken = tmp_path / "broken"
+    shutil.copytree(source_dir, broken)
+    manifest_path = broken / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    shard_name = sorted(manifest["shards"])[0]
+    shard = broken / shard_name
+
+    def with_nan(data: bytes) -> bytes:
+        values = np.load(io.BytesIO(data))
+        values[3] = np.nan
+        out = io.BytesIO()
+        np.save(out, values)
+        return out.getvalue()
+
+    _rewrite_member(shard, schema.umap_key("psnr", 2), with_nan)
+    manifest["shards"][shard_name]["sha256"] = hashlib.sha256(shard.read_bytes()).hexdigest()
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(VerificationError, match=rf"{shard_name} sample .*: key 'umap.psnr.n2.npy' has 1 non-finite"):
+        verify(broken)
+
+    shard.write_bytes(shard.read_bytes()[:700])  # truncated mid-member
+    manifest["shards"][shard_name]["sha256"] = hashlib.sha256(shard.read_bytes()).hexdigest()
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(VerificationError, match=rf"{shard_name}"):
+        verify(broken)
+    result = subprocess.run([sys.executable, "-m", "data_gen", "verify", str(broken)], capture_output=True, text=True)
+    assert result.returncode == 1 and shard_name in result.stderr
+
+
+def test_cli_rejects_a_wrong_config_key(tmp_path):
+    config = tmp_path / "bad.yaml"
+    config.write_text(yaml.safe_dump({**TINY, "out_dir": str(tmp_path / "x"), "render": {"sample": 4}}))
+    result = subprocess.run([sys.executable, "-m", "data_gen", "generate", "--config", str(config)],
+                            capture_output=True, text=True)  # fmt: skip
+    assert result.returncode != 0 and "sample" in result.stderr
+    with pytest.raises(ValueError, match=r"input_views: indices \[48\] are outside 0..47"):
+        _tiny(tmp_path, input_views=[0, 48])
+
+
+@pytest.mark.skipif(not FIXTURE.is_dir(), reason="the official NUM fixture lives in the project's shared folder")
+def test_import_of_the_official_fixture(tmp_path):
+    manifest = import_num(FIXTURE, tmp_path / "official")
+    assert manifest["failures"] == [] and manifest["frame"] == "y_up"
+    assert sum(entry["samples"] for entry in manifest["splits"].values()) == 48
+    verify(tmp_path / "official")
+    instance = next(FIXTURE.glob("*/*"))
+    samples = {s["__key__"]: s for s in wds.WebDataset(sorted(str(p) for p in (tmp_path / "official").glob("*.tar")),
+                                                       shardshuffle=False).decode("rgb")}  # fmt: skip
+    for view in (0, 5, 47):
+        expected = json.loads((instance / "uncertainties" / f"viewpoint_{view}_offset_phi_0.json").read_text())
+        sample = samples[schema.sample_key("airplane", instance.name, view)]
+        for metric, official in (("psnr", "PSNR"), ("ssim", "SSIM"), ("mse", "MSE"), ("lpips", "LPIPS")):
+            np.testing.assert_allclose(sample[schema.umap_key(metric, 2)], expected[official], rtol=1e-6)
+        assert sample[schema.META_KEY]["frame"] == "y_up"
+    # A missing file is reported by path, and the rest is imported.
+    damaged = tmp_path / "damaged"
+    import shutil
+
+    shutil.copytree(FIXTURE, damaged)
+    (next(damaged.glob("*/*")) / "uncertainties" / "viewpoint_7_offset_phi_0.json").unlink()
+    manifest = import_num(damaged, tmp_path / "damaged_out")
+    assert (
+        len(manifest["failures"]) == 1 and "viewpoint_7_offset_phi_0.json: missing" in manifest["failures"][0]["reason"]
+    )
+    assert sum(entry["samples"] for entry in manifest["splits"].values()) == 47
