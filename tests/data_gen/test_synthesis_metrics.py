@@ -97,3 +97,15 @@ def test_lpips_from_a_local_weights_file(tmp_path):
     torch.save({"something": torch.zeros(1)}, tmp_path / "wrong.pth")
     with pytest.raises(ValueError, match="does not fit LPIPS-VGG"):
         ImageMetrics(lpips_weights=tmp_path / "wrong.pth")
+
+
+def test_umap_polar_figure(tmp_path):
+    from pun_lightning.geometry import canonical_anchors, view_anchors
+    from pun_lightning.plots import umap_comparison_figure
+
+    anchors = view_anchors(np.array([0.3, 0.2, 0.9]), 2)
+    target = np.linspace(15, 25, 48)
+    figure = umap_comparison_figure(anchors, target + 1.0, target, "psnr", "test")
+    figure.savefig(tmp_path / "umap.png")
+    assert (tmp_path / "umap.png").stat().st_size > 10_000
+    assert len(canonical_anchors(2)) == 48

@@ -1,0 +1,121 @@
+"""Documentation figures, rendered from the real pipeline.
+
+    python -m data_gen.figures gallery --out docs/images/procedural_gallery.png --resolution-px 96
+    python -m data_gen.figures umap --out docs/images/umap_example.png
+
+``gallery``: one row per procedural category, one column per instance, from one viewpoint.
+``umap``: for one object and input view, the input, three anchors' ground truth and synthesis, and
+the view's UMap drawn in polar coordinates (θ radial, φ angular).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from data_gen.objects.procedural import CATEGORIES
+from data_gen.objects.sources import procedural_objects
+from data_gen.render import BlenderRenderer, RenderSettings
+from pun_lightning.geometry import DEFAULT_RADIUS_M, look_at, look_at_directions, spherical_to_cartesian
+
+
+def render_gallery(
+    categories: list[str], instances: int, resolution_px: int, samples: int, theta_deg: float, phi_deg: float, seed: int
+) -> Image.Image:
+    """A (rows = categories) × (columns = instances) grid, with the category name on each row."""
+    pose = look_at(spherical_to_cartesian(np.radians(theta_deg), np.radians(phi_deg), DEFAULT_RADIUS_M))
+    label_px = 90
+    sheet = Image.new("RGB", (label_px + instances * resolution_px, len(categories) * resolution_px), "white")
+    draw = ImageDraw.Draw(sheet)
+    with BlenderRenderer(RenderSettings(resolution_px=resolution_px, samples=samples)) as renderer:
+        for row, category in enumerate(categories):
+            draw.text((6, row * resolution_px + resolution_px // 2 - 6), category, fill="black")
+            for ref in procedural_objects([category], instances_per_category=instances, seed=seed):
+                renderer.load(ref)
+                tile = renderer.render(pose).rgb_white[0]
+                image = Image.fromarray(np.round(tile * 255).astype(np.uint8))
+                sheet.paste(image, (label_px + ref.index * resolution_px, row * resolution_px))
+    return sheet
+
+
+def umap_figure(category: str, instance: int, view_index: int, metric: str, resolution_px: int, samples: int):
+    """The input view, anchors 0/23/46 (ground truth over synthesis), and the UMap of one object."""
+    import matplotlib.pyplot as plt
+    import torch
+
+    from data_gen.synthesize import DepthSplatSynthesizer, InputView
+    from pun_lightning.geometry import canonical_anchors, view_anchors
+    from pun_lightning.metrics import ImageMetrics
+    from pun_lightning.plots import plot_umap
+
+    direction = canonical_anchors(2)[view_index]
+    anchors = view_anchors(direction, 2)
+    poses = look_at_directions(anchors, DEFAULT_RADIUS_M)
+    with BlenderRenderer(RenderSettings(resolution_px=resolution_px, samples=samples)) as renderer:
+        renderer.load(procedural_objects([category], instances_per_category=instance + 1)[instance])
+        view_batch = renderer.render(poses[:1], seed=0)
+        truth = renderer.render(poses, seed=1).rgb_white
+    view = InputView(
+        view_batch.rgba[0, ..., :3], view_batch.rgba[0, ..., 3], view_batch.depth[0], poses[0], view_batch.intrinsics
+    )
+    synthesized = DepthSplatSynthesizer()(view, poses)
+    values = ImageMetrics()(torch.from_numpy(synthesized), torch.from_numpy(truth))[metric].numpy()
+
+    shown = (0, 23, 46)
+    figure = plt.figure(figsize=(10, 3.4))
+    grid = figure.add_gridspec(2, 5, width_ratios=[1, 1, 1, 1, 2.2])
+    axes = figure.add_subplot(grid[:, 0])
+    axes.imshow(view_batch.rgb_white[0])
+    axes.set_title(f"input: {category} view {view_index}", fontsize=9)
+    axes.axis("off")
+    for column, anchor in enumerate(shown, start=1):
+        for row, (image, label) in enumerate(((truth[anchor], "truth"), (synthesized[anchor], "synthesis"))):
+            axes = figure.add_subplot(grid[row, column])
+            axes.imshow(image)
+            axes.set_title(f"anchor {anchor} {label}" + (f"\n{metric} {values[anchor]:.1f}" if row else ""), fontsize=8)
+            axes.axis("off")
+    polar = figure.add_subplot(grid[:, 4], projection="polar")
+    scatter = plot_umap(polar, anchors, values, metric, f"UMap ({metric}, 48 anchors)")
+    figure.colorbar(scatter, ax=polar, shrink=0.8)
+    figure.tight_layout()
+    return figure
+
+
+def main(args: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="figure", required=True)
+    gallery = commands.add_parser("gallery", help="every procedural category, a few instances each")
+    gallery.add_argument("--out", type=Path, required=True, help="PNG to write")
+    gallery.add_argument("--categories", nargs="*", default=list(CATEGORIES), help="categories (default: all)")
+    gallery.add_argument("--instances", type=int, default=4, help="instances per category")
+    gallery.add_argument("--resolution-px", type=int, default=128)
+    gallery.add_argument("--samples", type=int, default=32)
+    gallery.add_argument("--theta-deg", type=float, default=60.0, help="camera polar angle from +Z")
+    gallery.add_argument("--phi-deg", type=float, default=300.0, help="camera azimuth")
+    gallery.add_argument("--seed", type=int, default=0)
+    umap = commands.add_parser("umap", help="one object's input, anchors and UMap")
+    umap.add_argument("--out", type=Path, required=True, help="PNG to write")
+    umap.add_argument("--category", default="chair")
+    umap.add_argument("--instance", type=int, default=0)
+    umap.add_argument("--view-index", type=int, default=9, help="input view (canonical nside-2 anchor)")
+    umap.add_argument("--metric", default="psnr", choices=["psnr", "ssim", "mse"])
+    umap.add_argument("--resolution-px", type=int, default=96)
+    umap.add_argument("--samples", type=int, default=16)
+    options = parser.parse_args(args)
+    options.out.parent.mkdir(parents=True, exist_ok=True)
+    if options.figure == "gallery":
+        sheet = render_gallery(options.categories, options.instances, options.resolution_px, options.samples,
+                               options.theta_deg, options.phi_deg, options.seed)  # fmt: skip
+        sheet.save(options.out)
+    else:
+        figure = umap_figure(options.category, options.instance, options.view_index, options.metric,
+                             options.resolution_px, options.samples)  # fmt: skip
+        figure.savefig(options.out, dpi=110)
+    print(f"wrote {options.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,54 @@
+"""Plots of uncertainty maps on the sphere (docs figures, the UMap callback).
+
+A UMap is drawn on polar axes in the world's spherical coordinates (PROTOCOL §1): the angle is the
+azimuth φ, the radius the polar angle θ from +Z (the north pole at the centre, the south pole on the
+rim). Each anchor is a dot coloured by its value.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; no display is ever needed
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from pun_lightning.geometry import cartesian_to_spherical
+from pun_lightning.metrics import HIGHER_IS_CERTAIN, UNITS
+
+
+def plot_umap(axes, directions: np.ndarray, values: np.ndarray, metric: str, title: str = "", vmin=None, vmax=None):
+    """Draw one UMap on polar ``axes``.
+
+    Args:
+        directions: (K, 3) anchor directions (world frame).
+        values: (K,) raw metric values.
+        metric: metric name (its direction picks the colour map: uncertain anchors are always dark).
+
+    Returns:
+        The scatter artist (for a colour bar).
+    """
+    _, theta, phi = cartesian_to_spherical(directions)
+    colormap = "viridis" if HIGHER_IS_CERTAIN[metric] else "viridis_r"
+    scatter = axes.scatter(phi, np.degrees(theta), c=values, cmap=colormap, s=60, vmin=vmin, vmax=vmax, edgecolors="k")
+    axes.set_ylim(0, 180)
+    axes.set_yticks([45, 90, 135])
+    axes.set_yticklabels(["45°", "θ 90°", "135°"], fontsize=7)
+    axes.tick_params(axis="x", labelsize=7)
+    axes.set_title(title or f"{metric} {UNITS[metric]}".strip(), fontsize=9)
+    return scatter
+
+
+def umap_comparison_figure(
+    directions: np.ndarray, predicted: np.ndarray, target: np.ndarray, metric: str, title: str = ""
+):
+    """A figure with the ground-truth and predicted UMap side by side on one colour scale."""
+    figure, axes = plt.subplots(1, 2, subplot_kw={"projection": "polar"}, figsize=(6.4, 3.2))
+    low, high = float(min(predicted.min(), target.min())), float(max(predicted.max(), target.max()))
+    plot_umap(axes[0], directions, target, metric, "ground truth", low, high)
+    scatter = plot_umap(axes[1], directions, predicted, metric, "predicted", low, high)
+    figure.colorbar(scatter, ax=axes, shrink=0.8, label=f"{metric} {UNITS[metric]}".strip())
+    if title:
+        figure.suptitle(title, fontsize=10)
+    return figure

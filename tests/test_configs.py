@@ -1,0 +1,41 @@
+"""Every shipped YAML parses: data configs into GenerateConfig (through the real CLI parser)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from data_gen.generate import config_from_dict, plan_chunks
+
+REPO = Path(__file__).resolve().parents[1]
+DATA_CONFIGS = sorted((REPO / "configs" / "data").glob("*.yaml"))
+
+
+def test_there_are_data_configs():
+    assert [p.name for p in DATA_CONFIGS] == ["quickstart.yaml"]
+
+
+@pytest.mark.parametrize("path", DATA_CONFIGS, ids=lambda p: p.name)
+def test_data_config_instantiates_and_plans(path):
+    config = config_from_dict(yaml.safe_load(path.read_text()))
+    chunks = plan_chunks(config)
+    assert chunks and {chunk.split for chunk in chunks} == {"train", "val", "test", "heldout"}
+    result = subprocess.run(
+        [sys.executable, "-m", "data_gen", "generate", "--config", str(path), "--print_config"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    printed = yaml.safe_load(result.stdout)
+    assert printed["render"]["resolution_px"] == config.render.resolution_px
+
+
+def test_quickstart_data_is_small_and_covers_every_category():
+    from data_gen.objects.procedural import CATEGORIES
+
+    config = config_from_dict(yaml.safe_load((REPO / "configs" / "data" / "quickstart.yaml").read_text()))
+    refs = config.objects.refs()
+    assert {ref.category for ref in refs} == set(CATEGORIES)
+    assert len(refs) * len(config.view_indices) >= 1000  # enough samples to train on
+    assert config.render.resolution_px == 64 and config.nsides == (2,)
