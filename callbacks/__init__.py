@@ -1,4 +1,9 @@
-"""Lightning callbacks of pun-lightning (UMap plots, active-view-selection rollouts).
+"""Lightning callbacks of pun-lightning.
 
-Installed as a top-level package so that ``class_path: callbacks.X`` works from any directory.
+Installed as a top-level package so that ``class_path: callbacks.UMapPlots`` works from any directory.
 """
+
+from callbacks.sample_log import SampleLog
+from callbacks.umap_plots import UMapPlots
+
+__all__ = ["SampleLog", "UMapPlots"]

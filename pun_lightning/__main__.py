@@ -3,4 +3,4 @@
 from pun_lightning.cli import main
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    main()

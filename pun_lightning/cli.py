@@ -1,51 +1,35 @@
 """Command line: ``python -m pun_lightning {fit,validate,test,predict} --config FILE ...``.
 
-These subcommands will be a ``LightningCLI`` over the UPNet module and the NUM data module once they
-land (issue "UPNet training"). Until then the command exists, checks its config files, and says
-plainly that training is not yet available, exiting with status 2: nothing is faked.
+A ``LightningCLI`` over ``UPNet`` and ``NUMDataModule``: every init argument is a config key
+(``--help`` lists them, ``--print_config`` prints the resolved config, several ``--config`` files
+layer left to right). ``model.backbone`` also picks the data transform (linked to
+``data.backbone``) and ``data.metric`` is passed to ``model.metric``.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Sequence
-from pathlib import Path
 
-import yaml
+from lightning.pytorch.cli import LightningCLI
 
-SUBCOMMANDS = ("fit", "validate", "test", "predict")
-NOT_YET_AVAILABLE = 2
-
-
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m pun_lightning", description=__doc__.splitlines()[0])
-    subcommands = parser.add_subparsers(dest="subcommand", required=True, metavar="{" + ",".join(SUBCOMMANDS) + "}")
-    for name in SUBCOMMANDS:
-        sub = subcommands.add_parser(name, help=f"{name} UPNet (not yet available)")
-        sub.add_argument("--config", action="append", default=[], type=Path, help="YAML config; repeat to layer files")
-    return parser
+from pun_lightning.datamodule import NUMDataModule
+from pun_lightning.upnet import UPNet
 
 
-def _check_config(path: Path) -> None:
-    if not path.is_file():
-        raise SystemExit(f"error: --config {path}: no such file")
-    try:
-        content = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise SystemExit(f"error: --config {path}: not valid YAML ({error})") from error
-    if content is not None and not isinstance(content, dict):
-        raise SystemExit(f"error: --config {path}: expected a mapping at the top level, got {type(content).__name__}")
+class PUNCLI(LightningCLI):
+    def add_arguments_to_parser(self, parser) -> None:
+        parser.link_arguments("model.backbone", "data.backbone")
+        parser.link_arguments("data.metric", "model.metric")
 
 
-def main(args: Sequence[str] | None = None) -> int:
-    """Entry point; returns the process exit status."""
-    namespace, _unparsed = _parser().parse_known_args(args)
-    for path in namespace.config:
-        _check_config(path)
-    print(
-        f"pun_lightning {namespace.subcommand}: not yet available. UPNet training (the data module, the "
-        "model and the LightningCLI) lands with the 'UPNet training' issue; the geometry core is ready.",
-        file=sys.stderr,
+def main(args: Sequence[str] | None = None, run: bool = True) -> PUNCLI:
+    """Run the CLI (``args`` as on the command line; None reads ``sys.argv``; ``run=False`` only
+    instantiates model, data and trainer, for tests)."""
+    return PUNCLI(
+        UPNet,
+        NUMDataModule,
+        seed_everything_default=0,
+        save_config_kwargs={"overwrite": True},
+        args=list(args) if args is not None else None,
+        run=run,
     )
-    return NOT_YET_AVAILABLE

@@ -1,0 +1,267 @@
+"""``NUMDataModule``: WebDataset shards of (image, UMap) pairs, streamed into UPNet.
+
+Shard lists come from the dataset's ``manifest.json`` (``data_gen``): ``train``, ``val``, ``test``
+and ``heldout`` (novel categories). One target: a metric (psnr, ssim, mse, lpips) at one anchor
+count (nside). Images go through the transform of the backbone's timm data config (for the paper's
+ViT-S/16: bicubic resize to 248, centre crop 224, mean = std = 0.5), or an explicit ``image_size``
+for small CPU models.
+
+Distributed: for training each rank reads a disjoint set of shards (``split_by_node``) and each
+loader worker a disjoint part of those (``split_by_worker``); the streams repeat with a seeded
+shard order and a shuffle buffer, and ``with_epoch`` fixes the number of batches per rank, so every
+rank runs the same number of steps even when shard sizes differ. Evaluation splits are read once, in
+order, in full by every rank (see ``_eval_loader``).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+import numpy as np
+import timm
+import torch
+import webdataset as wds
+from PIL import Image
+from timm.data import create_transform, resolve_data_config
+
+from data_gen.schema import IMAGE_KEY, META_KEY, POSE_KEY, umap_key  # the one home of shard keys
+from pun_lightning.geometry import num_anchors
+from pun_lightning.metrics import check_metric
+
+EVAL_SPLITS = ("val", "test", "heldout")
+
+
+class DatasetError(ValueError):
+    """The dataset cannot serve the requested configuration; the message says what to change."""
+
+
+def read_manifest(root: str | Path) -> dict[str, Any]:
+    """The dataset's manifest, or a ``DatasetError`` naming the missing file and how to make it."""
+    path = Path(root) / "manifest.json"
+    if not path.is_file():
+        raise DatasetError(
+            f"{path}: no manifest; generate the dataset (python -m data_gen generate --config ...) "
+            "or point data.root at a folder made by data_gen"
+        )
+    return json.loads(path.read_text())
+
+
+def _decode(sample: dict[str, bytes], target_key: str, transform) -> dict[str, Any]:
+    image = Image.open(io.BytesIO(sample[IMAGE_KEY])).convert("RGB")
+    target = np.load(io.BytesIO(sample[target_key]))
+    return {
+        "image": transform(image),
+        "target": torch.from_numpy(target.astype(np.float32)),
+        "pose": torch.from_numpy(np.load(io.BytesIO(sample[POSE_KEY]))),
+        "key": sample["__key__"],
+        "category": json.loads(sample[META_KEY])["category"],
+    }
+
+
+class _Decoder:
+    """Picklable decoding stage (loader workers are separate processes)."""
+
+    def __init__(self, target_key: str, transform):
+        self.target_key, self.transform = target_key, transform
+
+    def __call__(self, sample):
+        if self.target_key not in sample:
+            raise DatasetError(
+                f"sample {sample['__key__']} from {sample.get('__url__')}: key {self.target_key!r} missing"
+            )
+        return _decode(sample, self.target_key, self.transform)
+
+
+def _every_shard(urls):
+    """A node/worker splitter that keeps every shard (for reads every rank must do in full)."""
+    yield from urls
+
+
+class NUMDataModule(pl.LightningDataModule):
+    """NUM shards for UPNet.
+
+    Args:
+        root: the dataset folder (with ``manifest.json``).
+        metric: the target metric (``psnr``, ``ssim``, ``mse``, ``lpips``).
+        nside: the target anchor count (1 → 12, 2 → 48, 3 → 108).
+        backbone: timm model name whose data config gives the image transform.
+        image_size: override the transform's size (resize to this, no crop) for small CPU models.
+        mean, std: override the normalisation (per channel).
+        batch_size: per rank.
+        num_workers: loader processes per rank.
+        shuffle_buffer: samples in the training shuffle buffer.
+        seed: seeds shard order and shuffling (together with the epoch).
+        generate_config: a data_gen config that ``prepare_data`` runs when ``root`` has no manifest
+            (so the quickstart works from a fresh clone); None: never generate.
+        generate_workers: processes for that generation.
+    """
+
+    def __init__(
+        self,
+        root: str = "data/quickstart",
+        metric: str = "psnr",
+        nside: int = 2,
+        backbone: str = "vit_small_patch16_224",
+        image_size: int | None = None,
+        mean: tuple[float, float, float] | None = None,
+        std: tuple[float, float, float] | None = None,
+        batch_size: int = 32,
+        num_workers: int = 2,
+        shuffle_buffer: int = 1000,
+        seed: int = 0,
+        generate_config: str | None = None,
+        generate_workers: int = 2,
+    ):
+        super().__init__()
+        self.save_hyperparameters()
+        check_metric(metric)
+        self.num_anchors = num_anchors(nside)
+        self.root = Path(root)
+        self._manifest: dict[str, Any] | None = None
+
+    # -- data preparation ------------------------------------------------------------------------
+
+    def prepare_data(self) -> None:
+        if (self.root / "manifest.json").is_file() or self.hparams.generate_config is None:
+            return
+        import yaml
+
+        from data_gen.generate import config_from_dict, generate
+
+        path = Path(self.hparams.generate_config)
+        if not path.is_file():
+            raise DatasetError(f"data.generate_config: {path} does not exist")
+        config = config_from_dict({**yaml.safe_load(path.read_text()), "out_dir": str(self.root)})
+        print(f"{self.root}: no dataset yet; generating it from {path} (python -m data_gen generate)")
+        generate(config, workers=self.hparams.generate_workers)
+
+    @property
+    def manifest(self) -> dict[str, Any]:
+        if self._manifest is None:
+            self._manifest = read_manifest(self.root)
+            self._check(self._manifest)
+        return self._manifest
+
+    def _check(self, manifest: dict[str, Any]) -> None:
+        metric, nside = self.hparams.metric, self.hparams.nside
+        where = self.root / "manifest.json"
+        if metric not in manifest["metrics"]:
+            reason = (
+                f" ({manifest['lpips_unavailable_reason']})"
+                if metric == "lpips" and manifest.get("lpips_unavailable_reason")
+                else ""
+            )
+            raise DatasetError(
+                f"{where}: data.metric={metric!r} is not in this dataset (it has {manifest['metrics']}){reason}"
+            )
+        if nside not in manifest["nsides"]:
+            counts = [num_anchors(n) for n in manifest["nsides"]]
+            raise DatasetError(
+                f"{where}: data.nside={nside} ({self.num_anchors} anchors) is not in this dataset "
+                f"(it has nside {manifest['nsides']}, i.e. {counts} anchors)"
+            )
+        if manifest["splits"].get("train", {}).get("samples", 0) == 0:
+            raise DatasetError(f"{where}: the train split is empty")
+
+    def split_urls(self, split: str) -> list[str]:
+        """Shard paths of a split (empty for a split the dataset does not have)."""
+        shards = self.manifest["splits"].get(split, {}).get("shards", [])
+        return [str(self.root / shard) for shard in shards]
+
+    def split_size(self, split: str) -> int:
+        return self.manifest["splits"].get(split, {}).get("samples", 0)
+
+    # -- transforms ------------------------------------------------------------------------------
+
+    def transform(self, training: bool = False):
+        """The image transform (PIL → normalised tensor); deterministic, as in the paper."""
+        config = resolve_data_config({}, pretrained_cfg=timm.get_pretrained_cfg(self.hparams.backbone).to_dict())
+        if self.hparams.image_size is not None:
+            config.update(input_size=(3, self.hparams.image_size, self.hparams.image_size), crop_pct=1.0)
+        if self.hparams.mean is not None:
+            config["mean"] = tuple(self.hparams.mean)
+        if self.hparams.std is not None:
+            config["std"] = tuple(self.hparams.std)
+        return create_transform(**config, is_training=False)
+
+    # -- loaders ---------------------------------------------------------------------------------
+
+    def _world(self) -> int:
+        return self.trainer.world_size if self.trainer is not None else 1
+
+    def train_dataloader(self):
+        urls = self.split_urls("train")
+        batch_size, world = self.hparams.batch_size, self._world()
+        if len(urls) < world:
+            raise DatasetError(
+                f"{self.root}: {len(urls)} train shards for {world} ranks; regenerate with smaller objects_per_shard"
+            )
+        dataset = (
+            wds.WebDataset(
+                urls,
+                nodesplitter=wds.split_by_node,
+                workersplitter=wds.split_by_worker,
+                repeat=True,
+                shardshuffle=len(urls),
+                seed=self.hparams.seed,
+                empty_check=False,
+            )
+            .shuffle(self.hparams.shuffle_buffer, seed=self.hparams.seed)
+            .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform(training=True)))
+            .batched(batch_size, partial=False)
+        )
+        batches_per_rank = max(1, math.ceil(self.split_size("train") / (batch_size * world)))
+        return wds.WebLoader(dataset, batch_size=None, num_workers=self.hparams.num_workers).with_epoch(
+            batches_per_rank
+        )
+
+    def _eval_loader(self, split: str):
+        urls = self.split_urls(split)
+        if not urls:
+            raise DatasetError(f"{self.root}: the {split!r} split is empty")
+        # Every rank evaluates the whole split: webdataset cannot split shards into equal batch counts,
+        # and unequal counts deadlock the ranks' metric syncs. Duplicates leave means and correlations
+        # unchanged; only time is spent twice.
+        dataset = (
+            wds.WebDataset(
+                urls,
+                nodesplitter=_every_shard,
+                workersplitter=wds.split_by_worker,
+                shardshuffle=False,
+                empty_check=False,
+            )
+            .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform()))
+            .batched(self.hparams.batch_size, partial=True)
+        )
+        workers = min(self.hparams.num_workers, len(urls))
+        return wds.WebLoader(dataset, batch_size=None, num_workers=workers)
+
+    def val_dataloader(self):
+        return self._eval_loader("val")
+
+    def test_dataloader(self):
+        loaders = [self._eval_loader("test")]
+        if self.split_urls("heldout"):
+            loaders.append(self._eval_loader("heldout"))
+        return loaders
+
+    def predict_dataloader(self):
+        return self._eval_loader("test")
+
+    def target_statistics(self, max_samples: int = 20_000) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-anchor mean and std of the train targets (for standardisation), from at most ``max_samples``."""
+        key = umap_key(self.hparams.metric, self.hparams.nside)
+        values = []
+        # Every rank reads the same shards here, so that all ranks standardise alike.
+        for sample in wds.WebDataset(self.split_urls("train"), shardshuffle=False, nodesplitter=_every_shard,
+                                     workersplitter=_every_shard, empty_check=False):  # fmt: skip
+            values.append(np.load(io.BytesIO(sample[key])))
+            if len(values) >= max_samples:
+                break
+        stacked = torch.from_numpy(np.stack(values).astype(np.float32))
+        return stacked.mean(dim=0), stacked.std(dim=0).clamp_min(1e-6)

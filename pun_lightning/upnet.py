@@ -1,0 +1,200 @@
+"""UPNet: one image in, one uncertainty map (a value per anchor view) out (PROTOCOL §3).
+
+A timm backbone (the paper: ``vit_small_patch16_224``, ImageNet-pretrained) with a linear head on
+the class token (timm's ``num_classes``), trained with MSE on the raw metric vector. Optionally the
+targets are standardised per anchor with train-split statistics, which are stored in the
+checkpoint; predictions are always returned in raw metric units.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+import timm
+import torch
+from torch import nn
+from torchmetrics import MeanMetric, MeanSquaredError, MetricCollection, PearsonCorrCoef
+from torchmetrics.functional import pearson_corrcoef, spearman_corrcoef
+
+from pun_lightning.metrics import check_metric
+
+
+class PerMapCorrelation(MeanMetric):
+    """Mean over samples of the correlation between a predicted and a true map (Pearson or Spearman)."""
+
+    def __init__(self, kind: str = "pearson", **kwargs: Any):
+        super().__init__(**kwargs)
+        self.correlation = pearson_corrcoef if kind == "pearson" else spearman_corrcoef
+
+    def update(self, prediction: torch.Tensor, target: torch.Tensor) -> None:  # (B, K) each
+        values = self.correlation(prediction.T.float(), target.T.float())  # one value per map
+        super().update(values[torch.isfinite(values)])
+
+
+class PooledPearson(PearsonCorrCoef):
+    """Pearson correlation over all anchor values of all maps (the paper's 0.82)."""
+
+    def update(self, prediction: torch.Tensor, target: torch.Tensor) -> None:
+        super().update(prediction.reshape(-1).float(), target.reshape(-1).float())
+
+
+def _split_metrics() -> MetricCollection:
+    return MetricCollection(
+        {
+            "mse": MeanSquaredError(),
+            "rmse": MeanSquaredError(squared=False),
+            "pearson": PooledPearson(),
+            "pearson_per_map": PerMapCorrelation("pearson"),
+            "spearman_per_map": PerMapCorrelation("spearman"),
+        }
+    )
+
+
+class UPNet(pl.LightningModule):
+    """The uncertainty-prediction network.
+
+    Args:
+        backbone: a timm model name (default the paper's ``vit_small_patch16_224``).
+        num_anchors: UMap length (12, 48 or 108); checked against the data at fit time.
+        metric: the target metric (only for logs and direction; the loss is the same).
+        pretrained: load timm's pretrained weights (needs the network or a filled timm cache).
+        pretrained_path: a local weights file for the backbone (the offline way to pretrain); the head
+            is always new.
+        backbone_kwargs: extra ``timm.create_model`` arguments (e.g. ``img_size``, ``patch_size`` for
+            small CPU models).
+        lr, weight_decay: AdamW settings (paper: 1e-4 and 1e-4).
+        standardize_targets: train on per-anchor standardised targets (statistics from the train split).
+        warmup_epochs: linear warm-up epochs (0: none).
+        cosine: cosine decay to 0 over the run after warm-up (the paper uses no scheduler).
+    """
+
+    def __init__(
+        self,
+        backbone: str = "vit_small_patch16_224",
+        num_anchors: int = 48,
+        metric: str = "psnr",
+        pretrained: bool = False,
+        pretrained_path: str | None = None,
+        backbone_kwargs: dict[str, Any] | None = None,
+        lr: float = 1e-4,
+        weight_decay: float = 1e-4,
+        standardize_targets: bool = False,
+        warmup_epochs: int = 0,
+        cosine: bool = False,
+    ):
+        super().__init__()
+        self.save_hyperparameters()
+        check_metric(metric)
+        self.net = timm.create_model(
+            backbone, pretrained=pretrained, num_classes=num_anchors, **(backbone_kwargs or {})
+        )
+        if pretrained_path is not None:
+            self._load_backbone(Path(pretrained_path))
+        self.register_buffer("target_mean", torch.zeros(num_anchors))
+        self.register_buffer("target_std", torch.ones(num_anchors))
+        self.register_buffer("statistics_set", torch.tensor(False))
+        # ModuleDict keys must not shadow Module attributes ("train"), hence the prefix.
+        self.metrics = nn.ModuleDict(
+            {f"split_{stage}": _split_metrics() for stage in ("train", "val", "test", "heldout")}
+        )
+        self.loss = nn.MSELoss()
+
+    def _load_backbone(self, path: Path) -> None:
+        if not path.is_file():
+            raise FileNotFoundError(f"model.pretrained_path: {path} does not exist")
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = state.get("state_dict", state) if isinstance(state, dict) else state
+        head = self.net.get_classifier()
+        head_keys = {f"head.{name}" for name, _ in head.named_parameters()} | {
+            f"fc.{name}" for name, _ in head.named_parameters()
+        }
+        state = {key: value for key, value in state.items() if key not in head_keys}
+        missing, unexpected = self.net.load_state_dict(state, strict=False)
+        missing = [key for key in missing if key not in head_keys]
+        if missing or unexpected:
+            raise ValueError(
+                f"model.pretrained_path: {path} does not match backbone {self.hparams.backbone!r}: "
+                f"missing {missing[:3]}, unexpected {unexpected[:3]}"
+            )
+
+    # -- data checks and statistics --------------------------------------------------------------
+
+    def setup(self, stage: str) -> None:
+        datamodule = getattr(self.trainer, "datamodule", None) if self._trainer is not None else None
+        if datamodule is None:
+            return
+        if datamodule.num_anchors != self.hparams.num_anchors:
+            raise ValueError(
+                f"model.num_anchors={self.hparams.num_anchors} but data.nside={datamodule.hparams.nside} gives "
+                f"{datamodule.num_anchors} anchors; set model.num_anchors: {datamodule.num_anchors}"
+            )
+        if stage == "fit" and self.hparams.standardize_targets and not bool(self.statistics_set):
+            mean, std = datamodule.target_statistics()
+            self.target_mean.copy_(mean)
+            self.target_std.copy_(std)
+            self.statistics_set.fill_(True)
+
+    # -- forward and steps -----------------------------------------------------------------------
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) normalised images → (B, K) UMaps in raw metric units."""
+        return self.net(images) * self.target_std + self.target_mean
+
+    def _shared_step(self, batch: dict[str, Any], stage: str) -> torch.Tensor:
+        standardized = self.net(batch["image"])
+        target = batch["target"]
+        loss = self.loss(standardized, (target - self.target_mean) / self.target_std)
+        prediction = standardized.detach() * self.target_std + self.target_mean
+        batch_size = target.shape[0]
+        self.log(f"{stage}/loss", loss, batch_size=batch_size, prog_bar=stage != "test", sync_dist=stage != "train")
+        self.metrics[f"split_{stage}"].update(prediction, target)
+        return loss
+
+    def training_step(self, batch, batch_idx):
+        return self._shared_step(batch, "train")
+
+    def validation_step(self, batch, batch_idx):
+        self._shared_step(batch, "val")
+
+    def test_step(self, batch, batch_idx, dataloader_idx: int = 0):
+        self._shared_step(batch, "test" if dataloader_idx == 0 else "heldout")
+
+    def predict_step(self, batch, batch_idx, dataloader_idx: int = 0):
+        return {"key": batch["key"], "umap": self(batch["image"])}
+
+    def _log_epoch(self, stage: str) -> None:
+        values = self.metrics[f"split_{stage}"].compute()
+        self.log_dict({f"{stage}/{name}": value for name, value in values.items()}, sync_dist=True)
+        self.metrics[f"split_{stage}"].reset()
+
+    def on_train_epoch_end(self) -> None:
+        self._log_epoch("train")
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_epoch("val")
+
+    def on_test_epoch_end(self) -> None:
+        for stage in ("test", "heldout"):
+            if self.metrics[f"split_{stage}"].mse.total > 0:
+                self._log_epoch(stage)
+
+    def configure_optimizers(self):
+        optimizer = torch.optim.AdamW(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        if not self.hparams.warmup_epochs and not self.hparams.cosine:
+            return optimizer
+        total = max(1, int(self.trainer.estimated_stepping_batches))
+        steps_per_epoch = max(1, total // max(1, self.trainer.max_epochs or 1))
+        warmup = self.hparams.warmup_epochs * steps_per_epoch
+
+        def factor(step: int) -> float:
+            if step < warmup:
+                return (step + 1) / warmup
+            if not self.hparams.cosine:
+                return 1.0
+            progress = (step - warmup) / max(1, total - warmup)
+            return 0.5 * (1.0 + float(torch.cos(torch.tensor(progress * torch.pi))))
+
+        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

@@ -1,0 +1,99 @@
+"""Shared fixtures: a tiny NUM-format dataset written with numpy (no Blender), in the real shard format."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import webdataset as wds
+from PIL import Image
+
+from data_gen import schema
+from data_gen.generate import Chunk, finish_shard, write_manifest
+from pun_lightning.geometry import canonical_anchors, intrinsics, look_at_directions
+
+
+def _npy(array) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()
+
+
+def write_tiny_dataset(
+    root: Path, objects_per_split=None, views: int = 4, size: int = 32, nsides=(2,), seed: int = 0
+) -> Path:
+    """Shards whose UMaps are a learnable function of the image (a brightness pattern), per split.
+
+    Each object has a colour; each of its views shows a square whose position follows the view; the
+    PSNR map is 15 + 5·brightness + 2·cos(anchor angle) so a small network can fit it.
+    """
+    objects_per_split = objects_per_split or {"train": 6, "val": 2, "test": 2, "heldout": 2}
+    rng = np.random.default_rng(seed)
+    poses = look_at_directions(canonical_anchors(2))
+    sidecars = []
+    root.mkdir(parents=True, exist_ok=True)
+    for split, count in objects_per_split.items():
+        for chunk_index in range(count // 2):
+            chunk = Chunk(split, chunk_index, ())
+            temporary = root / (chunk.name + ".tmp")
+            objects, samples = [], 0
+            with wds.TarWriter(str(temporary)) as sink:
+                for local in range(2):
+                    name = f"{split}{chunk_index}{local}"
+                    category = "car" if split == "heldout" else "mug"
+                    colour = rng.uniform(0.2, 0.9, 3)
+                    for view in range(views):
+                        image = np.ones((size, size, 3))
+                        offset = 4 + 4 * view
+                        image[offset : offset + 10, 8:24] = colour
+                        brightness = float(colour.mean())
+                        sample = {
+                            "__key__": schema.sample_key(category, name, view),
+                            schema.IMAGE_KEY: _png(image),
+                            schema.POSE_KEY: _npy(poses[view]),
+                            schema.INTRINSICS_KEY: _npy(intrinsics(30.0, size)),
+                            schema.META_KEY: json.dumps(
+                                {
+                                    "view_index": view,
+                                    "category": category,
+                                    "instance_id": name,
+                                    "source": "test",
+                                    "frame": "z_up",
+                                    "radius_m": 2.732,
+                                }
+                            ).encode(),
+                        }
+                        for nside in nsides:
+                            k = 12 * nside * nside
+                            pattern = np.cos(np.linspace(0, np.pi, k) + view)
+                            psnr = (15 + 5 * brightness + 2 * pattern).astype(np.float32)
+                            sample[schema.umap_key("psnr", nside)] = _npy(psnr)
+                            sample[schema.umap_key("mse", nside)] = _npy((10 ** (-psnr / 10)).astype(np.float32))
+                        sink.write(sample)
+                        samples += 1
+                    objects.append(f"{category}/{name}")
+            sidecars.append(finish_shard(temporary, root, chunk, objects=objects, samples=samples, failures=[],
+                                         metrics=["psnr", "mse"], lpips_unavailable_reason="test data"))  # fmt: skip
+    header = {
+        "config": {"test": True},
+        "frame": "z_up",
+        "image_size_px": size,
+        "nsides": list(nsides),
+        "views_per_object": views,
+    }
+    write_manifest(root, header, sidecars)
+    return root
+
+
+def _png(image: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    Image.fromarray(np.round(image * 255).astype(np.uint8)).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory) -> Path:
+    return write_tiny_dataset(tmp_path_factory.mktemp("tiny_num") / "data")

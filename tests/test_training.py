@@ -1,0 +1,169 @@
+"""UPNet training through the real LightningCLI on tiny shards written by the tests (no Blender)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import lightning.pytorch as pl
+import pytest
+import timm
+import torch
+
+from pun_lightning.cli import main
+from pun_lightning.datamodule import DatasetError, NUMDataModule
+from pun_lightning.upnet import UPNet
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = str(REPO / "tests" / "conf" / "tiny_upnet.yaml")
+QUIET = ["--trainer.enable_progress_bar=false"]
+
+
+def test_fit_fast_dev_run(tiny_dataset, tmp_path):
+    cli = main(["fit", "--config", TINY, "--data.root", str(tiny_dataset), "--trainer.fast_dev_run=true",
+                "--trainer.default_root_dir", str(tmp_path)])  # fmt: skip
+    assert cli.trainer.state.finished
+    assert torch.isfinite(cli.trainer.callback_metrics["train/loss"])
+
+
+@pytest.mark.parametrize(
+    "configs",
+    [["configs/quickstart.yaml"], ["configs/quickstart.yaml", "configs/debug/fast_dev_run.yaml"],
+     ["configs/quickstart.yaml", "configs/debug/overfit.yaml"], ["configs/quickstart.yaml", "configs/debug/cpu.yaml"],
+     ["configs/upnet_paper.yaml"]],
+    ids=lambda c: "+".join(Path(p).stem for p in c),
+)  # fmt: skip
+def test_every_shipped_training_config_instantiates(configs, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # whatever it would write stays here
+    args = [item for path in configs for item in ("--config", str(REPO / path))]  # run=False: no subcommand
+    cli = main([*args, "--model.pretrained=false"], run=False)  # timm's weights cannot be downloaded here
+    assert isinstance(cli.model, UPNet) and isinstance(cli.datamodule, NUMDataModule)
+    assert cli.model.hparams.metric == cli.datamodule.hparams.metric
+    assert cli.datamodule.hparams.backbone == cli.model.hparams.backbone
+
+
+def test_training_configs_are_all_covered():
+    shipped = sorted(str(p.relative_to(REPO)) for p in (REPO / "configs").rglob("*.yaml") if "data" not in p.parts)
+    assert shipped == ["configs/debug/cpu.yaml", "configs/debug/fast_dev_run.yaml", "configs/debug/overfit.yaml",
+                       "configs/quickstart.yaml", "configs/upnet_paper.yaml"]  # fmt: skip
+
+
+class _Losses(pl.Callback):
+    def __init__(self):
+        self.values = []
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx):
+        self.values.append(float(outputs["loss"]))
+
+
+def test_tiny_model_overfits_a_few_batches(tiny_dataset):
+    torch.manual_seed(0)
+    data = NUMDataModule(root=str(tiny_dataset), image_size=32, batch_size=8, num_workers=0, shuffle_buffer=1,
+                         backbone="vit_tiny_patch16_224")  # fmt: skip
+    model = UPNet(backbone="vit_tiny_patch16_224", backbone_kwargs={"img_size": 32, "patch_size": 8, "depth": 2,
+                  "embed_dim": 32, "num_heads": 2}, lr=3e-3, standardize_targets=False)  # fmt: skip
+    losses = _Losses()
+    trainer = pl.Trainer(accelerator="cpu", max_epochs=150, overfit_batches=2, logger=False, enable_checkpointing=False,
+                         enable_progress_bar=False, enable_model_summary=False, callbacks=[losses],
+                         limit_val_batches=0)  # fmt: skip
+    trainer.fit(model, data)
+    first, last = sum(losses.values[:2]) / 2, sum(losses.values[-2:]) / 2
+    assert last < first / 10, f"loss only went from {first:.3f} to {last:.3f}"
+
+
+def test_resume_from_last_checkpoint_continues_the_epoch_count(tiny_dataset, tmp_path):
+    checkpoints = tmp_path / "checkpoints"
+    common = ["--config", TINY, "--data.root", str(tiny_dataset), "--trainer.default_root_dir", str(tmp_path),
+              "--trainer.callbacks+=lightning.pytorch.callbacks.ModelCheckpoint",
+              f"--trainer.callbacks.dirpath={checkpoints}", "--trainer.callbacks.save_last=true"]  # fmt: skip
+    first = main(["fit", *common, "--trainer.max_epochs=1"])
+    steps = first.trainer.global_step
+    assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
+    second = main(
+        ["fit", *common, "--trainer.max_epochs=2", "--ckpt_path", str(tmp_path / "checkpoints" / "last.ckpt")]
+    )
+    assert second.trainer.current_epoch == 2 and second.trainer.global_step == 2 * steps
+    checkpoint = torch.load(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    assert bool(checkpoint["state_dict"]["statistics_set"]) and checkpoint["state_dict"]["target_std"].min() > 0
+
+
+def test_anchor_count_mismatch_and_missing_metric_are_clear_errors(tiny_dataset, tmp_path):
+    with pytest.raises(ValueError, match=r"model.num_anchors=12 but data.nside=2 gives 48 anchors"):
+        main(["fit", "--config", TINY, "--data.root", str(tiny_dataset), "--model.num_anchors=12",
+              "--trainer.fast_dev_run=true"])  # fmt: skip
+    with pytest.raises(DatasetError, match=r"data.metric='ssim' is not in this dataset \(it has \['psnr', 'mse'\]\)"):
+        main(
+            [
+                "fit",
+                "--config",
+                TINY,
+                "--data.root",
+                str(tiny_dataset),
+                "--data.metric=ssim",
+                "--trainer.fast_dev_run=true",
+            ]
+        )
+    with pytest.raises(DatasetError, match=r"data.nside=3 \(108 anchors\) is not in this dataset"):
+        _ = NUMDataModule(root=str(tiny_dataset), nside=3).manifest
+    with pytest.raises(DatasetError, match="no manifest"):
+        _ = NUMDataModule(root=str(tmp_path / "nothing")).manifest
+    with pytest.raises(SystemExit):  # a wrong config key is rejected by the parser, which names it
+        main(["fit", "--config", TINY, "--data.roots", str(tiny_dataset)])
+
+
+def test_wandb_offline_run_directory_without_network(tiny_dataset, tmp_path):
+    env = {
+        **os.environ,
+        "WANDB_SILENT": "true",
+        "HTTPS_PROXY": "http://127.0.0.1:9",
+        "HTTP_PROXY": "http://127.0.0.1:9",
+    }
+    result = subprocess.run(
+        [sys.executable, "-m", "pun_lightning", "fit", "--config", TINY, "--data.root", str(tiny_dataset),
+         "--trainer.logger=lightning.pytorch.loggers.WandbLogger", "--trainer.logger.offline=true",
+         f"--trainer.logger.save_dir={tmp_path}", "--trainer.logger.project=pun-test", "--trainer.max_steps=2",
+         "--trainer.limit_val_batches=1", f"--trainer.default_root_dir={tmp_path}"],
+        capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    runs = list((tmp_path / "wandb").glob("offline-run-*"))
+    assert len(runs) == 1 and any(runs[0].glob("*.wandb"))
+
+
+def test_ddp_ranks_see_distinct_samples_and_equal_batch_counts(tiny_dataset, tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "pun_lightning", "fit", "--config", TINY, "--data.root", str(tiny_dataset),
+         "--trainer.accelerator=cpu", "--trainer.devices=2", "--trainer.strategy=ddp", "--trainer.max_epochs=2",
+         "--trainer.limit_val_batches=1", "--data.batch_size=4",
+         "--trainer.callbacks+=callbacks.SampleLog", f"--trainer.callbacks.dirpath={tmp_path / 'log'}",
+         f"--trainer.default_root_dir={tmp_path}"],
+        capture_output=True, text=True, timeout=600, cwd=tmp_path,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    for epoch in (0, 1):
+        ranks = [json.loads((tmp_path / "log" / f"rank{r}-epoch{epoch}.json").read_text()) for r in (0, 1)]
+        assert ranks[0]["batches"] == ranks[1]["batches"] > 0
+        assert not set(ranks[0]["keys"]) & set(ranks[1]["keys"]), "ranks must read disjoint shards"
+
+
+def test_pretrained_path_loads_a_local_backbone_file(tmp_path):
+    kwargs = {"img_size": 32, "patch_size": 8, "depth": 2, "embed_dim": 32, "num_heads": 2}
+    source = timm.create_model("vit_tiny_patch16_224", num_classes=1000, **kwargs)
+    path = tmp_path / "backbone.pth"
+    torch.save(source.state_dict(), path)
+    model = UPNet(backbone="vit_tiny_patch16_224", backbone_kwargs=kwargs, pretrained_path=str(path))
+    torch.testing.assert_close(model.net.patch_embed.proj.weight, source.patch_embed.proj.weight)
+    assert model.net.head.out_features == 48
+    with pytest.raises(FileNotFoundError, match=r"model\.pretrained_path"):
+        UPNet(backbone="vit_tiny_patch16_224", backbone_kwargs=kwargs, pretrained_path=str(tmp_path / "none.pth"))
+
+
+def test_forward_is_finite_and_every_parameter_gets_a_gradient():
+    model = UPNet(backbone="vit_tiny_patch16_224", backbone_kwargs={"img_size": 32, "patch_size": 8, "depth": 2,
+                  "embed_dim": 32, "num_heads": 2})  # fmt: skip
+    images = torch.randn(3, 3, 32, 32)
+    output = model(images)
+    assert output.shape == (3, 48) and torch.isfinite(output).all()
+    output.square().mean().backward()
+    assert all(p.grad is not None for p in model.parameters() if p.requires_grad)
