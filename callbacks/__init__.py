@@ -5,5 +5,6 @@ Installed as a top-level package so that ``class_path: callbacks.UMapPlots`` wor
 
 from callbacks.sample_log import SampleLog
 from callbacks.umap_plots import UMapPlots
+from callbacks.umap_writer import UMapWriter
 
-__all__ = ["SampleLog", "UMapPlots"]
+__all__ = ["SampleLog", "UMapPlots", "UMapWriter"]

@@ -7,7 +7,7 @@ seed_everything: 0
 trainer:
   accelerator: cpu
   devices: 1
-  max_epochs: 25
+  max_epochs: 15
   log_every_n_steps: 10
   default_root_dir: runs/quickstart
   logger:

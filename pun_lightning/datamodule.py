@@ -77,6 +77,24 @@ class _Decoder:
         return _decode(sample, self.target_key, self.transform)
 
 
+class _ImageFolder(torch.utils.data.Dataset):
+    """Images for prediction; transparent pixels are composited on white (as in the training data)."""
+
+    def __init__(self, paths: list[Path], transform):
+        self.paths, self.transform = paths, transform
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        image = Image.open(self.paths[index])
+        if image.mode in ("RGBA", "LA", "P"):
+            image = image.convert("RGBA")
+            white = Image.new("RGBA", image.size, (255, 255, 255, 255))
+            image = Image.alpha_composite(white, image)
+        return {"image": self.transform(image.convert("RGB")), "key": self.paths[index].stem}
+
+
 def _every_shard(urls):
     """A node/worker splitter that keeps every shard (for reads every rank must do in full)."""
     yield from urls
@@ -99,6 +117,8 @@ class NUMDataModule(pl.LightningDataModule):
         generate_config: a data_gen config that ``prepare_data`` runs when ``root`` has no manifest
             (so the quickstart works from a fresh clone); None: never generate.
         generate_workers: processes for that generation.
+        predict_source: what ``predict`` reads: a split name (``test``, ``heldout``, ...) or a folder of
+            images (PNG/JPEG; any size, RGB composited on white).
     """
 
     def __init__(
@@ -116,6 +136,7 @@ class NUMDataModule(pl.LightningDataModule):
         seed: int = 0,
         generate_config: str | None = None,
         generate_workers: int = 2,
+        predict_source: str = "test",
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -251,7 +272,20 @@ class NUMDataModule(pl.LightningDataModule):
         return loaders
 
     def predict_dataloader(self):
-        return self._eval_loader("test")
+        source = self.hparams.predict_source
+        if source in ("train", *EVAL_SPLITS):
+            return self._eval_loader(source)
+        folder = Path(source)
+        if not folder.is_dir():
+            raise DatasetError(f"data.predict_source: {source!r} is neither a split name nor a folder of images")
+        paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
+        if not paths:
+            raise DatasetError(f"data.predict_source: {folder} has no .png/.jpg images")
+        return torch.utils.data.DataLoader(
+            _ImageFolder(paths, self.transform()),
+            batch_size=self.hparams.batch_size,
+            num_workers=self.hparams.num_workers,
+        )
 
     def target_statistics(self, max_samples: int = 20_000) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-anchor mean and std of the train targets (for standardisation), from at most ``max_samples``."""

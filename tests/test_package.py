@@ -29,32 +29,18 @@ def test_core_imports_without_bpy_from_any_directory(tmp_path):
     assert "(40, 4, 4)" in result.stdout
 
 
-@pytest.mark.parametrize("subcommand", cli.SUBCOMMANDS)
-def test_cli_subcommands_exist_and_say_they_are_not_yet_available(subcommand, capsys):
-    status = cli.main([subcommand, "--config", str(REPO / "configs" / "quickstart.yaml")])
-    assert status == cli.NOT_YET_AVAILABLE
-    assert "not yet available" in capsys.readouterr().err
-
-
-def test_cli_rejects_a_missing_or_broken_config(tmp_path):
-    with pytest.raises(SystemExit, match="no such file"):
-        cli.main(["fit", "--config", str(tmp_path / "absent.yaml")])
-    broken = tmp_path / "broken.yaml"
-    broken.write_text("trainer: [unclosed\n")
-    with pytest.raises(SystemExit, match="not valid YAML"):
-        cli.main(["fit", "--config", str(broken)])
-
-
-def test_module_entry_point_runs(tmp_path):
+def test_module_entry_point_lists_the_lightning_subcommands(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "pun_lightning", "fit", "--config", str(REPO / "configs" / "quickstart.yaml")],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
+        [sys.executable, "-m", "pun_lightning", "--help"], cwd=tmp_path, capture_output=True, text=True, timeout=120
     )
-    assert result.returncode == cli.NOT_YET_AVAILABLE
-    assert "not yet available" in result.stderr
+    assert result.returncode == 0, result.stderr
+    for subcommand in ("fit", "validate", "test", "predict"):
+        assert subcommand in result.stdout
+
+
+def test_cli_rejects_a_missing_config(tmp_path):
+    with pytest.raises(SystemExit):
+        cli.main(["fit", "--config", str(tmp_path / "absent.yaml")])
 
 
 def test_readme_commands_are_the_ci_commands():

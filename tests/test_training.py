@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import lightning.pytorch as pl
+import numpy as np
 import pytest
 import timm
 import torch
@@ -167,3 +168,21 @@ def test_forward_is_finite_and_every_parameter_gets_a_gradient():
     assert output.shape == (3, 48) and torch.isfinite(output).all()
     output.square().mean().backward()
     assert all(p.grad is not None for p in model.parameters() if p.requires_grad)
+
+
+def test_predict_writes_umaps_for_a_shard_split_and_an_image_folder(tiny_dataset, tmp_path):
+    from PIL import Image
+
+    base = ["predict", "--config", TINY, "--data.root", str(tiny_dataset),
+            "--trainer.callbacks+=callbacks.UMapWriter"]  # fmt: skip
+    main([*base, f"--trainer.callbacks.output_dir={tmp_path / 'split'}", "--data.predict_source=heldout"])
+    written = np.load(tmp_path / "split" / "umaps.npz")
+    assert written["umaps"].shape == (8, 48) and str(written["metric"]) == "psnr"
+    assert all(key.startswith("car__") for key in written["keys"])
+    images = tmp_path / "images"
+    images.mkdir()
+    for index in range(3):
+        Image.fromarray(np.full((40, 50, 4), 100 + index, np.uint8)).save(images / f"photo{index}.png")
+    main([*base, f"--trainer.callbacks.output_dir={tmp_path / 'folder'}", f"--data.predict_source={images}"])
+    written = np.load(tmp_path / "folder" / "umaps.npz")
+    assert list(written["keys"]) == ["photo0", "photo1", "photo2"] and np.isfinite(written["umaps"]).all()

@@ -1,0 +1,82 @@
+# lightning.pytorch==2.6.6
+seed_everything: 0
+trainer:
+  accelerator: cpu
+  strategy: auto
+  devices: 1
+  num_nodes: 1
+  precision: null
+  logger: false
+  callbacks:
+  - class_path: callbacks.UMapWriter
+    init_args:
+      output_dir: /tmp/pytest-of-root/pytest-29/test_predict_writes_umaps_for_0/folder
+  fast_dev_run: false
+  max_epochs: 1
+  min_epochs: null
+  max_steps: -1
+  min_steps: null
+  max_time: null
+  limit_train_batches: null
+  limit_val_batches: null
+  limit_test_batches: null
+  limit_predict_batches: null
+  overfit_batches: 0.0
+  val_check_interval: null
+  check_val_every_n_epoch: 1
+  num_sanity_val_steps: null
+  log_every_n_steps: null
+  enable_checkpointing: null
+  enable_progress_bar: false
+  enable_model_summary: false
+  accumulate_grad_batches: 1
+  gradient_clip_val: null
+  gradient_clip_algorithm: null
+  deterministic: null
+  benchmark: null
+  inference_mode: true
+  use_distributed_sampler: true
+  profiler: null
+  detect_anomaly: false
+  barebones: false
+  plugins: null
+  sync_batchnorm: false
+  reload_dataloaders_every_n_epochs: 0
+  default_root_dir: null
+  enable_autolog_hparams: true
+  model_registry: null
+model:
+  backbone: vit_tiny_patch16_224
+  num_anchors: 48
+  pretrained: false
+  pretrained_path: null
+  backbone_kwargs:
+    img_size: 32
+    patch_size: 8
+    depth: 2
+    embed_dim: 32
+    num_heads: 2
+  lr: 0.001
+  weight_decay: 0.0001
+  standardize_targets: true
+  warmup_epochs: 0
+  cosine: false
+data:
+  root: /tmp/pytest-of-root/pytest-29/tiny_num0/data
+  metric: psnr
+  nside: 2
+  image_size: 32
+  mean: null
+  std: null
+  batch_size: 8
+  num_workers: 0
+  shuffle_buffer: 16
+  seed: 0
+  generate_config: null
+  generate_workers: 2
+  predict_source: /tmp/pytest-of-root/pytest-29/test_predict_writes_umaps_for_0/images
+optimizer: null
+lr_scheduler: null
+return_predictions: null
+ckpt_path: null
+weights_only: null
