@@ -1,6 +1,9 @@
 """NUM generation cost per object, split into render / synthesis / metrics / writing.
 
-    python benchmarks/data_gen.py [--objects 3]
+    python benchmarks/num_dataset.py [--objects 3]
+
+(Not ``benchmarks/data_gen.py``: a script of that name would shadow the data_gen package for every
+script in this folder.)
 
 Two settings: the quickstart config (configs/data/quickstart.yaml) and the full protocol (48 input
 views × 48 anchors at 128 px). For each it prints seconds per object per stage, the total, and the
@@ -10,16 +13,11 @@ input view at 128 px alone (target: ≤ 50 ms on the CPU). One process, this mac
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-# This script shares its name with the data_gen package: keep its own folder off the import path.
-sys.path[:] = [entry for entry in sys.path if Path(entry or ".").resolve() != Path(__file__).resolve().parent]
-
 import argparse
 import dataclasses
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
