@@ -199,7 +199,7 @@ class NUMDataModule(pl.LightningDataModule):
 
     # -- transforms ------------------------------------------------------------------------------
 
-    def transform(self, training: bool = False):
+    def transform(self):
         """The image transform (PIL → normalised tensor); deterministic, as in the paper."""
         config = resolve_data_config({}, pretrained_cfg=timm.get_pretrained_cfg(self.hparams.backbone).to_dict())
         if self.hparams.image_size is not None:
@@ -233,7 +233,7 @@ class NUMDataModule(pl.LightningDataModule):
                 empty_check=False,
             )
             .shuffle(self.hparams.shuffle_buffer, seed=self.hparams.seed)
-            .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform(training=True)))
+            .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform()))
             .batched(batch_size, partial=False)
         )
         batches_per_rank = max(1, math.ceil(self.split_size("train") / (batch_size * world)))

@@ -23,7 +23,7 @@ from data_gen.verify import VerificationError, verify
 pytestmark = pytest.mark.blender
 pytest.importorskip("bpy", reason="needs bpy: pip install -e '.[blender]' on Python 3.11")
 
-FIXTURE = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "num_official"
+FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "num_official"
 TINY = {
     "objects": {"categories": ["mug", "car", "table", "bottle"], "instances_per_category": 2},
     "render": {"resolution_px": 24, "samples": 2},
@@ -211,7 +211,6 @@ def test_cli_rejects_a_wrong_config_key(tmp_path):
         _tiny(tmp_path, input_views=[0, 48])
 
 
-@pytest.mark.skipif(not FIXTURE.is_dir(), reason="the official NUM fixture lives in the project's shared folder")
 def test_import_of_the_official_fixture(tmp_path):
     manifest = import_num(FIXTURE, tmp_path / "official")
     assert manifest["failures"] == [] and manifest["frame"] == "y_up"
