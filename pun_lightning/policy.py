@@ -1,0 +1,180 @@
+"""The PUN next-best-view policy (PROTOCOL §4), vectorised in torch over past views, candidates, anchors.
+
+At each step, with past views v_1..v_T and their UMaps U_1..U_T (one value per anchor of each view):
+
+1. interpolate every U_t at every candidate: the anchors of v_t within ``radius_deg`` (30°) of the
+   candidate, weighted by softmax(−angle in radians); a candidate with no anchor that close takes its
+   nearest anchor's value (possible with nside 1 only);
+2. filter redundant candidates (``filter``): ``small`` drops a candidate whose per-map min-max
+   normalised *uncertainty* is ≤ τ in any past map (for PSNR/SSIM: normalised value ≥ 1 − τ; for
+   MSE/LPIPS: ≤ τ); ``disable`` keeps all; ``top-k`` drops, per past map, the k least uncertain;
+   ``single`` drops candidates within ``single_deg`` of a past view;
+3. aggregate (``aggregation``) and pick the most uncertain: ``all`` is the product of the raw
+   interpolated values over past maps, ``add`` their sum, ``last`` only U_T (argmin for PSNR/SSIM,
+   argmax for MSE/LPIPS, from ``pun_lightning.metrics``); ``diff`` picks the largest |ΔU_T| / angle to
+   another candidate within ``diff_deg``.
+
+When a filter removes every candidate, the step falls back to the unfiltered candidates; the
+returned ``StepInfo.fallback`` says so (and selection logs count it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal
+
+import numpy as np
+import torch
+
+from pun_lightning.geometry import nside_for_num_anchors, view_anchors
+from pun_lightning.metrics import check_metric, uncertainty_sign
+
+FILTERS = ("small", "disable", "top-k", "single")
+AGGREGATIONS = ("all", "last", "diff", "add")
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyConfig:
+    """The policy's settings (the ablation axes of the paper).
+
+    Attributes:
+        metric: the UMap metric (its direction decides which values are uncertain).
+        filter: ``small``, ``disable``, ``top-k`` or ``single``.
+        aggregation: ``all``, ``last``, ``diff`` or ``add``.
+        threshold: τ of the ``small`` filter.
+        top_k: k of the ``top-k`` filter.
+        single_deg: radius of the ``single`` filter.
+        radius_deg: interpolation neighbourhood.
+        diff_deg: neighbourhood of the ``diff`` aggregation.
+    """
+
+    metric: str = "psnr"
+    filter: Literal["small", "disable", "top-k", "single"] = "small"
+    aggregation: Literal["all", "last", "diff", "add"] = "all"
+    threshold: float = 0.1
+    top_k: int = 32
+    single_deg: float = 5.0
+    radius_deg: float = 30.0
+    diff_deg: float = 5.0
+
+    def __post_init__(self) -> None:
+        check_metric(self.metric)
+        if self.filter not in FILTERS:
+            raise ValueError(f"policy.filter: unknown filter {self.filter!r}; expected one of {FILTERS}")
+        if self.aggregation not in AGGREGATIONS:
+            raise ValueError(
+                f"policy.aggregation: unknown aggregation {self.aggregation!r}; expected one of {AGGREGATIONS}"
+            )
+        if not 0.0 <= self.threshold < 1.0:
+            raise ValueError(f"policy.threshold must be in [0, 1), got {self.threshold}")
+
+
+@dataclasses.dataclass(frozen=True)
+class StepInfo:
+    """What one selection step saw: kept candidates, whether the filter fell back, the chosen score."""
+
+    index: int
+    kept: int
+    fallback: bool
+    score: float
+
+
+def unit(directions: torch.Tensor) -> torch.Tensor:
+    """(..., 3) → unit vectors."""
+    return directions / directions.norm(dim=-1, keepdim=True)
+
+
+def angles_rad(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(..., N, 3) and (..., M, 3) directions → (..., N, M) angles in radians."""
+    return torch.arccos((unit(a) @ unit(b).transpose(-1, -2)).clamp(-1.0, 1.0))
+
+
+def interpolate(
+    anchors: torch.Tensor, umaps: torch.Tensor, candidates: torch.Tensor, radius_deg: float = 30.0
+) -> torch.Tensor:
+    """UMaps at candidate directions.
+
+    Args:
+        anchors: (T, K, 3) anchor directions of each past view.
+        umaps: (T, K) values.
+        candidates: (C, 3) directions.
+
+    Returns:
+        (T, C) interpolated values.
+    """
+    angle = angles_rad(candidates.expand(anchors.shape[0], -1, -1), anchors)  # (T, C, K)
+    near = angle <= math.radians(radius_deg)
+    nearest = angle.argmin(dim=-1, keepdim=True)
+    near = near | torch.zeros_like(near).scatter_(-1, nearest, True)  # no neighbour: the nearest anchor
+    weights = torch.softmax(torch.where(near, -angle, torch.tensor(-torch.inf, dtype=angle.dtype)), dim=-1)
+    return torch.einsum("tck,tk->tc", weights, umaps.to(weights.dtype))
+
+
+def keep_mask(values: torch.Tensor, candidates: torch.Tensor, past: torch.Tensor, config: PolicyConfig) -> torch.Tensor:
+    """(T, C) interpolated values → (C,) candidates the redundancy filter keeps."""
+    uncertainty = uncertainty_sign(config.metric) * values  # higher = more uncertain, in every metric
+    if config.filter == "disable":
+        return torch.ones(values.shape[1], dtype=torch.bool, device=values.device)
+    if config.filter == "small":
+        low = uncertainty.min(dim=1, keepdim=True).values
+        span = (uncertainty.max(dim=1, keepdim=True).values - low).clamp_min(1e-12)
+        return ~(((uncertainty - low) / span) <= config.threshold).any(dim=0)
+    if config.filter == "top-k":
+        k = min(config.top_k, values.shape[1])
+        dropped = torch.zeros_like(uncertainty, dtype=torch.bool)
+        dropped.scatter_(1, uncertainty.topk(k, dim=1, largest=False).indices, True)
+        return ~dropped.any(dim=0)
+    # single: nothing within single_deg of a past view
+    return (angles_rad(candidates, past) > math.radians(config.single_deg)).all(dim=1)
+
+
+def scores(values: torch.Tensor, candidates: torch.Tensor, config: PolicyConfig) -> torch.Tensor:
+    """(T, C) interpolated values → (C,) scores; the policy picks the highest."""
+    sign = uncertainty_sign(config.metric)
+    if config.aggregation == "all":
+        return sign * values.double().prod(dim=0)
+    if config.aggregation == "add":
+        return sign * values.double().sum(dim=0)
+    if config.aggregation == "last":
+        return sign * values[-1].double()
+    # diff: the steepest change of the last map towards a nearby candidate
+    angle = angles_rad(candidates, candidates)
+    close = (angle <= math.radians(config.diff_deg)) & (angle > 0)
+    slope = (values[-1][:, None] - values[-1][None, :]).abs() / angle.clamp_min(1e-9)
+    return torch.where(close, slope, torch.zeros_like(slope)).amax(dim=1).double()
+
+
+def select(
+    past_directions: np.ndarray | torch.Tensor,
+    past_umaps: torch.Tensor,
+    candidates: np.ndarray | torch.Tensor,
+    config: PolicyConfig,
+) -> StepInfo:
+    """The next view among ``candidates``.
+
+    Args:
+        past_directions: (T, 3) directions of the views chosen so far (T ≥ 1).
+        past_umaps: (T, K) their UMaps (K = 12·nside²; nside follows from K).
+        candidates: (C, 3) candidate directions.
+
+    Returns:
+        ``StepInfo`` with the chosen candidate's index.
+    """
+    umaps = torch.as_tensor(past_umaps)
+    if umaps.ndim != 2 or umaps.shape[0] != len(past_directions):
+        raise ValueError(
+            f"past_umaps must be (T, K) with T = {len(past_directions)} past views, got {tuple(umaps.shape)}"
+        )
+    nside = nside_for_num_anchors(umaps.shape[1])
+    past = torch.as_tensor(np.asarray(past_directions, dtype=np.float64), device=umaps.device)
+    anchors = torch.as_tensor(view_anchors(past.cpu().numpy(), nside), device=umaps.device)  # (T, K, 3)
+    candidates = torch.as_tensor(np.asarray(candidates, dtype=np.float64), device=umaps.device)
+    values = interpolate(anchors, umaps.double(), candidates, config.radius_deg)
+    kept = keep_mask(values, candidates, past, config)
+    fallback = not bool(kept.any())
+    if fallback:
+        kept = torch.ones_like(kept)
+    score = torch.where(kept, scores(values, candidates, config), torch.tensor(-torch.inf, dtype=torch.float64))
+    index = int(score.argmax())
+    return StepInfo(index=index, kept=int(kept.sum()), fallback=fallback, score=float(score[index]))
