@@ -92,7 +92,7 @@ def test_resume_from_last_checkpoint_continues_the_epoch_count(tiny_dataset, tmp
 def test_anchor_count_mismatch_and_missing_metric_are_clear_errors(tiny_dataset, tmp_path):
     with pytest.raises(ValueError, match=r"model.num_anchors=12 but data.nside=2 gives 48 anchors"):
         main(["fit", "--config", TINY, "--data.root", str(tiny_dataset), "--model.num_anchors=12",
-              "--trainer.fast_dev_run=true"])  # fmt: skip
+              "--trainer.fast_dev_run=true", f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
     with pytest.raises(DatasetError, match=r"data.metric='ssim' is not in this dataset \(it has \['psnr', 'mse'\]\)"):
         main(
             [
@@ -173,7 +173,7 @@ def test_forward_is_finite_and_every_parameter_gets_a_gradient():
 def test_predict_writes_umaps_for_a_shard_split_and_an_image_folder(tiny_dataset, tmp_path):
     from PIL import Image
 
-    base = ["predict", "--config", TINY, "--data.root", str(tiny_dataset),
+    base = ["predict", "--config", TINY, "--data.root", str(tiny_dataset), f"--trainer.default_root_dir={tmp_path}",
             "--trainer.callbacks+=callbacks.UMapWriter"]  # fmt: skip
     main([*base, f"--trainer.callbacks.output_dir={tmp_path / 'split'}", "--data.predict_source=heldout"])
     written = np.load(tmp_path / "split" / "umaps.npz")
