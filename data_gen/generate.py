@@ -24,7 +24,6 @@ import contextlib
 import dataclasses
 import hashlib
 import importlib
-import io
 import json
 import multiprocessing
 import os
@@ -39,7 +38,6 @@ from typing import Any, Literal
 import numpy as np
 import torch
 import webdataset
-from PIL import Image
 
 from data_gen import schema
 from data_gen.objects.sources import ObjectRef, mesh_folder_objects, procedural_objects, shapenet_objects
@@ -167,18 +165,6 @@ def plan_chunks(config: GenerateConfig) -> list[Chunk]:
     return chunks
 
 
-def _png_bytes(image: np.ndarray) -> bytes:
-    buffer = io.BytesIO()
-    Image.fromarray(np.round(np.clip(image, 0, 1) * 255).astype(np.uint8)).save(buffer, format="PNG")
-    return buffer.getvalue()
-
-
-def _npy_bytes(array: np.ndarray) -> bytes:
-    buffer = io.BytesIO()
-    np.save(buffer, array, allow_pickle=False)
-    return buffer.getvalue()
-
-
 def load_class(path: str):
     """The class (or callable) at ``package.module.Name``."""
     module, _, name = path.rpartition(".")
@@ -229,9 +215,9 @@ class ObjectProcessor:
             }
             sample: dict[str, Any] = {
                 "__key__": schema.sample_key(ref.category, ref.instance_id, view_index),
-                schema.IMAGE_KEY: _png_bytes(inputs.rgb_white[position]),
-                schema.POSE_KEY: _npy_bytes(inputs.c2w[position]),
-                schema.INTRINSICS_KEY: _npy_bytes(inputs.intrinsics),
+                schema.IMAGE_KEY: schema.encode_png(inputs.rgb_white[position]),
+                schema.POSE_KEY: schema.encode_npy(inputs.c2w[position]),
+                schema.INTRINSICS_KEY: schema.encode_npy(inputs.intrinsics),
                 schema.META_KEY: json.dumps(meta).encode(),
             }
             self.timings["writing"] += time.perf_counter() - clock
@@ -249,7 +235,7 @@ class ObjectProcessor:
                 self.timings["metrics"] += time.perf_counter() - clock
                 clock = time.perf_counter()
                 for metric, umap in values.items():
-                    sample[schema.umap_key(metric, nside)] = _npy_bytes(umap.numpy().astype(np.float32))
+                    sample[schema.umap_key(metric, nside)] = schema.encode_npy(umap.numpy().astype(np.float32))
                 self.timings["writing"] += time.perf_counter() - clock
             yield sample
 

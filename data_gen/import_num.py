@@ -11,7 +11,6 @@ and the command exits non-zero.
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 from typing import Any
@@ -53,15 +52,13 @@ def _official_sample(instance_dir: Path, category: str, view: int, poses: np.nda
         values = json.loads(umap_path.read_text())
     except json.JSONDecodeError as error:
         raise ValueError(f"{umap_path}: not valid JSON ({error})") from error
-    buffer = io.BytesIO()
-    image.save(buffer, format="PNG")
     meta = {"view_index": view, "category": category, "instance_id": instance_dir.name, "source": "num_official",
             "frame": "y_up", "radius_m": DEFAULT_RADIUS_M}  # fmt: skip
     sample = {
         "__key__": schema.sample_key(category, instance_dir.name, view),
-        schema.IMAGE_KEY: buffer.getvalue(),
-        schema.POSE_KEY: _npy(poses[view]),
-        schema.INTRINSICS_KEY: _npy(intrinsics(DEFAULT_FOV_DEG, OFFICIAL_SIZE_PX)),
+        schema.IMAGE_KEY: schema.encode_png(np.asarray(image)),
+        schema.POSE_KEY: schema.encode_npy(poses[view]),
+        schema.INTRINSICS_KEY: schema.encode_npy(intrinsics(DEFAULT_FOV_DEG, OFFICIAL_SIZE_PX)),
         schema.META_KEY: json.dumps(meta).encode(),
     }
     for metric, official in OFFICIAL_METRICS.items():
@@ -72,14 +69,8 @@ def _official_sample(instance_dir: Path, category: str, view: int, poses: np.nda
             raise ValueError(
                 f"{umap_path}: key {official!r} must be {OFFICIAL_VIEWS} finite numbers, got shape {umap.shape}"
             )
-        sample[schema.umap_key(metric, 2)] = _npy(umap)
+        sample[schema.umap_key(metric, 2)] = schema.encode_npy(umap)
     return sample
-
-
-def _npy(array: np.ndarray) -> bytes:
-    buffer = io.BytesIO()
-    np.save(buffer, array, allow_pickle=False)
-    return buffer.getvalue()
 
 
 def import_num(

@@ -24,7 +24,11 @@ key                    content
 from __future__ import annotations
 
 import hashlib
+import io
 import re
+
+import numpy as np
+from PIL import Image
 
 IMAGE_KEY = "input.png"
 POSE_KEY = "pose.npy"
@@ -61,3 +65,24 @@ def shard_name(split: str, chunk: int) -> str:
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
     return f"{split}-{chunk:06d}.tar"
+
+
+def encode_png(image: np.ndarray) -> bytes:
+    """(H, W, 3) float in [0, 1] (or uint8) → the bytes of an 8-bit RGB PNG member."""
+    if image.dtype != np.uint8:
+        image = np.round(np.clip(image, 0.0, 1.0) * 255).astype(np.uint8)
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def encode_npy(array: np.ndarray) -> bytes:
+    """An array → the bytes of an ``.npy`` member (no pickles)."""
+    buffer = io.BytesIO()
+    np.save(buffer, np.asarray(array), allow_pickle=False)
+    return buffer.getvalue()
+
+
+def decode_npy(data: bytes) -> np.ndarray:
+    """The bytes of an ``.npy`` member → the array."""
+    return np.load(io.BytesIO(data), allow_pickle=False)

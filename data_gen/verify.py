@@ -19,6 +19,7 @@ import numpy as np
 from PIL import Image
 
 from data_gen import schema
+from data_gen.schema import decode_npy
 
 #: Plausible ranges of raw metric values (PSNR capped at 100 dB for identical images).
 METRIC_RANGES: dict[str, tuple[float, float]] = {
@@ -100,7 +101,7 @@ def _check_sample(path: Path, key: str, members: dict[str, bytes], size: int, me
         raise VerificationError(
             f"{where}: key {schema.IMAGE_KEY!r} has shape {image.shape}, expected {(size, size, 3)}"
         )
-    pose = np.load(io.BytesIO(members[schema.POSE_KEY]))
+    pose = decode_npy(members[schema.POSE_KEY])
     if pose.shape != (4, 4) or not np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-4):
         raise VerificationError(f"{where}: key {schema.POSE_KEY!r} is not a rigid 4×4 pose")
     meta = json.loads(members[schema.META_KEY])
@@ -114,7 +115,7 @@ def _check_sample(path: Path, key: str, members: dict[str, bytes], size: int, me
             umap_key = schema.umap_key(metric, nside)
             if umap_key not in members:
                 raise VerificationError(f"{where}: key {umap_key!r} is missing")
-            values = np.load(io.BytesIO(members[umap_key]))
+            values = decode_npy(members[umap_key])
             if values.shape != (12 * nside * nside,):
                 raise VerificationError(
                     f"{where}: key {umap_key!r} has shape {values.shape}, expected ({12 * nside * nside},)"

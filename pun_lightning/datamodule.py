@@ -29,7 +29,7 @@ import webdataset as wds
 from PIL import Image
 from timm.data import create_transform, resolve_data_config
 
-from data_gen.schema import IMAGE_KEY, META_KEY, POSE_KEY, umap_key  # the one home of shard keys
+from data_gen.schema import IMAGE_KEY, META_KEY, POSE_KEY, decode_npy, umap_key  # the one home of shard keys
 from pun_lightning.geometry import num_anchors
 from pun_lightning.metrics import check_metric
 
@@ -53,11 +53,11 @@ def read_manifest(root: str | Path) -> dict[str, Any]:
 
 def _decode(sample: dict[str, bytes], target_key: str, transform) -> dict[str, Any]:
     image = Image.open(io.BytesIO(sample[IMAGE_KEY])).convert("RGB")
-    target = np.load(io.BytesIO(sample[target_key]))
+    target = decode_npy(sample[target_key])
     return {
         "image": transform(image),
         "target": torch.from_numpy(target.astype(np.float32)),
-        "pose": torch.from_numpy(np.load(io.BytesIO(sample[POSE_KEY]))),
+        "pose": torch.from_numpy(decode_npy(sample[POSE_KEY])),
         "key": sample["__key__"],
         "category": json.loads(sample[META_KEY])["category"],
     }
@@ -294,7 +294,7 @@ class NUMDataModule(pl.LightningDataModule):
         # Every rank reads the same shards here, so that all ranks standardise alike.
         for sample in wds.WebDataset(self.split_urls("train"), shardshuffle=False, nodesplitter=_every_shard,
                                      workersplitter=_every_shard, empty_check=False):  # fmt: skip
-            values.append(np.load(io.BytesIO(sample[key])))
+            values.append(decode_npy(sample[key]))
             if len(values) >= max_samples:
                 break
         stacked = torch.from_numpy(np.stack(values).astype(np.float32))

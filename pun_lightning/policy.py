@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 import torch
 
-from pun_lightning.geometry import nside_for_num_anchors, view_anchors
+from pun_lightning.geometry import angular_distance_torch, nside_for_num_anchors, view_anchors
 from pun_lightning.metrics import check_metric, uncertainty_sign
 
 FILTERS = ("small", "disable", "top-k", "single")
@@ -80,14 +80,9 @@ class StepInfo:
     score: float
 
 
-def unit(directions: torch.Tensor) -> torch.Tensor:
-    """(..., 3) → unit vectors."""
-    return directions / directions.norm(dim=-1, keepdim=True)
-
-
 def angles_rad(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """(..., N, 3) and (..., M, 3) directions → (..., N, M) angles in radians."""
-    return torch.arccos((unit(a) @ unit(b).transpose(-1, -2)).clamp(-1.0, 1.0))
+    """(..., N, 3) and (..., M, 3) directions → (..., N, M) angles in radians (the geometry core's)."""
+    return angular_distance_torch(a, b)
 
 
 def interpolate(

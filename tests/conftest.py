@@ -2,24 +2,16 @@
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 import webdataset as wds
-from PIL import Image
 
 from data_gen import schema
 from data_gen.generate import Chunk, finish_shard, write_manifest
 from pun_lightning.geometry import canonical_anchors, intrinsics, look_at_directions
-
-
-def _npy(array) -> bytes:
-    buffer = io.BytesIO()
-    np.save(buffer, array)
-    return buffer.getvalue()
 
 
 def write_tiny_dataset(
@@ -52,9 +44,9 @@ def write_tiny_dataset(
                         brightness = float(colour.mean())
                         sample = {
                             "__key__": schema.sample_key(category, name, view),
-                            schema.IMAGE_KEY: _png(image),
-                            schema.POSE_KEY: _npy(poses[view]),
-                            schema.INTRINSICS_KEY: _npy(intrinsics(30.0, size)),
+                            schema.IMAGE_KEY: schema.encode_png(image),
+                            schema.POSE_KEY: schema.encode_npy(poses[view]),
+                            schema.INTRINSICS_KEY: schema.encode_npy(intrinsics(30.0, size)),
                             schema.META_KEY: json.dumps(
                                 {
                                     "view_index": view,
@@ -70,8 +62,10 @@ def write_tiny_dataset(
                             k = 12 * nside * nside
                             pattern = np.cos(np.linspace(0, np.pi, k) + view)
                             psnr = (15 + 5 * brightness + 2 * pattern).astype(np.float32)
-                            sample[schema.umap_key("psnr", nside)] = _npy(psnr)
-                            sample[schema.umap_key("mse", nside)] = _npy((10 ** (-psnr / 10)).astype(np.float32))
+                            sample[schema.umap_key("psnr", nside)] = schema.encode_npy(psnr)
+                            sample[schema.umap_key("mse", nside)] = schema.encode_npy(
+                                (10 ** (-psnr / 10)).astype(np.float32)
+                            )
                         sink.write(sample)
                         samples += 1
                     objects.append(f"{category}/{name}")
@@ -86,12 +80,6 @@ def write_tiny_dataset(
     }
     write_manifest(root, header, sidecars)
     return root
-
-
-def _png(image: np.ndarray) -> bytes:
-    buffer = io.BytesIO()
-    Image.fromarray(np.round(image * 255).astype(np.uint8)).save(buffer, format="PNG")
-    return buffer.getvalue()
 
 
 @pytest.fixture(scope="session")

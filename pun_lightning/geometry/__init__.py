@@ -34,6 +34,7 @@ from pun_lightning.geometry.samplers import (
 )
 from pun_lightning.geometry.sphere import (
     angular_distance,
+    angular_distance_torch,
     cartesian_to_spherical,
     minimal_rotation,
     normalize,
@@ -48,6 +49,7 @@ __all__ = [
     "SAMPLERS",
     "CameraSet",
     "angular_distance",
+    "angular_distance_torch",
     "canonical_anchors",
     "cartesian_to_spherical",
     "check_nside",

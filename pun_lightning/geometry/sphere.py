@@ -10,6 +10,7 @@ Every function is vectorised over leading batch dimensions and works in float64.
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 _ZERO_LENGTH_EPS = 1e-12
 # Directions closer than this (in radians) to opposite are treated as exactly opposite: below it the
@@ -99,6 +100,21 @@ def angular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     unit_b = normalize(b, name="b")
     cosine = np.einsum("...nc,...mc->...nm", unit_a, unit_b)
     return np.arccos(np.clip(cosine, -1.0, 1.0))
+
+
+def angular_distance_torch(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``angular_distance`` for torch tensors (CPU or GPU; for the selection policy).
+
+    Args:
+        a: (..., N, 3) directions (any non-zero length).
+        b: (..., M, 3) directions.
+
+    Returns:
+        (..., N, M) angles in radians.
+    """
+    unit_a = a / a.norm(dim=-1, keepdim=True)
+    unit_b = b / b.norm(dim=-1, keepdim=True)
+    return torch.arccos((unit_a @ unit_b.transpose(-1, -2)).clamp(-1.0, 1.0))
 
 
 def minimal_rotation(source: np.ndarray, target: np.ndarray) -> np.ndarray:
