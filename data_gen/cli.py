@@ -1,10 +1,12 @@
-"""``python -m data_gen {generate,merge,verify,import-num}``: build, combine, check and import NUM shards.
+"""``python -m data_gen {generate,merge,verify,import-num,bank}``: build, combine, check and import NUM
+shards, and render view banks for active view selection.
 
     python -m data_gen generate --config configs/data/quickstart.yaml [--workers 2]
     python -m data_gen generate --config ... --shard-index $SLURM_ARRAY_TASK_ID --num-shards 16
     python -m data_gen merge data/quickstart          # after all parts of a job array are done
     python -m data_gen verify data/quickstart
     python -m data_gen import-num --src /data/NUM --out data/num_official
+    python -m data_gen bank --config configs/bank/quickstart.yaml   # view banks of validation objects
 
 Every key of a generate config is also a command-line option (``--render.samples 4``); ``--help``
 lists them with their documentation, ``--print_config`` prints the resolved config.
@@ -53,6 +55,14 @@ def _parser() -> ArgumentParser:
     official.add_argument("--heldout_categories", type=list[str], default=["car", "chair"])
     official.add_argument("--split_seed", type=int, default=0)
     subcommands.add_subcommand("import-num", official, help="import the official NUM folder layout")
+
+    from data_gen.bank import BankConfig
+
+    bank = ArgumentParser(description="Render view banks (dense views, evaluation views, mesh) of one split.")
+    bank.add_argument("--config", action=ActionConfigFile, help="a bank config YAML (configs/bank/*.yaml)")
+    bank.add_class_arguments(BankConfig, as_positional=False)
+    bank.add_argument("--progress", type=bool, default=True, help="show a progress bar")
+    subcommands.add_subcommand("bank", bank, help="render view banks for active view selection")
     return parser
 
 
@@ -100,4 +110,12 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f"{options.out}: imported {sum(s['samples'] for s in manifest['splits'].values())} samples, "
               f"{len(manifest['failures'])} problems")  # fmt: skip
         return 0 if not manifest["failures"] else 1
+    if command == "bank":
+        from data_gen.bank import BankConfig, make_banks
+
+        data = options.as_dict()
+        config = BankConfig(**{field.name: data[field.name] for field in dataclasses.fields(BankConfig)})
+        index = make_banks(config, options.progress)
+        print(f"{config.out_dir}: {len(index['banks'])} banks, {len(index['failures'])} failures")
+        return 0 if not index["failures"] else 1
     raise AssertionError(command)

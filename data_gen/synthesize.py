@@ -83,7 +83,7 @@ class DepthSplatSynthesizer:
 
     def points(self, view: InputView) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(P, 3) world points, (P, 4) straight RGBA, (P,) source-pixel size at each point's depth."""
-        depth = _fill_silhouette_depth(view.depth, view.alpha)
+        depth = fill_silhouette_depth(view.depth, view.alpha)
         rows, cols = np.nonzero((view.alpha > 0) & np.isfinite(depth))
         uv = np.stack([cols + 0.5, rows + 0.5], axis=-1)
         points = unproject(uv, depth[rows, cols], view.c2w, view.intrinsics)
@@ -103,7 +103,7 @@ class DepthSplatSynthesizer:
         return image.cpu().numpy()
 
 
-def _fill_silhouette_depth(depth: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+def fill_silhouette_depth(depth: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     """Give covered pixels without a Z sample the minimum finite depth of their 3×3 neighbourhood."""
     padded = np.pad(depth, 1, constant_values=np.inf)
     height, width = depth.shape
@@ -122,7 +122,8 @@ def splat(
     width: int,
     surface_thickness: float = 0.02,
     max_radius_px: int = 3,
-) -> torch.Tensor:
+    return_hit: bool = False,
+) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """Render coloured points as discs with a z-buffer, vectorised over points and views.
 
     Args:
@@ -133,7 +134,8 @@ def splat(
         height, width: target image size.
 
     Returns:
-        (T, H, W, 3) images composited on white.
+        (T, H, W, 3) images composited on white; with ``return_hit`` also the (T, H, W) bool mask of
+        pixels some disc covers.
     """
     views = c2w.shape[0]
     rotation_t = c2w[:, :3, :3].transpose(1, 2)  # world → camera
@@ -173,7 +175,8 @@ def splat(
     chosen = rgba[best[hit] % (2**31)]
     image = torch.ones((pixels, 3), device=points.device)
     image[hit] = chosen[:, :3] * chosen[:, 3:4] + (1.0 - chosen[:, 3:4])
-    return image.reshape(views, height, width, 3)
+    image = image.reshape(views, height, width, 3)
+    return (image, hit.reshape(views, height, width)) if return_hit else image
 
 
 def _disc_candidates(

@@ -148,3 +148,19 @@ def mesh_folder_objects(root: str | Path, categories: list[str] | None = None) -
     if not refs:
         raise ValueError(f"meshes source: {root} has no {'/'.join(MESH_SUFFIXES)} files in category sub-folders")
     return refs
+
+
+def mesh_file_object(path: str | Path, category: str | None = None) -> ObjectRef:
+    """A reference to one mesh file (category: the parent folder's name unless given).
+
+    Raises:
+        FileNotFoundError: the file does not exist.
+        ValueError: its format is not one of ``MESH_SUFFIXES``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"mesh file {path} does not exist")
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise ValueError(f"mesh file {path}: unknown format {suffix!r}; expected one of {sorted(MESH_SUFFIXES)}")
+    return ObjectRef(category or path.parent.name, path.stem, "meshes", path=path, up_axis=MESH_SUFFIXES[suffix])

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
+from pun_lightning.avs.policy import PolicyConfig, angles_rad, interpolate, keep_mask, scores, select
 from pun_lightning.geometry import canonical_anchors, fibonacci_sphere, sample_area_uniform, view_anchors
-from pun_lightning.policy import PolicyConfig, angles_rad, interpolate, keep_mask, scores, select
 
 
 def _anchors(view):

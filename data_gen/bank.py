@@ -1,0 +1,146 @@
+"""View banks: the pre-rendered environments of validation/test objects (format: ``pun_lightning.avs.views``).
+
+    python -m data_gen bank --config configs/bank/quickstart.yaml
+
+A bank config names the NUM data config its objects come from, so the objects, the split
+assignment, the render settings (resolution, samples, lighting, colour space) and the camera radius
+are those the model was trained on. For each object of ``split`` (the first ``max_objects`` in the
+data plan's order) it renders ``num_views`` Fibonacci directions and the 40 evaluation views, and
+stores the normalised mesh, in ``<out_dir>/<category>__<instance_id>/``. Existing banks are kept, so
+a killed run resumes; a broken object is reported in ``<out_dir>/banks.json`` and skipped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from data_gen.generate import config_from_dict as dataset_config_from_dict
+from data_gen.generate import plan_chunks
+from data_gen.schema import SPLITS
+from pun_lightning.avs.views import Views, is_bank, save_bank
+from pun_lightning.geometry import fibonacci_sphere, load_eval_poses, look_at_directions
+
+INDEX_FILE = "banks.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class BankConfig:
+    """View banks of one split of a NUM data config.
+
+    Attributes:
+        out_dir: folder of the banks.
+        data_config: the NUM data config (YAML) whose objects, splits, render settings and radius are used.
+        split: which split's objects (``val``, ``test``, ``heldout``, ``train``).
+        max_objects: at most this many objects (None: all of the split).
+        num_views: dense Fibonacci directions per object.
+        seed: Cycles sampling seed of the bank renders.
+    """
+
+    out_dir: str
+    data_config: str
+    split: str = "val"
+    max_objects: int | None = None
+    num_views: int = 1024
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.split not in SPLITS:
+            raise ValueError(f"split: unknown split {self.split!r}; expected one of {SPLITS}")
+        if self.num_views < 1:
+            raise ValueError(f"num_views must be positive, got {self.num_views}")
+
+
+def bank_folder_name(category: str, instance_id: str) -> str:
+    return f"{category}__{instance_id.replace('/', '-')}"
+
+
+def read_data_config(path: str | Path):
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"data_config: {path} does not exist")
+    return dataset_config_from_dict(yaml.safe_load(path.read_text()))
+
+
+def make_banks(config: BankConfig, progress: bool = True) -> dict[str, Any]:
+    """Render the banks (skipping complete ones); returns the index written to ``banks.json``."""
+    from data_gen.render import BlenderRenderer, ObjectLoadError
+
+    data = read_data_config(config.data_config)
+    refs = [ref for chunk in plan_chunks(data) if chunk.split == config.split for ref in chunk.refs]
+    if not refs:
+        raise ValueError(f"{config.data_config}: split {config.split!r} has no objects")
+    refs = refs[: config.max_objects] if config.max_objects is not None else refs
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    dense = look_at_directions(fibonacci_sphere(config.num_views), data.radius_m)
+    eval_poses = load_eval_poses().c2w.copy()
+    eval_poses[:, :3, 3] *= data.radius_m / np.linalg.norm(eval_poses[:, :3, 3], axis=-1, keepdims=True)
+    banks, failures = [], []
+    iterator = refs
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(refs, desc="banks", unit="obj")
+    renderer = None
+    try:
+        for ref in iterator:
+            path = out / bank_folder_name(ref.category, ref.instance_id)
+            if is_bank(path):
+                banks.append(path.name)
+                continue
+            renderer = renderer or BlenderRenderer(data.render)
+            clock = time.perf_counter()
+            try:
+                renderer.load(ref)
+            except ObjectLoadError as error:
+                failures.append({"object": ref.name, "reason": str(error)})
+                continue
+            views = _views(renderer.render(dense, seed=config.seed))
+            eval_views = _views(renderer.render(eval_poses, seed=config.seed))
+            vertices, faces = renderer.mesh_arrays()
+            meta = {
+                "object": {"name": ref.name, "category": ref.category, "instance_id": ref.instance_id,
+                           "source": ref.source},
+                "radius_m": data.radius_m,
+                "fov_deg": data.render.fov_deg,
+                "resolution_px": data.render.resolution_px,
+                "render": dataclasses.asdict(data.render),
+                "sampler": {"name": "fibonacci", "count": config.num_views},
+                "seed": config.seed,
+                "data_config": str(config.data_config),
+                "render_s": round(time.perf_counter() - clock, 3),
+            }  # fmt: skip
+            save_bank(path, meta, views, eval_views, vertices, faces)
+            banks.append(path.name)
+    finally:
+        if renderer is not None:
+            renderer.close()
+    index = {"config": dataclasses.asdict(config), "banks": banks, "failures": failures}
+    temporary = out / (INDEX_FILE + ".tmp")
+    temporary.write_text(json.dumps(index, indent=2))
+    temporary.replace(out / INDEX_FILE)
+    return index
+
+
+def _views(batch) -> Views:
+    return Views(batch.c2w, batch.rgba, batch.depth, batch.intrinsics)
+
+
+def bank_config_from_yaml(path: str | Path, **overrides: Any) -> BankConfig:
+    """A ``BankConfig`` from a YAML file; unknown keys raise naming the file and key."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"bank_config: {path} does not exist")
+    data = {**(yaml.safe_load(path.read_text()) or {}), **overrides}
+    known = {field.name for field in dataclasses.fields(BankConfig)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"{path}: unknown keys {unknown}; known: {sorted(known)}")
+    return BankConfig(**data)

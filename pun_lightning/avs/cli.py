@@ -1,0 +1,122 @@
+"""``python -m pun_lightning select|evaluate``: choose views for one object, or run the AVS benchmark.
+
+    python -m pun_lightning select --ckpt runs/quickstart/**/last.ckpt \\
+        --object data/banks/quickstart-val/mug__proc-0003 --num-views 20 --export runs/select/mug
+    python -m pun_lightning evaluate --config configs/avs/quickstart.yaml
+
+``--object`` is a view bank folder (``python -m data_gen bank``) or a mesh file (rendered on
+demand with Blender, with the render settings of the checkpoint's dataset when its manifest is
+found, else ``--render.*``). ``select`` writes the selection log (``--log``, default
+``<export or runs/select>/<object>__<method>__s<seed>.json``) and, with ``--export``, a NeRF /
+nerfstudio dataset folder of the chosen views plus the 40 evaluation views.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from jsonargparse import ActionConfigFile, ArgumentParser
+
+from pun_lightning.avs.evaluate import EvaluateConfig, evaluate, resolve_checkpoint
+
+
+def _parser() -> ArgumentParser:
+    parser = ArgumentParser(prog="python -m pun_lightning", description=__doc__.splitlines()[0])
+    commands = parser.add_subcommands(dest="command")
+
+    choose = ArgumentParser(description="Select views of one object and write the selection log.")
+    choose.add_argument("--ckpt", type=str | None, default=None, help="UPNet checkpoint (path or glob) for pun")
+    choose.add_argument("--object", type=str, required=True, help="a view bank folder or a mesh file")
+    choose.add_argument("--num-views", "--num_views", dest="num_views", type=int, default=20)
+    choose.add_argument("--method", type=str, default="pun", help="pun, pun:small+all@0.1, random, uniform, ...")
+    choose.add_argument("--seed", type=int, default=0)
+    choose.add_argument("--num-candidates", "--num_candidates", dest="num_candidates", type=int, default=512)
+    choose.add_argument("--log", type=str | None, default=None, help="where to write the selection log")
+    choose.add_argument("--export", type=str | None, default=None, help="write a NeRF/nerfstudio dataset here")
+    choose.add_argument("--score", type=bool, default=True, help="print coverage and fused-point scores")
+    choose.add_argument("--render", type=dict, default={}, help="RenderSettings for a mesh file")
+    commands.add_subcommand("select", choose, help="choose views for one object")
+
+    bench = ArgumentParser(description="Methods × objects × seeds → logs, scores, tables and a figure.")
+    bench.add_argument("--config", action=ActionConfigFile, help="an evaluation config (configs/avs/*.yaml)")
+    bench.add_class_arguments(EvaluateConfig, as_positional=False)
+    commands.add_subcommand("evaluate", bench, help="run the active-view-selection benchmark")
+    return parser
+
+
+def _render_settings(checkpoint: str | None, overrides: dict):
+    """Render settings of the checkpoint's dataset (its manifest), updated with ``overrides``."""
+    import torch
+
+    from data_gen.settings import RenderSettings
+
+    settings = {}
+    if checkpoint is not None:
+        data = torch.load(checkpoint, map_location="cpu", weights_only=False).get("datamodule_hyper_parameters", {})
+        manifest = Path(data.get("root", "")) / "manifest.json"
+        if manifest.is_file():
+            settings = json.loads(manifest.read_text()).get("config", {}).get("render", {})
+    return RenderSettings(**{**settings, **overrides})
+
+
+def select_command(options) -> int:
+    from pun_lightning.avs.environment import BankEnvironment, BlenderEnvironment
+    from pun_lightning.avs.export import export_nerf_dataset
+    from pun_lightning.avs.rollout import log_name, rollout
+    from pun_lightning.avs.scoring import Scorer
+    from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps, make_selector, parse_method
+    from pun_lightning.avs.views import is_bank
+
+    method, _ = parse_method(options.method)
+    checkpoint = resolve_checkpoint(options.ckpt) if options.ckpt else None
+    if method == "pun" and checkpoint is None:
+        raise SystemExit("select: --method pun needs --ckpt")
+    model = ModelUMaps.from_checkpoint(checkpoint) if checkpoint and method == "pun" else None
+    target = Path(options.object)
+    if is_bank(target):
+        env = BankEnvironment(target)
+    elif target.is_file():
+        env = BlenderEnvironment(target, _render_settings(checkpoint, options.render))
+    else:
+        raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
+    oracle = None
+    if method == "pun-oracle":
+        oracle = OracleUMaps(model.metric if model else "psnr")
+    selector = make_selector(options.method, model, oracle)
+    log, views = rollout(env, selector, options.num_views, options.seed, options.num_candidates)
+    log.checkpoint = checkpoint
+    folder = Path(options.export) if options.export else Path("runs/select")
+    path = log.save(options.log or folder / log_name(env.name, options.method, options.seed))
+    print(f"{env.name}: {len(views)} views with {options.method} in {log.timings['total_s']:.2f} s "
+          f"(select {log.timings['select_s']:.3f} s, render {log.timings['render_s']:.3f} s, inference "
+          f"{log.timings['inference_s']:.3f} s; {log.fallbacks} filter fallbacks) → {path}")  # fmt: skip
+    if options.export:
+        extra = {"method": options.method, "seed": options.seed, "object": env.name}
+        transforms = export_nerf_dataset(options.export, views, env.eval_views(), extra)
+        print(f"NeRF dataset: {transforms}")
+    if options.score:
+        scores = Scorer(env.eval_views(), *env.mesh()).score(views, [len(views)])[len(views)]
+        print("scores: " + ", ".join(f"{name} {value:.4g}" for name, value in scores.items()))
+    return 0
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    namespace = parser.parse_args(list(args) if args is not None else None)
+    options = namespace[namespace.command]
+    if namespace.command == "select":
+        return select_command(options)
+    data = options.as_dict()
+    config = EvaluateConfig(**{field.name: data[field.name] for field in dataclasses.fields(EvaluateConfig)})
+    result = evaluate(config)
+    print((Path(config.out_dir) / "table.md").read_text())
+    print(f"written: {config.out_dir}/{{scores.csv,table.csv,table.md,wins.md,timing.md,metric_vs_views.png,logs/}}")
+    return 0 if result["rows"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

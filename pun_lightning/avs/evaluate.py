@@ -1,0 +1,284 @@
+"""The active-view-selection benchmark: methods × objects × seeds → selection logs, scores, tables, a figure.
+
+    python -m pun_lightning evaluate --config configs/avs/quickstart.yaml
+
+For every object (a view bank, or a mesh file rendered on demand), seed and method: select
+``num_views`` views (``rollout``; all methods of one object and seed share the candidates and the
+first view), write the selection log, and score the first ``k`` views for every ``k`` in
+``score_at`` (``Scorer``). With ``logs``, existing logs are scored instead of selecting again.
+
+Outputs in ``out_dir``: ``logs/*.json``; ``scores.csv`` (one row per object, method, seed and
+``k``); ``table.csv`` and ``table.md`` (at ``num_views``: mean ± std over seeds of the per-seed mean
+over objects, the paper's columns; ``all-eval`` at its 40 views); ``wins.md`` (how often each
+method beats ``random`` and ``uniform`` on the same object and seed); ``timing.md`` (per method:
+selection compute, rendering, inference, retraining, peak RAM, GPU memory on a GPU);
+``metric_vs_views.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import glob
+import json
+import os
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pun_lightning.avs.environment import BankEnvironment, BlenderEnvironment
+from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
+from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS, FusedPoints, Scorer
+from pun_lightning.avs.selectors import METHODS, ModelUMaps, OracleUMaps, make_selector, parse_method
+from pun_lightning.avs.views import find_banks
+from pun_lightning.geometry import nside_for_num_anchors
+from pun_lightning.metrics import ImageMetrics
+
+DEFAULT_METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
+
+
+@dataclasses.dataclass(frozen=True)
+class EvaluateConfig:
+    """An evaluation run; every field is a config key.
+
+    Attributes:
+        out_dir: where logs, scores, tables and the figure go.
+        ckpt: the UPNet checkpoint of ``pun`` methods; a glob (``runs/quickstart/**/last.ckpt``)
+            takes the newest match.
+        banks: a folder of view banks (or one bank); mutually exclusive with ``objects``.
+        bank_config: a ``python -m data_gen bank`` config run first when ``banks`` has no banks yet.
+        objects: mesh files rendered on demand with Blender (``render`` settings).
+        render: Blender settings for ``objects`` (those of the model's training data).
+        methods: method names (``pun_lightning.avs.selectors``), PUN variants as ``pun:small+all@0.1``.
+        seeds: selection seeds (candidates and first view).
+        num_views: views per selection.
+        num_candidates: candidates per step.
+        score_at: numbers of views at which to score.
+        max_objects: use at most this many objects.
+        policy: PUN policy settings every ``pun`` method starts from (``PolicyConfig`` fields).
+        oracle_nside: anchors of the oracle's UMaps (default: the model's).
+        cr_threshold: completion-ratio distance.
+        surface_samples: true-surface points for the mesh metrics.
+        lpips_weights: local LPIPS-VGG weights (adds the LPIPS column).
+        logs: a folder of selection logs to score instead of selecting.
+    """
+
+    out_dir: str = "runs/avs"
+    ckpt: str | None = None
+    banks: str | None = None
+    bank_config: str | None = None
+    objects: list[str] | None = None
+    render: dict[str, Any] = dataclasses.field(default_factory=dict)
+    methods: list[str] = dataclasses.field(default_factory=lambda: list(DEFAULT_METHODS))
+    seeds: list[int] = dataclasses.field(default_factory=lambda: [0, 1, 2])
+    num_views: int = NUM_VIEWS
+    num_candidates: int = NUM_CANDIDATES
+    score_at: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3, 5, 10, 15, 20])
+    max_objects: int | None = None
+    policy: dict[str, Any] = dataclasses.field(default_factory=dict)
+    oracle_nside: int | None = None
+    cr_threshold: float = 0.01
+    surface_samples: int = 10_000
+    lpips_weights: str | None = None
+    logs: str | None = None
+
+    def __post_init__(self) -> None:
+        for spec in self.methods:
+            parse_method(spec)
+        if (self.banks is None) == (self.objects is None):
+            raise ValueError("evaluate: set exactly one of banks (view bank folder) and objects (mesh files)")
+        if any(parse_method(spec)[0] == "pun" for spec in self.methods) and self.ckpt is None and self.logs is None:
+            raise ValueError("evaluate: methods include pun but ckpt is not set")
+
+
+def resolve_checkpoint(pattern: str) -> str:
+    """The newest file matching ``pattern`` (a path or a glob)."""
+    matches = [path for path in glob.glob(pattern, recursive=True) if os.path.isfile(path)]
+    if not matches:
+        raise FileNotFoundError(f"ckpt: nothing matches {pattern!r} (train first: python -m pun_lightning fit ...)")
+    return max(matches, key=os.path.getmtime)
+
+
+def _environments(config: EvaluateConfig):
+    if config.banks is not None:
+        root = Path(config.banks)
+        if config.bank_config is not None and not root.exists():
+            from data_gen.bank import bank_config_from_yaml, make_banks
+
+            print(f"{root}: no view banks yet; making them from {config.bank_config} (python -m data_gen bank)")
+            make_banks(bank_config_from_yaml(config.bank_config, out_dir=str(root)))
+        paths = find_banks(root)[: config.max_objects]
+        for path in paths:
+            yield BankEnvironment(path)
+    else:
+        from data_gen.settings import RenderSettings
+
+        for path in config.objects[: config.max_objects]:
+            env = BlenderEnvironment(path, RenderSettings(**config.render))
+            try:
+                yield env
+            finally:
+                env.close()
+
+
+def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
+    """Run the benchmark; returns ``{"table": ..., "rows": ..., "timing": ...}`` and writes the files."""
+    out = Path(config.out_dir)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    model = None
+    checkpoint = None
+    if config.logs is None and any(parse_method(spec)[0] == "pun" for spec in config.methods):
+        checkpoint = resolve_checkpoint(config.ckpt)
+        model = ModelUMaps.from_checkpoint(checkpoint)
+    metric = model.metric if model is not None else config.policy.get("metric", "psnr")
+    nside = config.oracle_nside or (nside_for_num_anchors(model.num_anchors) if model is not None else 2)
+    oracle = OracleUMaps(metric, nside, lpips_weights=config.lpips_weights)
+    image_metrics = ImageMetrics(config.lpips_weights)
+    rows: list[dict[str, Any]] = []
+    timing: dict[str, list[dict[str, float]]] = defaultdict(list)
+    started = time.perf_counter()
+    for env in _environments(config):
+        scorer = Scorer(env.eval_views(), *env.mesh(), backbone=FusedPoints(), metrics=image_metrics,
+                        surface_samples=config.surface_samples, cr_threshold=config.cr_threshold)  # fmt: skip
+        for seed in config.seeds:
+            for spec in config.methods:
+                path = out / "logs" / log_name(env.name, spec, seed)
+                if config.logs is not None:
+                    log = SelectionLog.load(Path(config.logs) / path.name)
+                    views = replay(log, env)
+                else:
+                    selector = make_selector(spec, model, oracle, config.policy)
+                    log, views = rollout(env, selector, config.num_views, seed, config.num_candidates)
+                    log.checkpoint = checkpoint if parse_method(spec)[0] == "pun" else None
+                    log.save(path)
+                prefixes = [len(views)] if spec == "all-eval" else [k for k in config.score_at if k <= len(views)]
+                clock = time.perf_counter()
+                scores = scorer.score(views, prefixes)
+                score_s = time.perf_counter() - clock
+                for k, values in scores.items():
+                    rows.append({"object": env.name, "method": spec, "seed": seed, "views": k, **values})
+                timing[spec].append({**log.timings, **log.resources, "score_s": score_s,
+                                     "fallbacks": log.fallbacks})  # fmt: skip
+                if progress:
+                    at = scores[max(scores)]
+                    print(f"{env.name} seed {seed} {spec:>24}: {max(scores)} views  PSNR {at['psnr']:.2f}  "
+                          f"Vis {at['vis']:.3f}  select {log.timings['total_s']:.2f}s  score {score_s:.2f}s "
+                          f"[{time.perf_counter() - started:.0f}s]", flush=True)  # fmt: skip
+    return write_reports(out, rows, timing, config)
+
+
+def _mean_std_over_seeds(rows: list[dict[str, Any]], column: str) -> tuple[float, float]:
+    by_seed = defaultdict(list)
+    for row in rows:
+        if column in row and np.isfinite(row[column]):
+            by_seed[row["seed"]].append(row[column])
+    means = [float(np.mean(values)) for values in by_seed.values()]
+    if not means:
+        return float("nan"), float("nan")
+    return float(np.mean(means)), float(np.std(means))
+
+
+def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[dict[str, float]]],
+                  config: EvaluateConfig) -> dict[str, Any]:  # fmt: skip
+    """Write scores.csv, table.{csv,md}, wins.md, timing.md and metric_vs_views.png."""
+    columns = [column for column in TABLE_COLUMNS if any(column in row for row in rows)]
+    with open(out / "scores.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, ["object", "method", "seed", "views", *columns])
+        writer.writeheader()
+        writer.writerows({key: row.get(key) for key in writer.fieldnames} for row in rows)
+
+    def final(method: str) -> list[dict[str, Any]]:
+        chosen = [row for row in rows if row["method"] == method]
+        return [row for row in chosen if row["views"] == max(r["views"] for r in chosen)] if chosen else []
+
+    table = {}
+    for method in config.methods:
+        picked = final(method)
+        table[method] = {"views": picked[0]["views"] if picked else 0,
+                         **{column: _mean_std_over_seeds(picked, column) for column in columns}}  # fmt: skip
+    objects = len({row["object"] for row in rows})
+    arrow = {column: "↑" if HIGHER_IS_BETTER[column] else "↓" for column in columns}
+    header = ["method", "views", *[f"{column} {arrow[column]}" for column in columns]]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    with open(out / "table.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["method", "views", *[f"{c}_{s}" for c in columns for s in ("mean", "std")]])
+        for method, entry in table.items():
+            writer.writerow([method, entry["views"], *[f"{v:.6g}" for c in columns for v in entry[c]]])
+            cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
+            lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
+    note = (f"\n{objects} objects × {len(config.seeds)} seeds; mean ± std over seeds of the per-seed mean "
+            f"over objects; reconstruction: fused points (pun_lightning.avs.scoring).\n")  # fmt: skip
+    (out / "table.md").write_text("\n".join(lines) + "\n" + note)
+
+    wins = ["| method | vs | " + " | ".join(f"{c} wins" for c in ("psnr", "vis")) + " |", "|---|---|---|---|"]
+    for reference in ("random", "uniform"):
+        base = {(r["object"], r["seed"]): r for r in final(reference)}
+        for method in config.methods:
+            if method in (reference, "all-eval") or not base:
+                continue
+            pairs = [(row, base[(row["object"], row["seed"])]) for row in final(method)
+                     if (row["object"], row["seed"]) in base]  # fmt: skip
+            if pairs:
+                cells = [f"{np.mean([a[c] > b[c] for a, b in pairs]):.0%} of {len(pairs)}" for c in ("psnr", "vis")]
+                wins.append(f"| {method} | {reference} | " + " | ".join(cells) + " |")
+    (out / "wins.md").write_text("\n".join(wins) + "\n")
+
+    timing_lines = ["| method | select s | render s | inference s | retrain s | total s | score s | peak RAM MB"
+                    " | peak GPU MB | fallbacks |", "|" + "---|" * 10]  # fmt: skip
+    for method, entries in timing.items():
+
+        def mean(key: str, entries=entries) -> float:
+            return float(np.mean([entry.get(key, np.nan) for entry in entries]))
+
+        timing_lines.append(
+            f"| {method} | {mean('select_s'):.3f} | {mean('render_s'):.3f} | {mean('inference_s'):.3f} | "
+            f"{mean('retrain_s'):.3f} | {mean('total_s'):.3f} | {mean('score_s'):.3f} | "
+            f"{max(entry.get('peak_rss_mb', 0) for entry in entries):.0f} | "
+            f"{mean('peak_gpu_mb') if any('peak_gpu_mb' in entry for entry in entries) else float('nan'):.0f} | "
+            f"{sum(entry.get('fallbacks', 0) for entry in entries)} |"
+        )
+    (out / "timing.md").write_text(
+        "\n".join(timing_lines) + "\n\nSeconds per selection of one object "
+        "(mean); peak RAM is the process's peak so far (methods run in one process).\n"
+    )
+    plot_metric_vs_views(rows, config.methods, out / "metric_vs_views.png")
+    summary = {"table": table, "objects": objects, "seeds": list(config.seeds)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return {"table": table, "rows": rows, "timing": dict(timing)}
+
+
+def plot_metric_vs_views(rows: list[dict[str, Any]], methods: list[str], path: Path,
+                         metrics: tuple[str, ...] = ("psnr", "vis")) -> Path:  # fmt: skip
+    """Mean metric against the number of views, one line per method (``all-eval`` as a dashed level)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6))
+    for axis, metric in zip(np.atleast_1d(axes), metrics, strict=True):
+        for method in methods:
+            chosen = [row for row in rows if row["method"] == method and metric in row]
+            if not chosen:
+                continue
+            ks = sorted({row["views"] for row in chosen})
+            means = [np.mean([row[metric] for row in chosen if row["views"] == k]) for k in ks]
+            if method == "all-eval":
+                axis.axhline(means[-1], linestyle="--", color="grey", label=f"all-eval ({ks[-1]} views)")
+            else:
+                axis.plot(ks, means, marker="o", markersize=3, label=method)
+        axis.set_xlabel("number of views")
+        axis.set_ylabel(metric)
+        axis.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    return path
+
+
+__all__ = ["DEFAULT_METHODS", "METHODS", "EvaluateConfig", "evaluate", "resolve_checkpoint", "write_reports"]

@@ -1,0 +1,171 @@
+"""One selection run (object × method × seed) and its replayable JSON log.
+
+Every method of a run sees the same views of chance: the candidates of step ``t`` are
+``env.candidates(num_candidates, numpy.random.default_rng([seed, t]))`` and the first view is the
+first candidate of step 0. A log records the chosen poses (``c2w`` as observed: a bank returns its
+nearest view), the requested directions, the seed, what the selector saw at each step (kept
+candidates, whether the filter fell back, UMap statistics) and the time spent, kept apart:
+``select_s`` (policy compute), ``render_s`` (observations), ``inference_s`` (UMaps: UPNet, or
+synthesis for the oracle) and ``retrain_s`` (reconstruction retraining of later baselines, 0 here).
+``evaluate`` scores logs without selecting again (``replay``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import resource
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from pun_lightning.avs.environment import Environment
+from pun_lightning.avs.selectors import Selector
+from pun_lightning.avs.views import Views
+
+LOG_FORMAT_VERSION = 1
+NUM_CANDIDATES = 512
+NUM_VIEWS = 20
+
+
+@dataclasses.dataclass
+class SelectionLog:
+    """A selection's record (JSON via ``to_dict`` / ``from_dict``)."""
+
+    object: str
+    method: str
+    seed: int
+    environment: dict[str, Any]
+    num_candidates: int
+    steps: list[dict[str, Any]]
+    timings: dict[str, float]
+    policy: dict[str, Any] | None = None
+    checkpoint: str | None = None
+    resources: dict[str, float] = dataclasses.field(default_factory=dict)
+
+    @property
+    def c2w(self) -> np.ndarray:
+        return np.asarray([step["c2w"] for step in self.steps], dtype=np.float64)
+
+    @property
+    def fallbacks(self) -> int:
+        return sum(bool(step.get("fallback")) for step in self.steps)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"format_version": LOG_FORMAT_VERSION, **dataclasses.asdict(self), "fallbacks": self.fallbacks}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "log") -> SelectionLog:
+        if data.get("format_version") != LOG_FORMAT_VERSION:
+            raise ValueError(f"{where}: format_version {data.get('format_version')!r}, expected {LOG_FORMAT_VERSION}")
+        fields = {field.name for field in dataclasses.fields(cls)}
+        missing = sorted(name for name in fields if name not in data and name not in ("policy", "checkpoint",
+                                                                                        "resources"))  # fmt: skip
+        if missing:
+            raise ValueError(f"{where}: selection log lacks {missing}")
+        return cls(**{key: value for key, value in data.items() if key in fields})
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = path.with_name(path.name + ".tmp")
+        temporary.write_text(json.dumps(self.to_dict(), indent=1))
+        temporary.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> SelectionLog:
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as error:
+            raise ValueError(f"{path}: cannot read selection log ({error})") from error
+        return cls.from_dict(data, str(path))
+
+
+def log_name(object_name: str, method: str, seed: int) -> str:
+    """File name of a log: ``<category>__<instance>__<method>__s<seed>.json`` (no slashes or colons)."""
+    safe = lambda text: "".join(c if c.isalnum() or c in "-_.+@" else "-" for c in text)  # noqa: E731
+    return f"{safe(object_name.replace('/', '__'))}__{safe(method)}__s{seed}.json"
+
+
+def candidate_set(env: Environment, seed: int, step: int, count: int = NUM_CANDIDATES) -> np.ndarray:
+    """The candidates every method sees at ``step`` of a run with ``seed``."""
+    return env.candidates(count, np.random.default_rng([seed, step]))
+
+
+def peak_rss_mb() -> float:
+    """The process's peak resident memory so far (Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, seed: int = 0,
+            num_candidates: int = NUM_CANDIDATES) -> tuple[SelectionLog, Views]:  # fmt: skip
+    """Select ``num_views`` views of ``env`` with ``selector``; returns the log and the observed views."""
+    if num_views < 1:
+        raise ValueError(f"num_views must be at least 1, got {num_views}")
+    if torch.cuda.is_available():
+        torch.cuda.reset_peak_memory_stats()
+    start, render_start = time.perf_counter(), env.render_s
+    selector.reset(env, num_views)
+    steps: list[dict[str, Any]] = []
+    fixed = getattr(selector, "fixed_views", None)
+    if fixed is not None:
+        observed = fixed(env)
+        selector.observe(observed)
+        for index in range(len(observed)):
+            steps.append(_step(index, observed.directions[index], observed.c2w[index], {}, 0.0, 0.0, 0.0))
+    else:
+        first = candidate_set(env, seed, 0, num_candidates)[0]
+        parts = [_observe(env, selector, first, None, steps, 0, {}, 0.0)]
+        for step in range(1, num_views):
+            candidates = candidate_set(env, seed, step, num_candidates)
+            before = selector.select_s
+            choice = selector.choose(candidates)
+            parts.append(_observe(env, selector, choice.direction, choice.views, steps, step, choice.info,
+                                  selector.select_s - before))  # fmt: skip
+        observed = Views.concatenate(parts)
+    timings = {
+        "select_s": selector.select_s,
+        "render_s": env.render_s - render_start,
+        "inference_s": selector.inference_s,
+        "retrain_s": 0.0,
+        "total_s": time.perf_counter() - start,
+    }
+    resources = {"peak_rss_mb": peak_rss_mb()}
+    if torch.cuda.is_available():
+        resources["peak_gpu_mb"] = torch.cuda.max_memory_allocated() / 2**20
+    log = SelectionLog(env.name, selector.name, seed, env.describe(), num_candidates, steps, timings,
+                       policy=getattr(selector, "policy_config", lambda: None)(), resources=resources)  # fmt: skip
+    return log, observed
+
+
+def _observe(env, selector, direction, views, steps, index, info, select_s) -> Views:
+    render_before, inference_before = env.render_s, selector.inference_s
+    observed = views if views is not None else env.observe(np.asarray(direction)[None])
+    render_s = env.render_s - render_before
+    selector.observe(observed)
+    steps.append(_step(index, direction, observed.c2w[0], info, select_s, render_s,
+                       selector.inference_s - inference_before))  # fmt: skip
+    return observed
+
+
+def _step(index, requested, c2w, info, select_s, render_s, inference_s) -> dict[str, Any]:
+    return {"step": index, "requested": np.asarray(requested, float).tolist(), "c2w": np.asarray(c2w).tolist(),
+            **info, "select_s": select_s, "render_s": render_s, "inference_s": inference_s}  # fmt: skip
+
+
+def replay(log: SelectionLog, env: Environment) -> Views:
+    """The observations of a logged selection (its poses, re-observed in ``env``).
+
+    A bank environment returns the same bank views; a Blender one renders the logged poses.
+    """
+    if log.method == "all-eval":
+        return env.eval_views()
+    if getattr(env, "kind", None) == "bank":
+        directions = log.c2w[:, :3, 3]
+        return env.observe(directions / np.linalg.norm(directions, axis=-1, keepdims=True))
+    return env.render(log.c2w)

@@ -1,0 +1,277 @@
+"""Scoring a set of views (PROTOCOL §5): coverage, a reconstruction's images, and its surface.
+
+- **Coverage** (``Coverage``; depends only on the views): every pixel of every selected view casts a
+  ray at the normalised mesh (Embree, through ``embreex``); ``vis`` is the fraction of mesh faces hit
+  by at least one ray, ``vis_a`` the same weighted by face area. Faces no camera outside the object
+  can see (interiors of intersecting parts) count as unseen, as in the paper.
+- **Reconstruction** (``Backbone`` protocol: ``fit(views) -> Reconstruction`` with ``render`` and
+  ``points``). The built-in ``FusedPoints`` fuses the views' RGB-D into one coloured point set (one
+  point per covered pixel, ``data_gen.synthesize``'s un-projection) and renders it with the same
+  z-buffered disc splatting that makes the NUM labels. A radiance-field backbone slots in later.
+- **Image metrics** at the 40 evaluation views against their renders: PSNR, SSIM, MSE (and LPIPS
+  with local weights), per view, then averaged (``pun_lightning.metrics.ImageMetrics``).
+- **Mesh metrics** (iMAP / NICE-SLAM): ``acc`` = mean distance from reconstruction points to points
+  sampled on the true surface, ``comp`` = mean distance the other way, ``cr`` = fraction of true
+  surface points within ``cr_threshold`` (0.01 of the unit-diagonal object) of the reconstruction.
+  Lower is better for acc and comp; higher for everything else (``HIGHER_IS_BETTER``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from pun_lightning.avs.views import Views
+from pun_lightning.geometry import unproject
+from pun_lightning.metrics import ImageMetrics
+
+#: Direction of every score (True: higher is better).
+HIGHER_IS_BETTER = {"psnr": True, "ssim": True, "lpips": False, "mse": False, "acc": False, "comp": False,
+                    "cr": True, "vis": True, "vis_a": True}  # fmt: skip
+#: Column order of the paper's table.
+TABLE_COLUMNS = ("psnr", "ssim", "lpips", "mse", "acc", "comp", "cr", "vis", "vis_a")
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """(count, 3) points uniformly distributed over the mesh surface (area-weighted, seeded)."""
+    triangles = np.asarray(vertices, np.float64)[np.asarray(faces)]
+    area = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
+    if area.sum() <= 0:
+        raise ValueError("the mesh has no surface area")
+    rng = np.random.default_rng(seed)
+    chosen = rng.choice(len(triangles), size=count, p=area / area.sum())
+    r1, r2 = rng.random(count), rng.random(count)
+    s = np.sqrt(r1)
+    a, b, c = triangles[chosen, 0], triangles[chosen, 1], triangles[chosen, 2]
+    return (1 - s)[:, None] * a + (s * (1 - r2))[:, None] * b + (s * r2)[:, None] * c
+
+
+def nearest_distances(source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(N,) distance from each source point to its nearest target point (k-d tree)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(target).query(source, k=1)[0]
+
+
+def surface_metrics(points: np.ndarray, surface: np.ndarray, cr_threshold: float = 0.01) -> dict[str, float]:
+    """Acc, Comp and CR of reconstruction ``points`` against ``surface`` samples (module docstring)."""
+    if len(points) == 0:
+        return {"acc": float("nan"), "comp": float("nan"), "cr": 0.0}
+    to_truth = nearest_distances(points, surface)
+    to_reconstruction = nearest_distances(surface, points)
+    return {"acc": float(to_truth.mean()), "comp": float(to_reconstruction.mean()),
+            "cr": float((to_reconstruction < cr_threshold).mean())}  # fmt: skip
+
+
+def camera_rays(c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Origins and unit directions of the rays through every pixel centre: (H·W, 3) each."""
+    rows, cols = np.mgrid[0:height, 0:width]
+    uv = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=-1)
+    origin = c2w[:3, 3]
+    directions = unproject(uv, np.ones(len(uv)), c2w, intrinsics) - origin
+    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
+    return np.broadcast_to(origin, directions.shape), directions
+
+
+class Coverage:
+    """Which faces of a mesh the pixels of given cameras see (Embree ray casting)."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        try:
+            from embreex import mesh_construction, rtcore_scene
+        except ImportError as error:  # a dependency of the project; say what is missing
+            raise ImportError("coverage needs the Embree binding `embreex` (pip install embreex)") from error
+        triangles = np.asarray(vertices, np.float64)[np.asarray(faces)]
+        if len(triangles) == 0:
+            raise ValueError("coverage: the mesh has no faces")
+        self.area = 0.5 * np.linalg.norm(
+            np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1
+        )
+        self.scene = rtcore_scene.EmbreeScene()
+        mesh_construction.TriangleMesh(self.scene, triangles.astype(np.float32))
+        self.num_faces = len(triangles)
+
+    def visible_faces(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> np.ndarray:
+        """(F,) bool: faces hit by a pixel ray of the camera ``c2w``."""
+        origins, directions = camera_rays(c2w, intrinsics, height, width)
+        hits = self.scene.run(origins.astype(np.float32), directions.astype(np.float32), output=1)["primID"]
+        seen = np.zeros(self.num_faces, dtype=bool)
+        seen[hits[hits >= 0]] = True
+        return seen
+
+    def scores(self, seen: np.ndarray) -> dict[str, float]:
+        """Vis and Vis. A. of a (F,) visibility mask."""
+        return {"vis": float(seen.mean()), "vis_a": float(self.area[seen].sum() / self.area.sum())}
+
+
+class Reconstruction(Protocol):
+    def render(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> np.ndarray:
+        """(N, H, W, 3) float32 images on white at (N, 4, 4) poses."""
+        ...
+
+    def points(self) -> np.ndarray:
+        """(P, 3) points on the reconstructed surface (for the mesh metrics)."""
+        ...
+
+
+class Backbone(Protocol):
+    """Builds a reconstruction from views (``name`` is what tables show)."""
+
+    name: str
+
+    def fit(self, views: Views) -> Reconstruction: ...
+
+
+@dataclasses.dataclass
+class FusedPointCloud:
+    """Coloured points of fused RGB-D views in two layers, rendered by disc splatting.
+
+    ``xyz``/``rgba``/``radius`` are the reliable points (fully covered, off depth edges); the
+    ``edge_*`` layer holds the silhouette and depth-edge pixels, drawn only where no reliable point
+    lands, so they fill the outline without floating in front of surfaces seen by other views.
+    """
+
+    xyz: torch.Tensor
+    rgba: torch.Tensor
+    radius: torch.Tensor
+    edge_xyz: torch.Tensor
+    edge_rgba: torch.Tensor
+    edge_radius: torch.Tensor
+    surface_thickness: float = 0.02
+    max_radius_px: int = 3
+    views_per_batch: int = 8
+
+    def _layer(self, xyz, rgba, radius, poses, k, height, width):
+        from data_gen.synthesize import splat
+
+        if len(xyz) == 0:
+            return torch.ones((len(poses), height, width, 3)), torch.zeros((len(poses), height, width), dtype=bool)
+        return splat(xyz, rgba, radius, poses, k, height, width, self.surface_thickness, self.max_radius_px,
+                     return_hit=True)  # fmt: skip
+
+    def render(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> np.ndarray:
+        k = torch.as_tensor(intrinsics, dtype=torch.float32)
+        images = []
+        for poses in torch.as_tensor(np.asarray(c2w), dtype=torch.float32).split(self.views_per_batch):
+            image, hit = self._layer(self.xyz, self.rgba, self.radius, poses, k, height, width)
+            if len(self.edge_xyz):
+                edge, _ = self._layer(self.edge_xyz, self.edge_rgba, self.edge_radius, poses, k, height, width)
+                image = torch.where(hit[..., None], image, edge)
+            images.append(image)
+        return torch.cat(images).numpy()
+
+    def points(self) -> np.ndarray:
+        """The reliable points (edge pixels are left out of the mesh metrics)."""
+        return self.xyz.numpy().astype(np.float64)
+
+
+class FusedPoints:
+    """The CPU reconstruction backbone: fuse the views' RGB-D, splat at the evaluation poses.
+
+    Every pixel that is fully covered (``alpha ≥ min_alpha``) and not on a depth edge (its 3×3
+    neighbourhood's depth range is below ``edge_slope`` pixel footprints at its depth, i.e. the
+    surface there is not steeper than about atan(edge_slope / 2) to the view) becomes a point with that pixel's colour.
+    Silhouette and depth-edge pixels go to a second layer (``FusedPointCloud``): their colour mixes two
+    surfaces and their Z sample belongs to one of them, so from another viewpoint they would float in
+    front of the surface; they only fill pixels no reliable point reaches.
+
+    Args:
+        footprint: disc radius in source pixels (``data_gen.synthesize.DepthSplatSynthesizer`` uses 0.85
+            for one view; with many views the discs overlap anyway, and larger discs widen silhouettes).
+        surface_thickness, max_radius_px: the splatting settings (``data_gen.synthesize.splat``).
+        min_alpha: coverage a pixel needs to become a point.
+        edge_slope: the depth range of a 3×3 neighbourhood, in pixel footprints, that marks a depth edge.
+    """
+
+    name = "fused-points"
+
+    def __init__(self, footprint: float = 0.6, surface_thickness: float = 0.02, max_radius_px: int = 3,
+                 min_alpha: float = 0.99, edge_slope: float = 8.0):  # fmt: skip
+        self.footprint, self.surface_thickness, self.max_radius_px = footprint, surface_thickness, max_radius_px
+        self.min_alpha, self.edge_slope = min_alpha, edge_slope
+
+    def view_points(self, rgba: np.ndarray, depth: np.ndarray, c2w: np.ndarray, k: np.ndarray):
+        """Points of one view: ``(xyz, rgba, pixel size)`` of the reliable pixels and of the edge pixels."""
+        from data_gen.synthesize import fill_silhouette_depth
+
+        height, width = depth.shape
+        padded = np.pad(depth, 1, constant_values=np.inf)
+        window = np.stack([padded[r : r + height, c : c + width] for r in range(3) for c in range(3)])
+        with np.errstate(invalid="ignore"):
+            flat = (window.max(axis=0) - window.min(axis=0)) < self.edge_slope * depth / k[0, 0]
+        reliable = (rgba[..., 3] >= self.min_alpha) & np.isfinite(depth) & flat
+        filled = fill_silhouette_depth(depth, rgba[..., 3])
+        edge = ~reliable & (rgba[..., 3] > 0) & np.isfinite(filled)
+
+        def points(mask):
+            rows, cols = np.nonzero(mask)
+            uv = np.stack([cols + 0.5, rows + 0.5], axis=-1)
+            return unproject(uv, filled[rows, cols], c2w, k), rgba[rows, cols], filled[rows, cols] / k[0, 0]
+
+        return points(reliable), points(edge)
+
+    def fit(self, views: Views) -> FusedPointCloud:
+        layers = [self.view_points(views.rgba[i], views.depth[i], views.c2w[i], views.intrinsics)
+                  for i in range(len(views))]  # fmt: skip
+
+        def stack(layer: int):
+            return (torch.as_tensor(np.concatenate(column), dtype=torch.float32)
+                    for column in zip(*(parts[layer] for parts in layers), strict=True))  # fmt: skip
+
+        (xyz, rgba, pixel), (edge_xyz, edge_rgba, edge_pixel) = stack(0), stack(1)
+        return FusedPointCloud(xyz, rgba, pixel * self.footprint, edge_xyz, edge_rgba, edge_pixel * self.footprint,
+                               self.surface_thickness, self.max_radius_px)  # fmt: skip
+
+
+class Scorer:
+    """Scores view sets of one object (its evaluation views, mesh and surface samples are prepared once).
+
+    Args:
+        eval_views: ground truth at the evaluation poses.
+        vertices, faces: the normalised mesh.
+        backbone: the reconstruction backbone (default ``FusedPoints``).
+        metrics: image metrics (default PSNR, SSIM, MSE; LPIPS with weights).
+        surface_samples: true-surface points for the mesh metrics.
+        cr_threshold: the completion-ratio distance.
+    """
+
+    def __init__(self, eval_views: Views, vertices: np.ndarray, faces: np.ndarray, backbone: Backbone | None = None,
+                 metrics: ImageMetrics | None = None, surface_samples: int = 10_000, cr_threshold: float = 0.01,
+                 seed: int = 0):  # fmt: skip
+        self.eval_views = eval_views
+        self.backbone = backbone or FusedPoints()
+        self.metrics = metrics or ImageMetrics()
+        self.coverage = Coverage(vertices, faces)
+        self.surface = sample_surface(vertices, faces, surface_samples, seed)
+        self.cr_threshold, self.seed = cr_threshold, seed
+        self.truth = torch.from_numpy(eval_views.image)
+        self.fit_s = self.score_s = 0.0
+
+    def score(self, views: Views, prefixes: list[int] | None = None) -> dict[int, dict[str, float]]:
+        """Scores of the first ``k`` views for every ``k`` in ``prefixes`` (default: all of them)."""
+        prefixes = sorted({min(k, len(views)) for k in (prefixes or [len(views)])})
+        height, width = views.rgba.shape[1:3]
+        seen = np.zeros(self.coverage.num_faces, dtype=bool)
+        seen_by = []
+        for index in range(len(views)):
+            seen |= self.coverage.visible_faces(views.c2w[index], views.intrinsics, height, width)
+            seen_by.append(seen.copy())
+        results = {}
+        for k in prefixes:
+            clock = time.perf_counter()
+            reconstruction = self.backbone.fit(views[np.arange(k)])
+            self.fit_s += time.perf_counter() - clock
+            clock = time.perf_counter()
+            eval_height, eval_width = self.eval_views.rgba.shape[1:3]
+            images = reconstruction.render(self.eval_views.c2w, self.eval_views.intrinsics, eval_height, eval_width)
+            values = {name: float(value.mean()) for name, value in self.metrics(torch.from_numpy(images),
+                                                                                 self.truth).items()}  # fmt: skip
+            values.update(surface_metrics(reconstruction.points(), self.surface, self.cr_threshold))
+            values.update(self.coverage.scores(seen_by[k - 1]))
+            self.score_s += time.perf_counter() - clock
+            results[k] = values
+        return results

@@ -1,0 +1,318 @@
+"""View selectors behind one interface: given the views so far and this step's candidates, choose the next.
+
+A selector is driven by ``pun_lightning.avs.rollout.rollout``:
+
+1. ``reset(env, num_views)`` before a run;
+2. ``observe(views)`` after each new observation (the shared first view included): PUN predicts
+   its UMap here, the oracle computes the true one;
+3. ``choose(candidates) -> Choice`` for every further view.
+
+A selector with ``fixed_views(env)`` (``all-eval``) skips the loop and returns its whole set.
+
+Methods, by name (``make_selector``):
+
+=====================  ========================================================================
+``pun[:F+A[@τ]]``      the PUN policy (``pun_lightning.avs.policy``) on UPNet's predicted UMaps;
+                       ``F`` filter, ``A`` aggregation, ``τ`` threshold, e.g. ``pun:small+all@0.1``
+``pun-oracle[:...]``   the same policy on ground-truth UMaps computed at the chosen views with the
+                       data_gen synthesizer (the upper bound of a perfect UPNet)
+``random``             a uniformly random candidate
+``uniform``            a Fibonacci sphere of ``num_views`` directions, rotated so its first point is
+                       the shared first view, visited farthest-first (so every prefix is spread out)
+``farthest``           the candidate with the largest minimum angle to the views so far
+``all-eval``           the 40 evaluation views themselves (the upper bound; not a selection)
+=====================  ========================================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import time
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from pun_lightning.avs.environment import Environment
+from pun_lightning.avs.policy import PolicyConfig, select
+from pun_lightning.avs.views import Views
+from pun_lightning.geometry import (
+    angular_distance,
+    fibonacci_sphere,
+    minimal_rotation,
+    nside_for_num_anchors,
+    view_anchors,
+)
+
+METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
+_SPEC = re.compile(
+    r"^(?P<method>[a-z-]+)(?::(?P<filter>[a-z-]+)\+(?P<aggregation>[a-z]+)(?:@(?P<threshold>[0-9.]+))?)?$"
+)
+
+
+@dataclasses.dataclass
+class Choice:
+    """The next view: a direction for the environment, or ready-made ``views`` (``all-eval``)."""
+
+    direction: np.ndarray | None
+    info: dict[str, Any] = dataclasses.field(default_factory=dict)
+    views: Views | None = None
+
+
+class Selector(Protocol):
+    """See the module docstring. ``inference_s`` / ``select_s`` accumulate the selector's own time."""
+
+    name: str
+    inference_s: float
+    select_s: float
+
+    def reset(self, env: Environment, num_views: int) -> None: ...
+
+    def observe(self, views: Views) -> None: ...
+
+    def choose(self, candidates: np.ndarray) -> Choice: ...
+
+
+class _Base:
+    def __init__(self, name: str):
+        self.name = name
+        self.inference_s = 0.0
+        self.select_s = 0.0
+        self.directions: list[np.ndarray] = []
+
+    def reset(self, env: Environment, num_views: int) -> None:
+        self.env, self.num_views = env, num_views
+        self.inference_s = self.select_s = 0.0
+        self.directions = []
+
+    def observe(self, views: Views) -> None:
+        self.directions += list(views.directions)
+
+    def policy_config(self) -> dict[str, Any] | None:
+        return None
+
+
+class RandomSelector(_Base):
+    """A uniformly random candidate (candidates are already a seeded random draw: take the first)."""
+
+    def __init__(self):
+        super().__init__("random")
+
+    def choose(self, candidates: np.ndarray) -> Choice:
+        return Choice(candidates[0])
+
+
+class FarthestSelector(_Base):
+    """The candidate farthest (largest minimum angle) from every view so far."""
+
+    def __init__(self):
+        super().__init__("farthest")
+
+    def choose(self, candidates: np.ndarray) -> Choice:
+        clock = time.perf_counter()
+        nearest = angular_distance(candidates, np.stack(self.directions)).min(axis=1)
+        index = int(nearest.argmax())
+        self.select_s += time.perf_counter() - clock
+        return Choice(candidates[index], {"min_angle_deg": float(np.degrees(nearest[index]))})
+
+
+def farthest_first_order(directions: np.ndarray, start: int = 0) -> np.ndarray:
+    """An order of ``directions`` starting at ``start``, each next one farthest from those before."""
+    angles = angular_distance(directions, directions)
+    order = [start]
+    nearest = angles[start].copy()
+    for _ in range(len(directions) - 1):
+        nearest[order] = -1.0
+        order.append(int(nearest.argmax()))
+        nearest = np.minimum(nearest, angles[order[-1]])
+    return np.asarray(order)
+
+
+class UniformSelector(_Base):
+    """A Fibonacci sphere of ``num_views`` points, rotated onto the first view, visited farthest-first."""
+
+    def __init__(self):
+        super().__init__("uniform")
+        self._plan: np.ndarray | None = None
+
+    def reset(self, env: Environment, num_views: int) -> None:
+        super().reset(env, num_views)
+        self._plan = None
+
+    def choose(self, candidates: np.ndarray) -> Choice:
+        if self._plan is None:
+            points = fibonacci_sphere(self.num_views)
+            rotated = points @ minimal_rotation(points[0], self.directions[0]).T
+            self._plan = rotated[farthest_first_order(rotated)]
+        return Choice(self._plan[len(self.directions)])
+
+
+class AllEvalSelector(_Base):
+    """The evaluation views themselves (train-on-test upper bound)."""
+
+    def __init__(self):
+        super().__init__("all-eval")
+
+    def fixed_views(self, env: Environment) -> Views:
+        return env.eval_views()
+
+    def choose(self, candidates: np.ndarray) -> Choice:  # pragma: no cover - fixed_views is used instead
+        raise RuntimeError("all-eval has a fixed set of views; the rollout uses fixed_views()")
+
+
+class UMapSource(Protocol):
+    """UMaps of observed views: (N, K) tensor in raw metric units (``metric`` gives the direction)."""
+
+    metric: str
+    num_anchors: int
+
+    def __call__(self, views: Views, env: Environment) -> torch.Tensor: ...
+
+
+class PUNSelector(_Base):
+    """The PUN policy on UMaps from ``source`` (UPNet predictions, or the oracle's ground truth)."""
+
+    def __init__(self, name: str, source: UMapSource, policy: PolicyConfig):
+        super().__init__(name)
+        if policy.metric != source.metric:
+            raise ValueError(f"{name}: the policy's metric {policy.metric!r} differs from the UMaps' "
+                             f"{source.metric!r}")  # fmt: skip
+        self.source, self.policy = source, policy
+        self.umaps: list[torch.Tensor] = []
+
+    def reset(self, env: Environment, num_views: int) -> None:
+        super().reset(env, num_views)
+        self.umaps = []
+
+    def observe(self, views: Views) -> None:
+        super().observe(views)
+        clock = time.perf_counter()
+        umaps = self.source(views, self.env)
+        self.inference_s += time.perf_counter() - clock
+        self.umaps += list(umaps.detach().to("cpu", torch.float64))
+
+    def choose(self, candidates: np.ndarray) -> Choice:
+        clock = time.perf_counter()
+        step = select(np.stack(self.directions), torch.stack(self.umaps), candidates, self.policy)
+        self.select_s += time.perf_counter() - clock
+        last = self.umaps[-1]
+        info = {"kept": step.kept, "fallback": step.fallback, "score": step.score,
+                "umap": {"min": float(last.min()), "max": float(last.max()), "mean": float(last.mean())}}  # fmt: skip
+        return Choice(candidates[step.index], info)
+
+    def policy_config(self) -> dict[str, Any]:
+        return dataclasses.asdict(self.policy)
+
+
+class ModelUMaps:
+    """UPNet predictions: the model, and the image transform it was trained with.
+
+    Args:
+        model: a ``pun_lightning.upnet.UPNet``.
+        transform: PIL image → normalised (3, H, W) tensor (``NUMDataModule.transform()``).
+    """
+
+    def __init__(self, model, transform):
+        self.model, self.transform = model, transform
+        self.metric = model.hparams.metric
+        self.num_anchors = model.hparams.num_anchors
+
+    @classmethod
+    def from_checkpoint(cls, path: str, device: str = "cpu") -> ModelUMaps:
+        """Load a ``fit`` checkpoint; the transform comes from the data module settings stored in it."""
+        from pathlib import Path
+
+        from pun_lightning.datamodule import NUMDataModule
+        from pun_lightning.upnet import UPNet
+
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"--ckpt {path} does not exist")
+        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
+        data_hparams = checkpoint.get("datamodule_hyper_parameters")
+        if data_hparams is None:
+            raise ValueError(f"{path}: no data module settings in the checkpoint (was it written by `fit`?)")
+        model = UPNet.load_from_checkpoint(path, map_location=device).eval()
+        import inspect
+
+        accepted = inspect.signature(NUMDataModule).parameters
+        transform = NUMDataModule(**{k: v for k, v in dict(data_hparams).items() if k in accepted}).transform()
+        return cls(model, transform)
+
+    @torch.no_grad()
+    def __call__(self, views: Views, env: Environment) -> torch.Tensor:
+        from PIL import Image
+
+        images = np.clip(np.rint(views.image * 255.0), 0, 255).astype(np.uint8)  # what input.png holds
+        batch = torch.stack([self.transform(Image.fromarray(image)) for image in images])
+        was_training = self.model.training
+        self.model.eval()
+        try:
+            return self.model(batch.to(self.model.device)).float().cpu()
+        finally:
+            self.model.train(was_training)
+
+
+class OracleUMaps:
+    """Ground-truth UMaps at observed views, as the NUM dataset computes them.
+
+    The view's anchors are observed in the environment (a bank returns its nearest views; the
+    synthesis then targets the same poses, so every value compares like with like), synthesised from
+    the view alone with the data_gen synthesizer, and scored with ``metric``.
+    """
+
+    def __init__(self, metric: str = "psnr", nside: int = 2, synthesizer=None, lpips_weights: str | None = None):
+        from data_gen.synthesize import DepthSplatSynthesizer
+        from pun_lightning.metrics import ImageMetrics, check_metric
+
+        self.metric = check_metric(metric)
+        self.nside = nside
+        self.num_anchors = 12 * nside * nside
+        self.synthesizer = synthesizer or DepthSplatSynthesizer()
+        self.metrics = ImageMetrics(lpips_weights)
+        if metric not in self.metrics.available:
+            raise ValueError(f"pun-oracle: metric {metric!r} needs {self.metrics.lpips_unavailable_reason}")
+
+    def __call__(self, views: Views, env: Environment) -> torch.Tensor:
+        from data_gen.synthesize import InputView
+
+        maps = []
+        for index in range(len(views)):
+            truth = env.observe(view_anchors(views.directions[index : index + 1], self.nside)[0])
+            rgba = views.rgba[index]
+            view = InputView(rgba[..., :3], rgba[..., 3], views.depth[index], views.c2w[index], views.intrinsics)
+            synthesized = self.synthesizer(view, truth.c2w)
+            values = self.metrics(torch.from_numpy(np.ascontiguousarray(synthesized)), torch.from_numpy(truth.image))
+            maps.append(values[self.metric])
+        return torch.stack(maps)
+
+
+def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
+    """``pun:small+all@0.1`` → ``("pun", {"filter": "small", "aggregation": "all", "threshold": 0.1})``."""
+    match = _SPEC.match(spec)
+    if match is None or match["method"] not in METHODS:
+        raise ValueError(f"method {spec!r}: expected one of {METHODS}, PUN variants as "
+                         "pun[:<filter>+<aggregation>[@<threshold>]] (e.g. pun:small+all@0.1)")  # fmt: skip
+    overrides: dict[str, Any] = {}
+    if match["filter"]:
+        if not match["method"].startswith("pun"):
+            raise ValueError(f"method {spec!r}: only pun and pun-oracle take a policy")
+        overrides = {"filter": match["filter"], "aggregation": match["aggregation"]}
+        if match["threshold"]:
+            overrides["threshold"] = float(match["threshold"])
+    return match["method"], overrides
+
+
+def make_selector(spec: str, model_umaps: UMapSource | None = None, oracle: UMapSource | None = None,
+                  policy: dict[str, Any] | None = None) -> Selector:  # fmt: skip
+    """A selector from a method name (module docstring); ``policy`` gives the PUN defaults to override."""
+    method, overrides = parse_method(spec)
+    if method in ("pun", "pun-oracle"):
+        source = model_umaps if method == "pun" else oracle
+        if source is None:
+            raise ValueError(f"method {spec!r} needs {'a model (--ckpt)' if method == 'pun' else 'an oracle'}")
+        nside_for_num_anchors(source.num_anchors)
+        config = PolicyConfig(**{"metric": source.metric, **(policy or {}), **overrides})
+        return PUNSelector(spec, source, config)
+    return {"random": RandomSelector, "uniform": UniformSelector, "farthest": FarthestSelector,
+            "all-eval": AllEvalSelector}[method]()  # fmt: skip
