@@ -123,6 +123,7 @@ def splat(
     surface_thickness: float = 0.02,
     max_radius_px: int = 3,
     return_hit: bool = False,
+    priority: torch.Tensor | None = None,
 ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """Render coloured points as discs with a z-buffer, vectorised over points and views.
 
@@ -132,10 +133,12 @@ def splat(
         radius_world: (P,) disc radius in scene units.
         c2w: (T, 4, 4) target poses; intrinsics: (3, 3).
         height, width: target image size.
+        priority: optional (T, P) values in [0, 1]; among a pixel's nearest-surface points the lowest
+            priority wins, then the one closest to the pixel centre (default: closest only).
 
     Returns:
-        (T, H, W, 3) images composited on white; with ``return_hit`` also the (T, H, W) bool mask of
-        pixels some disc covers.
+        (T, H, W, 3) images composited on white; with ``return_hit`` also the (T, H, W) depth of the
+        nearest disc per pixel (``inf`` where none covers it).
     """
     views = c2w.shape[0]
     rotation_t = c2w[:, :3, :3].transpose(1, 2)  # world → camera
@@ -166,7 +169,12 @@ def splat(
     # Among the nearest surface's points, the one closest to the pixel centre: pack (distance, index)
     # into one int64 so a single scatter-min picks both.
     never = torch.iinfo(torch.int64).max
-    key = (distance2 * 1e6).long().clamp_(max=2**30) * (2**31) + point_index
+    if priority is None:
+        key = (distance2 * 1e6).long().clamp_(max=2**30) * (2**31) + point_index
+    else:  # 10 bits of priority, 20 of distance, 31 of point index
+        rank = (priority.reshape(-1)[(flat_pixel // (height * width)).clamp_(max=views - 1) * points.shape[0]
+                                     + point_index] * 1023).long().clamp_(0, 1023)  # fmt: skip
+        key = (rank * 2**20 + (distance2 * 1e5).long().clamp_(max=2**20 - 1)) * (2**31) + point_index
     key = torch.where(on_surface, key, never)
     best = torch.full((pixels + 1,), never, dtype=torch.int64, device=points.device)
     best.scatter_reduce_(0, flat_pixel, key, reduce="amin")
@@ -176,7 +184,7 @@ def splat(
     image = torch.ones((pixels, 3), device=points.device)
     image[hit] = chosen[:, :3] * chosen[:, 3:4] + (1.0 - chosen[:, 3:4])
     image = image.reshape(views, height, width, 3)
-    return (image, hit.reshape(views, height, width)) if return_hit else image
+    return (image, nearest[:pixels].reshape(views, height, width)) if return_hit else image
 
 
 def _disc_candidates(

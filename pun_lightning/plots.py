@@ -52,3 +52,34 @@ def umap_comparison_figure(
     if title:
         figure.suptitle(title, fontsize=10)
     return figure
+
+
+def selection_figure(selections: dict[str, np.ndarray], title: str = ""):
+    """Chosen view directions per method on an azimuth/elevation map, numbered in selection order.
+
+    Args:
+        selections: ``{method: (N, 3) directions}``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, len(selections), figsize=(3.4 * len(selections), 2.2), squeeze=False)
+    for axis, (method, directions) in zip(axes[0], selections.items(), strict=True):
+        directions = np.asarray(directions, np.float64)
+        azimuth = np.degrees(np.arctan2(directions[:, 1], directions[:, 0]))
+        elevation = np.degrees(np.arcsin(np.clip(directions[:, 2], -1.0, 1.0)))
+        axis.scatter(azimuth, elevation, c=np.arange(len(directions)), cmap="viridis", s=18)
+        for order, (x, y) in enumerate(zip(azimuth, elevation, strict=True)):
+            axis.annotate(str(order), (x, y), fontsize=5, xytext=(2, 2), textcoords="offset points")
+        axis.set_xlim(-180, 180)
+        axis.set_ylim(-90, 90)
+        axis.set_title(method, fontsize=8)
+        axis.set_xlabel("azimuth °", fontsize=7)
+        axis.tick_params(labelsize=6)
+    axes[0][0].set_ylabel("elevation °", fontsize=7)
+    if title:
+        figure.suptitle(title, fontsize=8)
+    figure.tight_layout()
+    return figure

@@ -39,3 +39,31 @@ def test_quickstart_data_is_small_and_covers_every_category():
     assert {ref.category for ref in refs} == set(CATEGORIES)
     assert len(refs) * len(config.view_indices) >= 1000  # enough samples to train on
     assert config.render.resolution_px == 64 and config.nsides == (2,)
+
+
+def test_selection_configs_parse_into_their_dataclasses():
+    from pun_lightning.avs.cli import _parser
+    from data_gen.bank import bank_config_from_yaml
+
+    for path in sorted((REPO / "configs" / "avs").glob("*.yaml")):
+        namespace = _parser().parse_args(["evaluate", "--config", str(path)])
+        assert namespace.evaluate.methods and namespace.evaluate.banks
+    for path in sorted((REPO / "configs" / "bank").glob("*.yaml")):
+        config = bank_config_from_yaml(path)
+        assert (REPO / config.data_config).is_file()
+
+
+def test_bad_bank_and_evaluate_keys_are_named(tmp_path):
+    import pytest
+
+    from data_gen.bank import bank_config_from_yaml
+    from pun_lightning.avs.evaluate import EvaluateConfig
+
+    bad = tmp_path / "bank.yaml"
+    bad.write_text("out_dir: x\ndata_config: y\nnum_view: 3\n")
+    with pytest.raises(ValueError, match="num_view"):
+        bank_config_from_yaml(bad)
+    with pytest.raises(ValueError, match="method 'best'"):
+        EvaluateConfig(banks="b", methods=["best"])
+    with pytest.raises(ValueError, match="exactly one of banks"):
+        EvaluateConfig(methods=["random"])

@@ -45,7 +45,11 @@ def test_every_shipped_training_config_instantiates(configs, tmp_path, monkeypat
 
 
 def test_training_configs_are_all_covered():
-    shipped = sorted(str(p.relative_to(REPO)) for p in (REPO / "configs").rglob("*.yaml") if "data" not in p.parts)
+    shipped = sorted(
+        str(p.relative_to(REPO))
+        for p in (REPO / "configs").rglob("*.yaml")
+        if not {"data", "avs", "bank"} & set(p.parts)
+    )
     assert shipped == ["configs/debug/cpu.yaml", "configs/debug/fast_dev_run.yaml", "configs/debug/overfit.yaml",
                        "configs/quickstart.yaml", "configs/upnet_paper.yaml"]  # fmt: skip
 

@@ -10,8 +10,8 @@ methods: [pun, pun-oracle, random, uniform, farthest, all-eval]
 seeds: [0, 1, 2]
 num_views: 20
 num_candidates: 512
-score_at: [1, 2, 3, 5, 10, 15, 20]
-max_objects: null
+score_at: [1, 2, 5, 10, 20]
+max_objects: 12  # of the 19 validation objects (sorted by name): keeps the run under 10 min on 2 cores
 policy: {filter: small, aggregation: all, threshold: 0.1}
 cr_threshold: 0.01
 surface_samples: 10000

@@ -128,11 +128,17 @@ class Backbone(Protocol):
 
 @dataclasses.dataclass
 class FusedPointCloud:
-    """Coloured points of fused RGB-D views in two layers, rendered by disc splatting.
+    """Coloured points of fused RGB-D views in two layers, rendered by disc splatting and carved by the
+    input silhouettes.
 
     ``xyz``/``rgba``/``radius`` are the reliable points (fully covered, off depth edges); the
     ``edge_*`` layer holds the silhouette and depth-edge pixels, drawn only where no reliable point
     lands, so they fill the outline without floating in front of surfaces seen by other views.
+    Among the points of the nearest surface at a pixel, those seen from the input direction closest to
+    the target's win (``source``: each point's input view direction). A disc reaches up to its radius
+    past the object's outline; a rendered pixel whose surface point
+    (the pixel centre at the drawn depth) projects onto the background (bilinear ``alpha <
+    carve_alpha``) of any input view lies outside the visual hull and is cleared to white.
     """
 
     xyz: torch.Tensor
@@ -141,28 +147,75 @@ class FusedPointCloud:
     edge_xyz: torch.Tensor
     edge_rgba: torch.Tensor
     edge_radius: torch.Tensor
+    source: torch.Tensor | None = None
+    edge_source: torch.Tensor | None = None
+    inputs: Views | None = None
     surface_thickness: float = 0.02
     max_radius_px: int = 3
+    carve_alpha: float = 0.1
     views_per_batch: int = 8
 
-    def _layer(self, xyz, rgba, radius, poses, k, height, width):
+    def _layer(self, xyz, rgba, radius, source, poses, k, height, width):
         from data_gen.synthesize import splat
 
         if len(xyz) == 0:
-            return torch.ones((len(poses), height, width, 3)), torch.zeros((len(poses), height, width), dtype=bool)
+            return torch.ones((len(poses), height, width, 3)), torch.full((len(poses), height, width), torch.inf)
+        # Prefer points seen from directions close to the target's (exact at an input pose; view-dependent
+        # shading comes from the nearest input), as image-based renderers do.
+        target = poses[:, :3, 3] / poses[:, :3, 3].norm(dim=-1, keepdim=True)
+        priority = (1.0 - target @ source.T) / 2.0  # (T, P) in [0, 1]
         return splat(xyz, rgba, radius, poses, k, height, width, self.surface_thickness, self.max_radius_px,
-                     return_hit=True)  # fmt: skip
+                     return_hit=True, priority=priority)  # fmt: skip
 
     def render(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> np.ndarray:
         k = torch.as_tensor(intrinsics, dtype=torch.float32)
         images = []
         for poses in torch.as_tensor(np.asarray(c2w), dtype=torch.float32).split(self.views_per_batch):
-            image, hit = self._layer(self.xyz, self.rgba, self.radius, poses, k, height, width)
+            image, depth = self._layer(self.xyz, self.rgba, self.radius, self.source, poses, k, height, width)
             if len(self.edge_xyz):
-                edge, _ = self._layer(self.edge_xyz, self.edge_rgba, self.edge_radius, poses, k, height, width)
+                edge, edge_depth = self._layer(self.edge_xyz, self.edge_rgba, self.edge_radius, self.edge_source,
+                                               poses, k, height, width)  # fmt: skip
+                hit = torch.isfinite(depth)
                 image = torch.where(hit[..., None], image, edge)
+                depth = torch.where(hit, depth, edge_depth)
+            if self.inputs is not None:
+                image = self._carve(image, depth, poses, k)
             images.append(image)
         return torch.cat(images).numpy()
+
+    def _carve(self, image: torch.Tensor, depth: torch.Tensor, poses: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+        index = torch.nonzero(torch.isfinite(depth))  # (M, 3): view, row, col
+        if len(index) == 0:
+            return image
+        z = depth[index[:, 0], index[:, 1], index[:, 2]]
+        camera = torch.stack([(index[:, 2] + 0.5 - k[0, 2]) / k[0, 0] * z, -(index[:, 1] + 0.5 - k[1, 2]) / k[1, 1] * z,
+                              -z], dim=-1)  # fmt: skip
+        pose = poses[index[:, 0]]
+        world = torch.einsum("mij,mj->mi", pose[:, :3, :3], camera) + pose[:, :3, 3]
+        inputs = self.inputs
+        input_poses = torch.as_tensor(inputs.c2w, dtype=torch.float32)
+        input_k = torch.as_tensor(inputs.intrinsics, dtype=torch.float32)
+        alpha = torch.as_tensor(inputs.rgba[..., 3], dtype=torch.float32)  # (N, h, w)
+        in_h, in_w = alpha.shape[1:]
+        outside = torch.zeros(len(world), dtype=torch.bool)
+        for n in range(len(input_poses)):
+            rotation, centre = input_poses[n, :3, :3], input_poses[n, :3, 3]
+            local = (world - centre) @ rotation  # world → camera: R^T (x − c)
+            front = -local[:, 2] > 1e-6
+            zz = (-local[:, 2]).clamp_min(1e-6)
+            u = input_k[0, 2] + input_k[0, 0] * local[:, 0] / zz
+            v = input_k[1, 2] - input_k[1, 1] * local[:, 1] / zz
+            inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
+            grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[
+                None, None
+            ]  # bilinear, align_corners=False
+            seen_alpha = torch.nn.functional.grid_sample(alpha[n][None, None], grid, align_corners=False,
+                                                         padding_mode="border")[0, 0, 0]  # fmt: skip
+            outside |= inside & (seen_alpha < self.carve_alpha)
+        carved = index[outside]
+        image = image.clone()
+        image[carved[:, 0], carved[:, 1], carved[:, 2]] = 1.0
+        return image
 
     def points(self) -> np.ndarray:
         """The reliable points (edge pixels are left out of the mesh metrics)."""
@@ -185,14 +238,15 @@ class FusedPoints:
         surface_thickness, max_radius_px: the splatting settings (``data_gen.synthesize.splat``).
         min_alpha: coverage a pixel needs to become a point.
         edge_slope: the depth range of a 3×3 neighbourhood, in pixel footprints, that marks a depth edge.
+        carve: clear rendered pixels outside the input views' visual hull (``FusedPointCloud``).
     """
 
     name = "fused-points"
 
     def __init__(self, footprint: float = 0.6, surface_thickness: float = 0.02, max_radius_px: int = 3,
-                 min_alpha: float = 0.99, edge_slope: float = 8.0):  # fmt: skip
+                 min_alpha: float = 0.99, edge_slope: float = 8.0, carve: bool = True):  # fmt: skip
         self.footprint, self.surface_thickness, self.max_radius_px = footprint, surface_thickness, max_radius_px
-        self.min_alpha, self.edge_slope = min_alpha, edge_slope
+        self.min_alpha, self.edge_slope, self.carve = min_alpha, edge_slope, carve
 
     def view_points(self, rgba: np.ndarray, depth: np.ndarray, c2w: np.ndarray, k: np.ndarray):
         """Points of one view: ``(xyz, rgba, pixel size)`` of the reliable pixels and of the edge pixels."""
@@ -218,13 +272,19 @@ class FusedPoints:
         layers = [self.view_points(views.rgba[i], views.depth[i], views.c2w[i], views.intrinsics)
                   for i in range(len(views))]  # fmt: skip
 
-        def stack(layer: int):
-            return (torch.as_tensor(np.concatenate(column), dtype=torch.float32)
-                    for column in zip(*(parts[layer] for parts in layers), strict=True))  # fmt: skip
+        directions = views.directions
 
-        (xyz, rgba, pixel), (edge_xyz, edge_rgba, edge_pixel) = stack(0), stack(1)
+        def stack(layer: int):
+            columns = [torch.as_tensor(np.concatenate(column), dtype=torch.float32)
+                       for column in zip(*(parts[layer] for parts in layers), strict=True)]  # fmt: skip
+            source = np.concatenate([np.repeat(directions[i : i + 1], len(parts[layer][0]), axis=0)
+                                     for i, parts in enumerate(layers)])  # fmt: skip
+            return (*columns, torch.as_tensor(source, dtype=torch.float32))
+
+        (xyz, rgba, pixel, source), (edge_xyz, edge_rgba, edge_pixel, edge_source) = stack(0), stack(1)
         return FusedPointCloud(xyz, rgba, pixel * self.footprint, edge_xyz, edge_rgba, edge_pixel * self.footprint,
-                               self.surface_thickness, self.max_radius_px)  # fmt: skip
+                               source, edge_source, views if self.carve else None, self.surface_thickness,
+                               self.max_radius_px)  # fmt: skip
 
 
 class Scorer:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -164,7 +165,7 @@ def load_bank(path: str | Path) -> ViewBank:
             if missing:
                 raise BankError(f"{path / BANK_NPZ}: missing arrays {missing}")
             arrays = {key: data[key] for key in _BANK_ARRAYS}
-    except (OSError, ValueError, EOFError) as error:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
         if isinstance(error, BankError):
             raise
         raise BankError(f"{path / BANK_NPZ}: cannot be read ({error})") from error

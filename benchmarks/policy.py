@@ -1,0 +1,133 @@
+"""One PUN policy step, vectorised vs a straightforward per-candidate Python loop; and a 20-view selection.
+
+    python benchmarks/policy.py [--device cpu] [--model-steps 20]
+
+1. One step with 20 past maps × 512 candidates × 48 anchors (filter ``small``, aggregation ``all``):
+   ``pun_lightning.avs.policy.select`` against ``loop_step`` below, which computes the same result
+   candidate by candidate and map by map in plain Python and numpy. Prints both times, the ratio
+   (target ≥ 100×) and checks that both choose the same candidate.
+2. Selecting 20 views with ViT-S/16 at 224 px (random weights: the cost does not depend on them) from
+   a view bank made here with numpy (no Blender): prints the time per selection and its parts
+   (target ≤ 3 s on the CPU).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import torch
+
+from pun_lightning.avs.policy import PolicyConfig, select
+from pun_lightning.geometry import fibonacci_sphere, sample_area_uniform, view_anchors
+
+
+def loop_step(past: np.ndarray, umaps: np.ndarray, candidates: np.ndarray, config: PolicyConfig) -> int:
+    """The same step, one candidate and one past map at a time (the baseline)."""
+    anchors = view_anchors(past, 2)
+    radius = math.radians(config.radius_deg)
+    values = np.zeros((len(past), len(candidates)))
+    for t in range(len(past)):
+        for c, candidate in enumerate(candidates):
+            angles = [math.acos(max(-1.0, min(1.0, float(candidate @ a)))) for a in anchors[t]]
+            near = [i for i, angle in enumerate(angles) if angle <= radius] or [int(np.argmin(angles))]
+            weights = [math.exp(-angles[i]) for i in near]
+            values[t, c] = sum(w * umaps[t, i] for w, i in zip(weights, near, strict=True)) / sum(weights)
+    keep = []
+    for c in range(len(candidates)):
+        dropped = False
+        for t in range(len(past)):  # PSNR: low = uncertain; drop the top tenth of each map's normalised range
+            low, high = values[t].min(), values[t].max()
+            if (values[t, c] - low) / max(high - low, 1e-12) >= 1 - config.threshold:
+                dropped = True
+        keep.append(not dropped)
+    best, best_score = -1, -math.inf
+    for c in range(len(candidates)):
+        if keep[c]:
+            score = -float(np.prod(values[:, c]))
+            if score > best_score:
+                best, best_score = c, score
+    return best
+
+
+def time_policy_step(device: str, repeats: int = 20) -> None:
+    rng = np.random.default_rng(0)
+    past = sample_area_uniform(20, rng)
+    umaps = rng.uniform(15.0, 35.0, (20, 48))
+    candidates = sample_area_uniform(512, rng)
+    config = PolicyConfig()
+    tensor = torch.as_tensor(umaps, device=device)
+    select(past, tensor, candidates, config)  # warm-up
+    clock = time.perf_counter()
+    for _ in range(repeats):
+        step = select(past, tensor, candidates, config)
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    vectorised = (time.perf_counter() - clock) / repeats
+    clock = time.perf_counter()
+    baseline_index = loop_step(past, umaps, candidates, config)
+    baseline = time.perf_counter() - clock
+    print(f"policy step, 20 past maps × 512 candidates × 48 anchors on {device}:")
+    print(
+        f"  vectorised {vectorised * 1e3:.2f} ms, Python loop {baseline * 1e3:.0f} ms, "
+        f"ratio {baseline / vectorised:.0f}× (target ≥ 100×, ≤ 5 ms); same choice: {step.index == baseline_index}"
+    )
+
+
+def synthetic_bank(views: int = 1024, size: int = 224):
+    """A numpy-made bank environment: a shaded sphere seen from Fibonacci directions (no Blender)."""
+    from pun_lightning.avs.environment import BankEnvironment
+    from pun_lightning.avs.views import ViewBank, Views
+    from pun_lightning.geometry import intrinsics, look_at_directions
+
+    c2w = look_at_directions(fibonacci_sphere(views))
+    rgba = np.zeros((views, size, size, 4), np.float32)
+    yy, xx = np.mgrid[0:size, 0:size]
+    disc = ((xx - size / 2) ** 2 + (yy - size / 2) ** 2) < (size / 4) ** 2
+    rgba[:, disc] = (0.6, 0.4, 0.3, 1.0)
+    depth = np.where(disc, 2.5, np.inf).astype(np.float32)[None].repeat(views, 0)
+    k = intrinsics(30.0, size)
+    meta = {"object": {"name": "synthetic/sphere"}, "radius_m": 2.732}
+    eval_views = Views(c2w[:40], rgba[:40], depth[:40], k)
+    bank = ViewBank(None, meta, Views(c2w, rgba, depth, k), eval_views, np.zeros((3, 3)), np.array([[0, 1, 2]]))
+    return BankEnvironment(bank)
+
+
+def time_selection(device: str, steps: int) -> None:
+    import timm
+    from timm.data import create_transform, resolve_data_config
+
+    from pun_lightning.avs.rollout import rollout
+    from pun_lightning.avs.selectors import ModelUMaps, PUNSelector
+    from pun_lightning.upnet import UPNet
+
+    model = UPNet("vit_small_patch16_224", num_anchors=48).to(device).eval()
+    config = resolve_data_config({}, pretrained_cfg=timm.get_pretrained_cfg("vit_small_patch16_224").to_dict())
+    umaps = ModelUMaps(model, create_transform(**config, is_training=False))
+    env = synthetic_bank()
+    rollout(env, PUNSelector("pun", umaps, PolicyConfig()), 2, 0)  # warm-up
+    clock = time.perf_counter()
+    log, _ = rollout(env, PUNSelector("pun", umaps, PolicyConfig()), steps, 0)
+    total = time.perf_counter() - clock
+    t = log.timings
+    print(
+        f"select {steps} views with ViT-S/16 at 224 px from a 1,024-view bank on {device} "
+        f"({torch.get_num_threads()} threads):"
+    )
+    print(f"  {total:.2f} s (target ≤ 3 s): inference {t['inference_s']:.2f} s, policy {t['select_s']:.2f} s, "
+          f"bank look-ups {t['render_s']:.3f} s")  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--model-steps", type=int, default=20)
+    args = parser.parse_args()
+    time_policy_step(args.device)
+    time_selection(args.device, args.model_steps)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,122 @@
+"""``AVSRollout``: periodic active-view-selection rollouts with the model being trained.
+
+Every ``every_n_epochs`` validation epochs, on rank zero only, for the first ``objects`` view banks
+under ``banks``: run every method of ``methods`` (PUN variants by name, e.g. ``pun``,
+``pun:disable+all``, ``pun:small+all@0.2``, next to ``uniform`` and ``random``) from the same
+seeded candidates and first view (``pun_lightning.avs.rollout``), score the first 5/10/20 views
+(coverage and fused-point PSNR, ``pun_lightning.avs.scoring``) and log, averaged over the objects:
+
+- ``avs/<method>/psnr@<k>``, ``avs/<method>/vis@<k>``;
+- ``avs/<method>/psnr_gap_uniform@<k>`` (the method minus ``uniform``; when ``uniform`` runs);
+- a figure of the chosen views per method (PNG under ``<log_dir>/avs/``, and to W&B).
+
+Skipped during the sanity check and ``fast_dev_run``. Needs no bpy (banks are pre-rendered:
+``python -m data_gen bank``). The model is put in eval mode for the rollout and restored after.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import lightning.pytorch as pl
+import numpy as np
+from lightning.pytorch.utilities import rank_zero_only
+from typing_extensions import override
+
+
+class AVSRollout(pl.Callback):
+    """Args:
+    banks: a folder of view banks (validation objects).
+    every_n_epochs: roll out on every n-th validation epoch.
+    objects: how many banks (the first, sorted by name).
+    num_views: views per selection.
+    methods: method names (``pun_lightning.avs.selectors``).
+    score_at: numbers of views at which to score.
+    num_candidates: candidates per step.
+    seed: selection seed.
+    """
+
+    def __init__(self, banks: str, every_n_epochs: int = 5, objects: int = 2, num_views: int = 20,
+                 methods: tuple[str, ...] = ("pun", "uniform", "random"), score_at: tuple[int, ...] = (5, 10, 20),
+                 num_candidates: int = 512, seed: int = 0):  # fmt: skip
+        from pun_lightning.avs.selectors import parse_method
+
+        for spec in methods:
+            parse_method(spec)
+        self.banks, self.every_n_epochs, self.objects = banks, every_n_epochs, objects
+        self.num_views, self.methods, self.score_at = num_views, tuple(methods), tuple(score_at)
+        self.num_candidates, self.seed = num_candidates, seed
+        self._environments = None
+        self.last_metrics: dict[str, float] = {}
+        self.last_seconds = 0.0
+
+    def _prepare(self):
+        from pun_lightning.avs.environment import BankEnvironment
+        from pun_lightning.avs.scoring import Scorer
+        from pun_lightning.avs.views import find_banks
+
+        if self._environments is None:
+            environments = [BankEnvironment(path) for path in find_banks(self.banks)[: self.objects]]
+            self._environments = [(env, Scorer(env.eval_views(), *env.mesh(), surface_samples=2000))
+                                  for env in environments]  # fmt: skip
+        return self._environments
+
+    @override
+    @rank_zero_only
+    def on_validation_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        if trainer.sanity_checking or trainer.fast_dev_run or trainer.current_epoch % self.every_n_epochs:
+            return
+        from pun_lightning.avs.rollout import rollout
+        from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps, make_selector
+
+        start = time.perf_counter()
+        datamodule = trainer.datamodule
+        model = ModelUMaps(pl_module, datamodule.transform())
+        oracle = OracleUMaps(model.metric, datamodule.hparams.nside) if any(
+            spec.startswith("pun-oracle") for spec in self.methods) else None  # fmt: skip
+        sums: dict[str, list[float]] = {}
+        figures = {}
+        for env, scorer in self._prepare():
+            chosen = {}
+            for spec in self.methods:
+                _, views = rollout(env, make_selector(spec, model, oracle), self.num_views, self.seed,
+                                     self.num_candidates)  # fmt: skip
+                chosen[spec] = views.directions
+                for k, values in scorer.score(views, [k for k in self.score_at if k <= len(views)]).items():
+                    for name in ("psnr", "vis"):
+                        sums.setdefault(f"avs/{spec}/{name}@{k}", []).append(values[name])
+            figures[env.name] = chosen
+        metrics = {key: float(np.mean(values)) for key, values in sums.items()}
+        if "uniform" in self.methods:
+            for spec in self.methods:
+                for k in self.score_at:
+                    if spec != "uniform" and f"avs/{spec}/psnr@{k}" in metrics and f"avs/uniform/psnr@{k}" in metrics:
+                        metrics[f"avs/{spec}/psnr_gap_uniform@{k}"] = (
+                            metrics[f"avs/{spec}/psnr@{k}"] - metrics[f"avs/uniform/psnr@{k}"]
+                        )
+        self.last_seconds = time.perf_counter() - start
+        metrics["avs/seconds"] = self.last_seconds
+        self.last_metrics = metrics
+        for logger in trainer.loggers:
+            logger.log_metrics(metrics, step=trainer.global_step)
+        self._save_figures(trainer, figures)
+
+    def _save_figures(self, trainer: pl.Trainer, figures: dict[str, dict[str, np.ndarray]]) -> None:
+        import matplotlib.pyplot as plt
+        from lightning.pytorch.loggers import WandbLogger
+
+        from pun_lightning.plots import selection_figure
+
+        folder = Path(trainer.log_dir or trainer.default_root_dir) / "avs" / f"epoch={trainer.current_epoch:03d}"
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = []
+        for name, chosen in figures.items():
+            figure = selection_figure(chosen, f"{name}, epoch {trainer.current_epoch}")
+            path = folder / (name.replace("/", "__") + ".png")
+            figure.savefig(path, dpi=100)
+            plt.close(figure)
+            paths.append(str(path))
+        for logger in trainer.loggers:
+            if isinstance(logger, WandbLogger):
+                logger.log_image(key="avs/selections", images=paths, step=trainer.global_step)

@@ -1,0 +1,69 @@
+"""Coverage by ray casting, the fused-point backbone, and the mesh metrics."""
+
+import numpy as np
+import pytest
+
+from pun_lightning.avs.scoring import Coverage, Scorer, sample_surface, surface_metrics
+from pun_lightning.geometry import intrinsics, look_at_directions
+
+
+def cube(half=0.29):
+    corners = np.array([[x, y, z] for x in (-half, half) for y in (-half, half) for z in (-half, half)], float)
+    faces = []
+    for axis in range(3):
+        for side in (0, 1):
+            quad = [i for i in range(8) if (i >> (2 - axis)) & 1 == side]  # the 4 corners on this face
+            a, b, c, d = quad[0], quad[1], quad[3], quad[2]  # in cyclic order
+            faces += [[a, b, c], [a, c, d]]
+    return corners, np.array(faces)
+
+
+def test_cube_seen_from_its_six_face_normals_is_fully_covered_and_from_one_at_most_half():
+    vertices, faces = cube()
+    coverage = Coverage(vertices, faces)
+    k = intrinsics(30.0, 64)
+    normals = np.concatenate([np.eye(3), -np.eye(3)])
+    seen = np.zeros(len(faces), bool)
+    for pose in look_at_directions(normals):
+        seen |= coverage.visible_faces(pose, k, 64, 64)
+    assert coverage.scores(seen) == {"vis": 1.0, "vis_a": pytest.approx(1.0)}
+    one = coverage.scores(coverage.visible_faces(look_at_directions(np.array([[1.0, 0, 0]]))[0], k, 64, 64))
+    assert one["vis"] <= 0.5 and one["vis_a"] <= 0.5
+    assert one["vis"] == pytest.approx(2 / 12)  # one face: its two triangles, nothing else
+
+
+def test_occluded_faces_are_not_covered():
+    vertices, faces = cube()
+    inner_v, inner_f = cube(0.1)  # a cube inside the cube: never visible from outside
+    both_v = np.concatenate([vertices, inner_v])
+    both_f = np.concatenate([faces, inner_f + len(vertices)])
+    coverage = Coverage(both_v, both_f)
+    k = intrinsics(30.0, 48)
+    seen = np.zeros(len(both_f), bool)
+    for pose in look_at_directions(np.concatenate([np.eye(3), -np.eye(3)])):
+        seen |= coverage.visible_faces(pose, k, 48, 48)
+    assert seen[:12].all() and not seen[12:].any()
+
+
+def test_surface_metrics_are_zero_distance_for_the_surface_itself_and_grow_with_an_offset():
+    vertices, faces = cube()
+    surface = sample_surface(vertices, faces, 4000, seed=0)
+    assert np.abs(surface).max() <= 0.29 + 1e-9
+    same = surface_metrics(sample_surface(vertices, faces, 20000, seed=1), surface, cr_threshold=0.02)
+    assert same["acc"] < 0.015 and same["comp"] < 0.008 and same["cr"] > 0.95  # spacing of 4,000 samples: ~0.02
+    shifted = surface_metrics(surface + np.array([0.05, 0, 0]), surface, cr_threshold=0.01)
+    assert shifted["acc"] > 0.02 and shifted["cr"] < 0.6
+    assert surface_metrics(np.zeros((0, 3)), surface)["cr"] == 0.0
+
+
+@pytest.mark.blender
+def test_fused_reconstruction_from_all_eval_views_beats_two_views(tiny_banks):
+    from pun_lightning.avs.environment import BankEnvironment
+    from pun_lightning.avs.views import find_banks
+
+    for path in find_banks(tiny_banks):
+        env = BankEnvironment(path)
+        scores = Scorer(env.eval_views(), *env.mesh()).score(env.eval_views(), [2, 40])
+        assert scores[40]["psnr"] > scores[2]["psnr"]
+        assert scores[40]["vis"] > scores[2]["vis"] and scores[40]["cr"] > scores[2]["cr"]
+        assert 0 < scores[2]["vis"] < 1 and 0 < scores[40]["vis_a"] <= 1

@@ -1,0 +1,151 @@
+"""Selectors, rollouts and logs, the select/evaluate commands and the rollout callback, on real banks."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.avs.rollout import SelectionLog, candidate_set, replay, rollout
+from pun_lightning.avs.selectors import OracleUMaps, PUNSelector, make_selector, parse_method
+from pun_lightning.avs.policy import PolicyConfig
+from pun_lightning.avs.views import BankError, find_banks, load_bank
+from pun_lightning.geometry import angular_distance, view_anchors
+
+pytestmark = pytest.mark.blender
+
+
+@pytest.fixture(scope="module")
+def env(tiny_banks):
+    return BankEnvironment(find_banks(tiny_banks)[0])
+
+
+class HotSpot:
+    """UMaps (PSNR) that are low, i.e. uncertain, near one world direction and high elsewhere."""
+
+    metric, num_anchors = "psnr", 48
+
+    def __init__(self, hot):
+        self.hot = hot / np.linalg.norm(hot)
+
+    def __call__(self, views, env):
+        anchors = view_anchors(views.directions, 2)  # (N, 48, 3)
+        angle = np.arccos(np.clip(anchors @ self.hot, -1, 1))
+        return torch.as_tensor(20.0 + 10.0 * angle / np.pi)
+
+
+def test_pun_on_a_synthetic_hot_spot_picks_views_there(env):
+    hot = np.array([0.3, -0.5, 0.8])
+    selector = PUNSelector("pun", HotSpot(hot), PolicyConfig())
+    log, views = rollout(env, selector, num_views=3, seed=0, num_candidates=64)
+    chosen = views.directions[1]
+    others = candidate_set(env, 0, 1, 64)
+    assert np.degrees(angular_distance(chosen[None], (hot / np.linalg.norm(hot))[None]))[0, 0] < 30
+    # it is the candidate closest to the hot spot up to interpolation: far closer than the typical candidate
+    assert (
+        angular_distance(chosen[None], hot[None] / np.linalg.norm(hot))[0, 0]
+        < np.median(angular_distance(others, hot[None] / np.linalg.norm(hot))[:, 0]) / 3
+    )
+    assert log.steps[1]["kept"] > 0 and not log.steps[1]["fallback"]
+
+
+def test_methods_share_the_first_view_and_candidates_and_logs_replay(env, tmp_path):
+    firsts = {}
+    for spec in ("random", "uniform", "farthest", "pun-oracle"):
+        selector = make_selector(spec, oracle=OracleUMaps("psnr", 2))
+        log, views = rollout(env, selector, num_views=4, seed=3, num_candidates=32)
+        firsts[spec] = views.c2w[0]
+        assert len(views) == 4 and len(log.steps) == 4
+        path = log.save(tmp_path / f"{spec}.json")
+        again = SelectionLog.load(path)
+        np.testing.assert_array_equal(replay(again, env).c2w, views.c2w)
+        assert json.loads(path.read_text())["seed"] == 3
+    for pose in firsts.values():
+        np.testing.assert_array_equal(pose, firsts["random"])
+    log, views = rollout(env, make_selector("all-eval"), num_views=20, seed=0)
+    assert len(views) == 40
+
+
+def test_uniform_prefixes_are_spread_and_farthest_maximises_the_minimum_angle(env):
+    _, views = rollout(env, make_selector("uniform"), num_views=12, seed=0, num_candidates=32)
+    angles = np.degrees(angular_distance(views.directions[:4], views.directions[:4]))
+    assert angles[~np.eye(4, dtype=bool)].min() > 60  # the first 4 of 12 Fibonacci points, farthest-first
+    _, far = rollout(env, make_selector("farthest"), num_views=2, seed=0, num_candidates=32)
+    candidates = candidate_set(env, 0, 1, 32)
+    best = angular_distance(candidates, far.directions[:1]).max()
+    assert angular_distance(far.directions[1:2], far.directions[:1])[0, 0] == pytest.approx(best, abs=1e-9)
+
+
+def test_method_names_and_bank_errors(tiny_banks, tmp_path):
+    assert parse_method("pun:small+all@0.2") == ("pun", {"filter": "small", "aggregation": "all", "threshold": 0.2})
+    for bad in ("pun:unknown", "best", "random:small+all"):
+        with pytest.raises(ValueError, match="method"):
+            parse_method(bad)
+    with pytest.raises(ValueError, match="unknown filter"):
+        make_selector("pun-oracle:smal+all", oracle=OracleUMaps())
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    source = find_banks(tiny_banks)[0]
+    (broken / "bank.json").write_text((source / "bank.json").read_text())
+    (broken / "bank.npz").write_bytes((source / "bank.npz").read_bytes()[:1000])
+    with pytest.raises(BankError, match="bank.npz"):
+        load_bank(broken)
+    with pytest.raises(BankError, match="no view banks"):
+        find_banks(tmp_path / "nothing")
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tiny_banks, tiny_dataset, tmp_path_factory):
+    """A tiny UPNet (32 px; bank images are resized by its transform) fitted one epoch on the numpy-written
+    shards, with an AVSRollout on the banks."""
+    from pun_lightning.cli import main
+
+    root = tmp_path_factory.mktemp("avs-fit")
+    data = tiny_dataset
+    callback = {"class_path": "callbacks.AVSRollout",
+                "init_args": {"banks": str(tiny_banks), "every_n_epochs": 1, "objects": 1, "num_views": 5,
+                              "score_at": [2, 5], "num_candidates": 32}}  # fmt: skip
+    cli = main(["fit", "--config", "tests/conf/tiny_upnet.yaml", "--data.root", str(data),
+                f"--trainer.default_root_dir={root}",
+                "--trainer.enable_checkpointing=true", f"--trainer.callbacks={json.dumps([callback])}"])  # fmt: skip
+    rollout_callback = next(c for c in cli.trainer.callbacks if type(c).__name__ == "AVSRollout")
+    return cli.trainer.checkpoint_callback.last_model_path or cli.trainer.checkpoint_callback.best_model_path, \
+        rollout_callback  # fmt: skip
+
+
+def test_rollout_callback_logs_selection_scores_during_a_fit(tiny_checkpoint):
+    _, callback = tiny_checkpoint
+    metrics = callback.last_metrics
+    for spec in ("pun", "uniform", "random"):
+        assert 0 < metrics[f"avs/{spec}/vis@5"] <= 1 and metrics[f"avs/{spec}/psnr@5"] > 5
+    assert "avs/pun/psnr_gap_uniform@5" in metrics
+    assert metrics["avs/seconds"] < 60
+
+
+def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
+    from pun_lightning.avs.cli import main
+    from pun_lightning.geometry import read_transforms
+
+    checkpoint, _ = tiny_checkpoint
+    bank = find_banks(tiny_banks)[0]
+    export = tmp_path / "nerf"
+    assert main(["select", "--ckpt", checkpoint, "--object", str(bank), "--num-views", "4", "--num-candidates", "32",
+                 "--export", str(export)]) == 0  # fmt: skip
+    cameras = read_transforms(export / "transforms.json")
+    assert len(cameras) == 4 and all((export / path).is_file() for path in cameras.file_paths)
+    assert len(read_transforms(export / "eval" / "transforms.json")) == 40
+    out = tmp_path / "eval"
+    args = ["evaluate", "--ckpt", checkpoint, "--banks", str(tiny_banks), "--methods", "[pun,random,uniform,all-eval]",
+            "--seeds", "[0]", "--num_views", "4", "--num_candidates", "32", "--score_at", "[2,4]",
+            "--out_dir", str(out)]  # fmt: skip
+    assert main(args) == 0
+    table = (out / "table.md").read_text()
+    assert "| pun | 4 |" in table and "| all-eval | 40 |" in table
+    rows = (out / "scores.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * (3 * 2 + 1)  # 2 objects × (3 methods × 2 prefixes + all-eval once)
+    assert (out / "metric_vs_views.png").stat().st_size > 0 and "peak RAM" in (out / "timing.md").read_text()
+    # scoring the logs again without selecting gives the same scores
+    again = tmp_path / "again"
+    assert main([*args[:-1], str(again), "--logs", str(out / "logs")]) == 0
+    assert (again / "scores.csv").read_text() == (out / "scores.csv").read_text()
