@@ -42,8 +42,8 @@ def test_quickstart_data_is_small_and_covers_every_category():
 
 
 def test_selection_configs_parse_into_their_dataclasses():
-    from pun_lightning.avs.cli import _parser
     from data_gen.bank import bank_config_from_yaml
+    from pun_lightning.avs.cli import _parser
 
     for path in sorted((REPO / "configs" / "avs").glob("*.yaml")):
         namespace = _parser().parse_args(["evaluate", "--config", str(path)])

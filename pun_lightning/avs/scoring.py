@@ -206,9 +206,7 @@ class FusedPointCloud:
             u = input_k[0, 2] + input_k[0, 0] * local[:, 0] / zz
             v = input_k[1, 2] - input_k[1, 1] * local[:, 1] / zz
             inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
-            grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[
-                None, None
-            ]  # bilinear, align_corners=False
+            grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[None, None]  # bilinear
             seen_alpha = torch.nn.functional.grid_sample(alpha[n][None, None], grid, align_corners=False,
                                                          padding_mode="border")[0, 0, 0]  # fmt: skip
             outside |= inside & (seen_alpha < self.carve_alpha)

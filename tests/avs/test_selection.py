@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.avs.policy import PolicyConfig
 from pun_lightning.avs.rollout import SelectionLog, candidate_set, replay, rollout
 from pun_lightning.avs.selectors import OracleUMaps, PUNSelector, make_selector, parse_method
-from pun_lightning.avs.policy import PolicyConfig
 from pun_lightning.avs.views import BankError, find_banks, load_bank
 from pun_lightning.geometry import angular_distance, view_anchors
 
@@ -89,7 +89,7 @@ def test_method_names_and_bank_errors(tiny_banks, tmp_path):
     source = find_banks(tiny_banks)[0]
     (broken / "bank.json").write_text((source / "bank.json").read_text())
     (broken / "bank.npz").write_bytes((source / "bank.npz").read_bytes()[:1000])
-    with pytest.raises(BankError, match="bank.npz"):
+    with pytest.raises(BankError, match=r"bank\.npz"):
         load_bank(broken)
     with pytest.raises(BankError, match="no view banks"):
         find_banks(tmp_path / "nothing")
