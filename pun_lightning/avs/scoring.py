@@ -27,11 +27,10 @@ import torch
 
 from pun_lightning.avs.views import Views
 from pun_lightning.geometry import unproject
-from pun_lightning.metrics import ImageMetrics
+from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics
 
-#: Direction of every score (True: higher is better).
-HIGHER_IS_BETTER = {"psnr": True, "ssim": True, "lpips": False, "mse": False, "acc": False, "comp": False,
-                    "cr": True, "vis": True, "vis_a": True}  # fmt: skip
+#: Direction of every score (True: higher is better); image metrics take theirs from ``pun_lightning.metrics``.
+HIGHER_IS_BETTER = {**HIGHER_IS_CERTAIN, "acc": False, "comp": False, "cr": True, "vis": True, "vis_a": True}
 #: Column order of the paper's table.
 TABLE_COLUMNS = ("psnr", "ssim", "lpips", "mse", "acc", "comp", "cr", "vis", "vis_a")
 
