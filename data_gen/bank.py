@@ -18,14 +18,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
 from data_gen.generate import config_from_dict as dataset_config_from_dict
 from data_gen.generate import plan_chunks
 from data_gen.schema import SPLITS
 from pun_lightning.avs.views import Views, is_bank, save_bank
-from pun_lightning.geometry import fibonacci_sphere, load_eval_poses, look_at_directions
+from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
 
 INDEX_FILE = "banks.json"
 
@@ -80,8 +79,7 @@ def make_banks(config: BankConfig, progress: bool = True) -> dict[str, Any]:
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     dense = look_at_directions(fibonacci_sphere(config.num_views), data.radius_m)
-    eval_poses = load_eval_poses().c2w.copy()
-    eval_poses[:, :3, 3] *= data.radius_m / np.linalg.norm(eval_poses[:, :3, 3], axis=-1, keepdims=True)
+    eval_poses = eval_c2w(data.radius_m)
     banks, failures = [], []
     iterator = refs
     if progress:

@@ -103,12 +103,16 @@ class DepthSplatSynthesizer:
         return image.cpu().numpy()
 
 
-def fill_silhouette_depth(depth: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """Give covered pixels without a Z sample the minimum finite depth of their 3×3 neighbourhood."""
+def depth_neighbourhood(depth: np.ndarray) -> np.ndarray:
+    """(9, H, W): every pixel's 3×3 neighbourhood of depths (``inf`` outside the image)."""
     padded = np.pad(depth, 1, constant_values=np.inf)
     height, width = depth.shape
-    neighbourhood = np.stack([padded[dr : dr + height, dc : dc + width] for dr in range(3) for dc in range(3)])
-    nearest = neighbourhood.min(axis=0)
+    return np.stack([padded[dr : dr + height, dc : dc + width] for dr in range(3) for dc in range(3)])
+
+
+def fill_silhouette_depth(depth: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Give covered pixels without a Z sample the minimum finite depth of their 3×3 neighbourhood."""
+    nearest = depth_neighbourhood(depth).min(axis=0)
     return np.where(np.isinf(depth) & (alpha > 0), nearest, depth)
 
 

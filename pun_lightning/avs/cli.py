@@ -48,18 +48,14 @@ def _parser() -> ArgumentParser:
     return parser
 
 
-def _render_settings(checkpoint: str | None, overrides: dict):
-    """Render settings of the checkpoint's dataset (its manifest), updated with ``overrides``."""
-    import torch
-
+def _render_settings(data_hparams: dict, overrides: dict):
+    """Render settings of the model's dataset (its manifest, when found), updated with ``overrides``."""
     from data_gen.settings import RenderSettings
 
     settings = {}
-    if checkpoint is not None:
-        data = torch.load(checkpoint, map_location="cpu", weights_only=False).get("datamodule_hyper_parameters", {})
-        manifest = Path(data.get("root", "")) / "manifest.json"
-        if manifest.is_file():
-            settings = json.loads(manifest.read_text()).get("config", {}).get("render", {})
+    manifest = Path(data_hparams.get("root", "")) / "manifest.json"
+    if data_hparams and manifest.is_file():
+        settings = json.loads(manifest.read_text()).get("config", {}).get("render", {})
     return RenderSettings(**{**settings, **overrides})
 
 
@@ -80,7 +76,16 @@ def select_command(options) -> int:
     if is_bank(target):
         env = BankEnvironment(target)
     elif target.is_file():
-        env = BlenderEnvironment(target, _render_settings(checkpoint, options.render))
+        if model is not None:
+            data_hparams = model.data_hparams
+        elif checkpoint is not None:
+            import torch
+
+            data_hparams = torch.load(checkpoint, map_location="cpu", weights_only=False).get(
+                "datamodule_hyper_parameters", {})  # fmt: skip
+        else:
+            data_hparams = {}
+        env = BlenderEnvironment(target, _render_settings(data_hparams, options.render))
     else:
         raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
     oracle = None

@@ -22,7 +22,7 @@ from typing import Protocol
 import numpy as np
 
 from pun_lightning.avs.views import ViewBank, Views, load_bank
-from pun_lightning.geometry import DEFAULT_RADIUS_M, angular_distance, load_eval_poses, look_at_directions, normalize
+from pun_lightning.geometry import DEFAULT_RADIUS_M, eval_c2w, look_at_directions, normalize
 from pun_lightning.geometry.samplers import SamplerName, sample_directions
 
 
@@ -82,11 +82,6 @@ class BankEnvironment:
         views = self.bank.views[self.nearest(directions)]
         self.render_s += time.perf_counter() - clock
         return views
-
-    def snap_angle_deg(self, directions: np.ndarray) -> np.ndarray:
-        """Angle between requested directions and the bank views ``observe`` returns for them."""
-        directions = normalize(np.asarray(directions, np.float64).reshape(-1, 3))
-        return np.degrees(angular_distance(directions, self._directions[self.nearest(directions)]).diagonal())
 
     def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
         if count > len(self._directions):
@@ -149,9 +144,7 @@ class BlenderEnvironment:
 
     def eval_views(self) -> Views:
         if self._eval is None:
-            poses = load_eval_poses().c2w.copy()
-            poses[:, :3, 3] *= self.radius_m / np.linalg.norm(poses[:, :3, 3], axis=-1, keepdims=True)
-            self._eval = self.render(poses)
+            self._eval = self.render(eval_c2w(self.radius_m))
         return self._eval
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:

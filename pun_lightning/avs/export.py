@@ -17,10 +17,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from PIL import Image
 
-from pun_lightning.avs.views import Views
+from pun_lightning.avs.views import Views, to_uint8
 from pun_lightning.geometry import CameraSet, write_transforms
 
 
@@ -29,7 +28,7 @@ def _write_views(folder: Path, views: Views, extra: dict[str, Any]) -> Path:
     paths = []
     for index, rgba in enumerate(views.rgba):
         relative = f"images/{index:04d}.png"
-        Image.fromarray(np.clip(np.rint(rgba * 255.0), 0, 255).astype(np.uint8), "RGBA").save(folder / relative)
+        Image.fromarray(to_uint8(rgba), "RGBA").save(folder / relative)
         paths.append(relative)
     k = views.intrinsics
     size = views.resolution_px

@@ -62,8 +62,9 @@ class SelectionLog:
         if data.get("format_version") != LOG_FORMAT_VERSION:
             raise ValueError(f"{where}: format_version {data.get('format_version')!r}, expected {LOG_FORMAT_VERSION}")
         fields = {field.name for field in dataclasses.fields(cls)}
-        missing = sorted(name for name in fields if name not in data and name not in ("policy", "checkpoint",
-                                                                                        "resources"))  # fmt: skip
+        required = [f.name for f in dataclasses.fields(cls)
+                    if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]  # fmt: skip
+        missing = sorted(name for name in required if name not in data)
         if missing:
             raise ValueError(f"{where}: selection log lacks {missing}")
         return cls(**{key: value for key, value in data.items() if key in fields})

@@ -247,11 +247,9 @@ class FusedPoints:
 
     def view_points(self, rgba: np.ndarray, depth: np.ndarray, c2w: np.ndarray, k: np.ndarray):
         """Points of one view: ``(xyz, rgba, pixel size)`` of the reliable pixels and of the edge pixels."""
-        from data_gen.synthesize import fill_silhouette_depth
+        from data_gen.synthesize import depth_neighbourhood, fill_silhouette_depth
 
-        height, width = depth.shape
-        padded = np.pad(depth, 1, constant_values=np.inf)
-        window = np.stack([padded[r : r + height, c : c + width] for r in range(3) for c in range(3)])
+        window = depth_neighbourhood(depth)
         with np.errstate(invalid="ignore"):
             flat = (window.max(axis=0) - window.min(axis=0)) < self.edge_slope * depth / k[0, 0]
         reliable = (rgba[..., 3] >= self.min_alpha) & np.isfinite(depth) & flat

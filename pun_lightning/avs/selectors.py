@@ -36,7 +36,7 @@ import torch
 
 from pun_lightning.avs.environment import Environment
 from pun_lightning.avs.policy import PolicyConfig, select
-from pun_lightning.avs.views import Views
+from pun_lightning.avs.views import Views, to_uint8
 from pun_lightning.geometry import (
     angular_distance,
     fibonacci_sphere,
@@ -213,14 +213,16 @@ class ModelUMaps:
         transform: PIL image → normalised (3, H, W) tensor (``NUMDataModule.transform()``).
     """
 
-    def __init__(self, model, transform):
+    def __init__(self, model, transform, data_hparams: dict[str, Any] | None = None):
         self.model, self.transform = model, transform
+        self.data_hparams = data_hparams or {}
         self.metric = model.hparams.metric
         self.num_anchors = model.hparams.num_anchors
 
     @classmethod
     def from_checkpoint(cls, path: str, device: str = "cpu") -> ModelUMaps:
-        """Load a ``fit`` checkpoint; the transform comes from the data module settings stored in it."""
+        """Load a ``fit`` checkpoint (read once); the transform comes from the data module settings in it."""
+        import inspect
         from pathlib import Path
 
         from pun_lightning.datamodule import NUMDataModule
@@ -232,18 +234,21 @@ class ModelUMaps:
         data_hparams = checkpoint.get("datamodule_hyper_parameters")
         if data_hparams is None:
             raise ValueError(f"{path}: no data module settings in the checkpoint (was it written by `fit`?)")
-        model = UPNet.load_from_checkpoint(path, map_location=device).eval()
-        import inspect
 
-        accepted = inspect.signature(NUMDataModule).parameters
-        transform = NUMDataModule(**{k: v for k, v in dict(data_hparams).items() if k in accepted}).transform()
-        return cls(model, transform)
+        def init_args(cls, hparams) -> dict[str, Any]:  # LightningCLI also stores an "_instantiator" entry
+            accepted = inspect.signature(cls).parameters
+            return {key: value for key, value in dict(hparams).items() if key in accepted}
+
+        model = UPNet(**init_args(UPNet, checkpoint["hyper_parameters"]))
+        model.load_state_dict(checkpoint["state_dict"])
+        transform = NUMDataModule(**init_args(NUMDataModule, data_hparams)).transform()
+        return cls(model.to(device).eval(), transform, dict(data_hparams))
 
     @torch.no_grad()
     def __call__(self, views: Views, env: Environment) -> torch.Tensor:
         from PIL import Image
 
-        images = np.clip(np.rint(views.image * 255.0), 0, 255).astype(np.uint8)  # what input.png holds
+        images = to_uint8(views.image)  # what input.png holds
         batch = torch.stack([self.transform(Image.fromarray(image)) for image in images])
         was_training = self.model.training
         self.model.eval()

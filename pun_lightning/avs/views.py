@@ -108,8 +108,9 @@ class ViewBank:
         return self.meta["object"]["name"]
 
 
-def _quantize(rgba: np.ndarray) -> np.ndarray:
-    return np.clip(np.rint(np.asarray(rgba) * 255.0), 0, 255).astype(np.uint8)
+def to_uint8(values: np.ndarray) -> np.ndarray:
+    """[0, 1] floats → 8-bit values (round to nearest), as banks, PNG exports and UPNet's input use."""
+    return np.clip(np.rint(np.asarray(values) * 255.0), 0, 255).astype(np.uint8)
 
 
 def save_bank(
@@ -122,10 +123,10 @@ def save_bank(
     np.savez(
         temporary / BANK_NPZ,
         c2w=views.c2w,
-        rgba=_quantize(views.rgba),
+        rgba=to_uint8(views.rgba),
         depth=views.depth.astype(np.float32),
         eval_c2w=eval_views.c2w,
-        eval_rgba=_quantize(eval_views.rgba),
+        eval_rgba=to_uint8(eval_views.rgba),
         eval_depth=eval_views.depth.astype(np.float32),
         vertices=np.asarray(vertices, np.float64),
         faces=np.asarray(faces, np.int64),

@@ -40,7 +40,13 @@ from pun_lightning.geometry.sphere import (
     normalize,
     spherical_to_cartesian,
 )
-from pun_lightning.geometry.transforms_json import CameraSet, load_eval_poses, read_transforms, write_transforms
+from pun_lightning.geometry.transforms_json import (
+    CameraSet,
+    eval_c2w,
+    load_eval_poses,
+    read_transforms,
+    write_transforms,
+)
 
 __all__ = [
     "DEFAULT_FOV_DEG",
@@ -53,6 +59,7 @@ __all__ = [
     "canonical_anchors",
     "cartesian_to_spherical",
     "check_nside",
+    "eval_c2w",
     "fibonacci_sphere",
     "focal_length_px",
     "healpix_directions",

@@ -172,6 +172,13 @@ def write_transforms(path: str | Path, cameras: CameraSet, extra: dict[str, Any]
     return path
 
 
+def eval_c2w(radius_m: float) -> np.ndarray:
+    """(40, 4, 4) the evaluation poses (``load_eval_poses``) moved to camera distance ``radius_m``."""
+    c2w = load_eval_poses().c2w.copy()
+    c2w[:, :3, 3] *= radius_m / np.linalg.norm(c2w[:, :3, 3], axis=-1, keepdims=True)
+    return c2w
+
+
 def load_eval_poses() -> CameraSet:
     """The reference implementation's 40 evaluation cameras (512×512, 30° FOV, radius 2.732).
 
