@@ -149,3 +149,21 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     again = tmp_path / "again"
     assert main([*args[:-1], str(again), "--logs", str(out / "logs")]) == 0
     assert (again / "scores.csv").read_text() == (out / "scores.csv").read_text()
+
+
+def test_select_on_a_mesh_file_renders_exact_poses_on_demand(tmp_path):
+    from data_gen.objects.mesh import write_ply
+    from data_gen.objects.procedural import make_object
+    from pun_lightning.avs.cli import main
+
+    vertices, faces, _ = make_object("bottle", 0).merged()
+    mesh = write_ply(tmp_path / "bottle" / "b0.ply", vertices, faces)
+    log_path = tmp_path / "log.json"
+    args = ["select", "--method", "farthest", "--object", str(mesh), "--num-views", "3", "--num-candidates", "16",
+            "--render", '{"resolution_px": 24, "samples": 2}', "--log", str(log_path)]  # fmt: skip
+    assert main(args) == 0
+    log = SelectionLog.load(log_path)
+    assert log.environment["kind"] == "blender" and len(log.steps) == 3
+    for step in log.steps:  # on demand, the observed pose is the requested direction exactly
+        position = np.asarray(step["c2w"])[:3, 3]
+        np.testing.assert_allclose(position / np.linalg.norm(position), step["requested"], atol=1e-9)
