@@ -5,10 +5,13 @@
 1. One step with 20 past maps × 512 candidates × 48 anchors (filter ``small``, aggregation ``all``):
    ``pun_lightning.avs.policy.select`` against ``loop_step`` below, which computes the same result
    candidate by candidate and map by map in plain Python and numpy. Prints both times, the ratio
-   (target ≥ 100×) and checks that both choose the same candidate.
+   (target ≥ 100×, ≤ 5 ms) and checks that both choose the same candidate. The vectorised step is
+   timed as ``PUNSelector`` calls it, with the past views' anchors kept from earlier steps, and also
+   computing them.
 2. Selecting 20 views with ViT-S/16 at 224 px (random weights: the cost does not depend on them) from
    a view bank made here with numpy (no Blender): prints the time per selection and its parts
-   (target ≤ 3 s on the CPU).
+   (target ≤ 3 s on the CPU; the best and the median of 3 runs), and, on the CPU, the floor that the forward passes alone set: their
+   FLOPs at the float32 matmul rate measured here.
 """
 
 from __future__ import annotations
@@ -52,27 +55,34 @@ def loop_step(past: np.ndarray, umaps: np.ndarray, candidates: np.ndarray, confi
     return best
 
 
-def time_policy_step(device: str, repeats: int = 20) -> None:
+def time_policy_step(device: str, repeats: int = 100) -> None:
     rng = np.random.default_rng(0)
     past = sample_area_uniform(20, rng)
     umaps = rng.uniform(15.0, 35.0, (20, 48))
     candidates = sample_area_uniform(512, rng)
     config = PolicyConfig()
     tensor = torch.as_tensor(umaps, device=device)
-    select(past, tensor, candidates, config)  # warm-up
-    clock = time.perf_counter()
-    for _ in range(repeats):
-        step = select(past, tensor, candidates, config)
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
-    vectorised = (time.perf_counter() - clock) / repeats
+    anchors = view_anchors(past, 2)
+
+    def timed(**kwargs) -> tuple[float, int]:
+        select(past, tensor, candidates, config, **kwargs)  # warm-up
+        clock = time.perf_counter()
+        for _ in range(repeats):
+            step = select(past, tensor, candidates, config, **kwargs)
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        return (time.perf_counter() - clock) / repeats, step.index
+
+    vectorised, index = timed(past_anchors=anchors)
+    from_scratch, _ = timed()
     clock = time.perf_counter()
     baseline_index = loop_step(past, umaps, candidates, config)
     baseline = time.perf_counter() - clock
     print(f"policy step, 20 past maps × 512 candidates × 48 anchors on {device}:")
     print(
-        f"  vectorised {vectorised * 1e3:.2f} ms, Python loop {baseline * 1e3:.0f} ms, "
-        f"ratio {baseline / vectorised:.0f}× (target ≥ 100×, ≤ 5 ms); same choice: {step.index == baseline_index}"
+        f"  vectorised {vectorised * 1e3:.2f} ms ({from_scratch * 1e3:.2f} ms computing the anchors too), "
+        f"Python loop {baseline * 1e3:.0f} ms, ratio {baseline / vectorised:.0f}× (target ≥ 100×, ≤ 5 ms); "
+        f"same choice: {index == baseline_index}"
     )
 
 
@@ -95,7 +105,7 @@ def synthetic_bank(views: int = 1024, size: int = 224):
     return BankEnvironment(bank)
 
 
-def time_selection(device: str, steps: int) -> None:
+def time_selection(device: str, steps: int, repeats: int = 3) -> None:
     import timm
     from timm.data import create_transform, resolve_data_config
 
@@ -108,16 +118,46 @@ def time_selection(device: str, steps: int) -> None:
     umaps = ModelUMaps(model, create_transform(**config, is_training=False))
     env = synthetic_bank()
     rollout(env, PUNSelector("pun", umaps, PolicyConfig()), 2, 0)  # warm-up
-    clock = time.perf_counter()
-    log, _ = rollout(env, PUNSelector("pun", umaps, PolicyConfig()), steps, 0)
-    total = time.perf_counter() - clock
+    runs = []
+    for _ in range(repeats):  # the best of a few runs: a shared machine's noise only ever adds time
+        clock = time.perf_counter()
+        log, _ = rollout(env, PUNSelector("pun", umaps, PolicyConfig()), steps, 0)
+        runs.append((time.perf_counter() - clock, log))
+    total, log = min(runs, key=lambda run: run[0])
+    median = float(np.median([run[0] for run in runs]))
     t = log.timings
+    mapped = steps - 1  # the last view is never mapped
     print(
         f"select {steps} views with ViT-S/16 at 224 px from a 1,024-view bank on {device} "
         f"({torch.get_num_threads()} threads):"
     )
-    print(f"  {total:.2f} s (target ≤ 3 s): inference {t['inference_s']:.2f} s, policy {t['select_s']:.2f} s, "
-          f"bank look-ups {t['render_s']:.3f} s")  # fmt: skip
+    print(f"  best of {repeats} {total:.2f} s (median {median:.2f} s; target ≤ 3 s): inference {t['inference_s']:.2f} s for {mapped} UMaps, "
+          f"policy {t['select_s']:.2f} s, bank look-ups {t['render_s']:.3f} s")  # fmt: skip
+    if device == "cpu":
+        flops = forward_flops(model)
+        peak = matmul_flops_per_s()
+        print(f"  floor: {mapped} forward passes × {flops / 1e9:.1f} GFLOP at this CPU's float32 matmul rate "
+              f"({peak / 1e9:.0f} GFLOP/s on a ViT-S MLP-sized product) = {mapped * flops / peak:.2f} s")  # fmt: skip
+
+
+def forward_flops(model: torch.nn.Module, size: int = 224) -> float:
+    """Floating-point operations of one forward pass (torch's FLOP counter)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    counter = FlopCounterMode(display=False)
+    with counter, torch.no_grad():
+        model(torch.zeros(1, 3, size, size))
+    return float(counter.get_total_flops())
+
+
+def matmul_flops_per_s(repeats: int = 50) -> float:
+    """The CPU's float32 rate on a (197 × 384) · (384 × 1536) product, ViT-S/16's MLP shape."""
+    a, b = torch.randn(197, 384), torch.randn(384, 1536)
+    a @ b
+    clock = time.perf_counter()
+    for _ in range(repeats):
+        a @ b
+    return 2 * 197 * 384 * 1536 * repeats / (time.perf_counter() - clock)
 
 
 def main() -> None:

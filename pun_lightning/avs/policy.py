@@ -90,20 +90,36 @@ def interpolate(
 ) -> torch.Tensor:
     """UMaps at candidate directions.
 
+    Only the (candidate, anchor) pairs within ``radius_deg`` enter the softmax, so the arccos and exp are
+    taken on those pairs alone (about 7 % of them at 30° with 48 anchors); a candidate with no anchor of
+    some map that close takes that map's nearest anchor's value.
+
     Args:
         anchors: (T, K, 3) anchor directions of each past view.
         umaps: (T, K) values.
         candidates: (C, 3) directions.
 
     Returns:
-        (T, C) interpolated values.
+        (T, C) interpolated values, in the dtype of ``anchors``.
     """
-    angle = angles_rad(candidates.expand(anchors.shape[0], -1, -1), anchors)  # (T, C, K)
-    near = angle <= math.radians(radius_deg)
-    nearest = angle.argmin(dim=-1, keepdim=True)
-    near = near | torch.zeros_like(near).scatter_(-1, nearest, True)  # no neighbour: the nearest anchor
-    weights = torch.softmax(torch.where(near, -angle, torch.tensor(-torch.inf, dtype=angle.dtype)), dim=-1)
-    return torch.einsum("tck,tk->tc", weights, umaps.to(weights.dtype))
+    num_maps, num_anchors, _ = anchors.shape
+    unit_anchors = (anchors / anchors.norm(dim=-1, keepdim=True)).reshape(-1, 3)
+    unit_candidates = candidates / candidates.norm(dim=-1, keepdim=True)
+    cosine = unit_candidates @ unit_anchors.T  # (C, T·K)
+    row, column = torch.nonzero(cosine >= math.cos(math.radians(radius_deg)), as_tuple=True)
+    weights = torch.exp(-torch.arccos(cosine[row, column].clamp(max=1.0)))  # softmax(−angle), unnormalised
+    cell = row * num_maps + column // num_anchors  # (candidate, map) of each pair, flattened
+    values = umaps.reshape(-1).to(weights.dtype)[column]
+    total = torch.zeros(candidates.shape[0] * num_maps, dtype=weights.dtype, device=weights.device)
+    weighted = torch.zeros_like(total).index_add_(0, cell, weights * values)
+    total.index_add_(0, cell, weights)
+    result = (weighted / total).view(-1, num_maps)  # (C, T); NaN where no anchor is near
+    lonely = total.view(-1, num_maps) == 0
+    if lonely.any():
+        nearest = cosine.view(-1, num_maps, num_anchors).argmax(dim=-1)  # (C, T)
+        fill = umaps.to(result.dtype).gather(1, nearest.T).T
+        result = torch.where(lonely, fill, result)
+    return result.T
 
 
 def keep_mask(values: torch.Tensor, candidates: torch.Tensor, past: torch.Tensor, config: PolicyConfig) -> torch.Tensor:
@@ -145,6 +161,7 @@ def select(
     past_umaps: torch.Tensor,
     candidates: np.ndarray | torch.Tensor,
     config: PolicyConfig,
+    past_anchors: np.ndarray | torch.Tensor | None = None,
 ) -> StepInfo:
     """The next view among ``candidates``.
 
@@ -152,6 +169,8 @@ def select(
         past_directions: (T, 3) directions of the views chosen so far (T ≥ 1).
         past_umaps: (T, K) their UMaps (K = 12·nside²; nside follows from K).
         candidates: (C, 3) candidate directions.
+        past_anchors: (T, K, 3) the past views' anchor directions, when the caller keeps them (a view's
+            anchors do not change between steps); computed here from ``past_directions`` otherwise.
 
     Returns:
         ``StepInfo`` with the chosen candidate's index.
@@ -163,7 +182,11 @@ def select(
         )
     nside = nside_for_num_anchors(umaps.shape[1])
     past = torch.as_tensor(np.asarray(past_directions, dtype=np.float64), device=umaps.device)
-    anchors = torch.as_tensor(view_anchors(past.cpu().numpy(), nside), device=umaps.device)  # (T, K, 3)
+    if past_anchors is None:
+        past_anchors = view_anchors(past.cpu().numpy(), nside)
+    anchors = torch.as_tensor(past_anchors, dtype=torch.float64, device=umaps.device)  # (T, K, 3)
+    if anchors.shape != (*umaps.shape, 3):
+        raise ValueError(f"past_anchors must be (T, K, 3) = {(*umaps.shape, 3)}, got {tuple(anchors.shape)}")
     candidates = torch.as_tensor(np.asarray(candidates, dtype=np.float64), device=umaps.device)
     values = interpolate(anchors, umaps.double(), candidates, config.radius_deg)
     kept = keep_mask(values, candidates, past, config)

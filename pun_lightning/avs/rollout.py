@@ -7,6 +7,8 @@ nearest view), the requested directions, the seed, what the selector saw at each
 candidates, whether the filter fell back, UMap statistics) and the time spent, kept apart:
 ``select_s`` (policy compute), ``render_s`` (observations), ``inference_s`` (UMaps: UPNet, or
 synthesis for the oracle) and ``retrain_s`` (reconstruction retraining of later baselines, 0 here).
+A step's times are those spent choosing its view and observing it: PUN maps the views it has seen
+when it chooses, so step t's ``inference_s`` is the UMap of view t − 1.
 ``evaluate`` scores logs without selecting again (``replay``).
 """
 
@@ -121,13 +123,13 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
             steps.append(_step(index, observed.directions[index], observed.c2w[index], {}, 0.0, 0.0, 0.0))
     else:
         first = candidate_set(env, seed, 0, num_candidates)[0]
-        parts = [_observe(env, selector, first, None, steps, 0, {}, 0.0)]
+        parts = [_observe(env, selector, first, None, steps, 0, {}, 0.0, 0.0)]
         for step in range(1, num_views):
             candidates = candidate_set(env, seed, step, num_candidates)
-            before = selector.select_s
+            select_before, inference_before = selector.select_s, selector.inference_s
             choice = selector.choose(candidates)
             parts.append(_observe(env, selector, choice.direction, choice.views, steps, step, choice.info,
-                                  selector.select_s - before))  # fmt: skip
+                                  selector.select_s - select_before, selector.inference_s - inference_before))  # fmt: skip
         observed = Views.concatenate(parts)
     timings = {
         "select_s": selector.select_s,
@@ -144,13 +146,14 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
     return log, observed
 
 
-def _observe(env, selector, direction, views, steps, index, info, select_s) -> Views:
+def _observe(env, selector, direction, views, steps, index, info, select_s, choose_inference_s) -> Views:
+    """Observe a chosen view; a step's times are those of choosing it and of observing it."""
     render_before, inference_before = env.render_s, selector.inference_s
     observed = views if views is not None else env.observe(np.asarray(direction)[None])
     render_s = env.render_s - render_before
     selector.observe(observed)
     steps.append(_step(index, direction, observed.c2w[0], info, select_s, render_s,
-                       selector.inference_s - inference_before))  # fmt: skip
+                       choose_inference_s + selector.inference_s - inference_before))  # fmt: skip
     return observed
 
 

@@ -171,7 +171,12 @@ class UMapSource(Protocol):
 
 
 class PUNSelector(_Base):
-    """The PUN policy on UMaps from ``source`` (UPNet predictions, or the oracle's ground truth)."""
+    """The PUN policy on UMaps from ``source`` (UPNet predictions, or the oracle's ground truth).
+
+    UMaps are computed when a choice needs them, in one batch for the views observed since the last
+    choice: the last view of a run is never mapped (20 views take 19 UMaps), and a view's anchors
+    are computed once.
+    """
 
     def __init__(self, name: str, source: UMapSource, policy: PolicyConfig):
         super().__init__(name)
@@ -180,21 +185,33 @@ class PUNSelector(_Base):
                              f"{source.metric!r}")  # fmt: skip
         self.source, self.policy = source, policy
         self.umaps: list[torch.Tensor] = []
+        self.anchors: list[np.ndarray] = []  # each mapped view's anchor directions
+        self.pending: list[Views] = []  # observed, not yet mapped
 
     def reset(self, env: Environment, num_views: int) -> None:
         super().reset(env, num_views)
-        self.umaps = []
+        self.umaps, self.anchors, self.pending = [], [], []
 
     def observe(self, views: Views) -> None:
         super().observe(views)
+        self.pending.append(views)
+
+    def _map_pending(self) -> None:
+        if not self.pending:
+            return
+        views = Views.concatenate(self.pending)
+        self.pending = []
         clock = time.perf_counter()
         umaps = self.source(views, self.env)
         self.inference_s += time.perf_counter() - clock
         self.umaps += list(umaps.detach().to("cpu", torch.float64))
+        self.anchors += list(view_anchors(views.directions, nside_for_num_anchors(umaps.shape[1])))
 
     def choose(self, candidates: np.ndarray) -> Choice:
+        self._map_pending()
         clock = time.perf_counter()
-        step = select(np.stack(self.directions), torch.stack(self.umaps), candidates, self.policy)
+        past = np.stack(self.directions)
+        step = select(past, torch.stack(self.umaps), candidates, self.policy, past_anchors=np.stack(self.anchors))
         self.select_s += time.perf_counter() - clock
         last = self.umaps[-1]
         info = {"kept": step.kept, "fallback": step.fallback, "score": step.score,

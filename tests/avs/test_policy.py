@@ -30,6 +30,41 @@ def test_interpolation_of_a_constant_map_is_constant_and_weights_follow_softmax_
     assert 1 / 5 <= float(value) <= 1 / 1  # 1 to 5 anchors, near-uniform weights
 
 
+def _dense_interpolate(anchors, umaps, candidates, radius_deg):
+    """The interpolation written densely over every (map, candidate, anchor) triple: the reference."""
+    angle = angles_rad(candidates.expand(anchors.shape[0], -1, -1), anchors)  # (T, C, K)
+    near = angle <= math.radians(radius_deg)
+    near |= torch.zeros_like(near).scatter_(-1, angle.argmin(dim=-1, keepdim=True), True)
+    weights = torch.where(near, torch.exp(-angle), torch.zeros_like(angle))
+    return (weights * umaps[:, None, :]).sum(-1) / weights.sum(-1)
+
+
+@pytest.mark.parametrize(("nside", "radius_deg"), [(2, 30.0), (1, 30.0), (2, 5.0), (4, 30.0)])
+def test_sparse_interpolation_matches_the_dense_reference_including_candidates_with_no_near_anchor(nside, radius_deg):
+    rng = np.random.default_rng(nside)
+    past = sample_area_uniform(5, rng)
+    anchors = torch.as_tensor(view_anchors(past, nside))
+    umaps = torch.as_tensor(rng.uniform(10.0, 30.0, (5, 12 * nside**2)))
+    candidates = torch.as_tensor(sample_area_uniform(300, rng))
+    expected = _dense_interpolate(anchors, umaps, candidates, radius_deg)
+    torch.testing.assert_close(interpolate(anchors, umaps, candidates, radius_deg), expected, rtol=1e-12, atol=1e-12)
+    if radius_deg == 5.0:  # most candidates are farther than 5° from every anchor: nearest-anchor values
+        nearest = angles_rad(candidates.expand(5, -1, -1), anchors).argmin(-1)
+        assert (expected == umaps.gather(1, nearest)).float().mean() > 0.5
+
+
+def test_select_with_the_callers_anchors_equals_select_computing_them():
+    rng = np.random.default_rng(3)
+    past = sample_area_uniform(7, rng)
+    umaps = torch.as_tensor(rng.uniform(15.0, 35.0, (7, 48)))
+    candidates = sample_area_uniform(512, rng)
+    assert select(past, umaps, candidates, PolicyConfig(), past_anchors=view_anchors(past, 2)) == select(
+        past, umaps, candidates, PolicyConfig()
+    )
+    with pytest.raises(ValueError, match=r"past_anchors must be \(T, K, 3\)"):
+        select(past, umaps, candidates, PolicyConfig(), past_anchors=view_anchors(past, 1))
+
+
 def test_small_filter_drops_the_least_uncertain_tenth_in_either_metric_direction():
     # One past map over 8 candidates; normalised values 0, .2, .4, .5, .6, .8, .95, 1.
     values = torch.tensor([[10, 12, 14, 15, 16, 18, 19.5, 20]], dtype=torch.float64)

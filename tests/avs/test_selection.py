@@ -28,8 +28,10 @@ class HotSpot:
 
     def __init__(self, hot):
         self.hot = hot / np.linalg.norm(hot)
+        self.mapped = []  # how many views each call maps
 
     def __call__(self, views, env):
+        self.mapped.append(len(views))
         anchors = view_anchors(views.directions, 2)  # (N, 48, 3)
         angle = np.arccos(np.clip(anchors @ self.hot, -1, 1))
         return torch.as_tensor(20.0 + 10.0 * angle / np.pi)
@@ -48,6 +50,8 @@ def test_pun_on_a_synthetic_hot_spot_picks_views_there(env):
         < np.median(angular_distance(others, hot[None] / np.linalg.norm(hot))[:, 0]) / 3
     )
     assert log.steps[1]["kept"] > 0 and not log.steps[1]["fallback"]
+    # UMaps are made when a choice needs them: 3 views take 2 maps, one per choice; the last is never mapped
+    assert selector.source.mapped == [1, 1]
 
 
 def test_methods_share_the_first_view_and_candidates_and_logs_replay(env, tmp_path):
