@@ -10,8 +10,8 @@
    computing them.
 2. Selecting 20 views with ViT-S/16 at 224 px (random weights: the cost does not depend on them) from
    a view bank made here with numpy (no Blender): prints the time per selection and its parts
-   (target ≤ 3 s on the CPU; the best and the median of 3 runs), and, on the CPU, the floor that the forward passes alone set: their
-   FLOPs at the float32 matmul rate measured here.
+   (target ≤ 3 s on the CPU; the best and the median of 3 runs), and, on the CPU, the floor that the
+   forward passes alone set: their FLOPs at the float32 matmul rate measured here.
 """
 
 from __future__ import annotations
@@ -131,7 +131,8 @@ def time_selection(device: str, steps: int, repeats: int = 3) -> None:
         f"select {steps} views with ViT-S/16 at 224 px from a 1,024-view bank on {device} "
         f"({torch.get_num_threads()} threads):"
     )
-    print(f"  best of {repeats} {total:.2f} s (median {median:.2f} s; target ≤ 3 s): inference {t['inference_s']:.2f} s for {mapped} UMaps, "
+    print(f"  best of {repeats} {total:.2f} s (median {median:.2f} s; target ≤ 3 s): "
+          f"inference {t['inference_s']:.2f} s for {mapped} UMaps, "
           f"policy {t['select_s']:.2f} s, bank look-ups {t['render_s']:.3f} s")  # fmt: skip
     if device == "cpu":
         flops = forward_flops(model)

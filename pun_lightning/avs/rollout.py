@@ -128,8 +128,8 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
             candidates = candidate_set(env, seed, step, num_candidates)
             select_before, inference_before = selector.select_s, selector.inference_s
             choice = selector.choose(candidates)
-            parts.append(_observe(env, selector, choice.direction, choice.views, steps, step, choice.info,
-                                  selector.select_s - select_before, selector.inference_s - inference_before))  # fmt: skip
+            spent = (selector.select_s - select_before, selector.inference_s - inference_before)
+            parts.append(_observe(env, selector, choice.direction, choice.views, steps, step, choice.info, *spent))
         observed = Views.concatenate(parts)
     timings = {
         "select_s": selector.select_s,

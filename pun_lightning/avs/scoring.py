@@ -152,6 +152,7 @@ class FusedPointCloud:
     surface_thickness: float = 0.02
     max_radius_px: int = 3
     carve_alpha: float = 0.1
+    carve_margin_px: int = 1
     views_per_batch: int = 8
 
     def _layer(self, xyz, rgba, radius, source, poses, k, height, width):
@@ -195,6 +196,9 @@ class FusedPointCloud:
         input_poses = torch.as_tensor(inputs.c2w, dtype=torch.float32)
         input_k = torch.as_tensor(inputs.intrinsics, dtype=torch.float32)
         alpha = torch.as_tensor(inputs.rgba[..., 3], dtype=torch.float32)  # (N, h, w)
+        if self.carve_margin_px > 0:  # silhouettes grown by the margin: grazing surfaces sit on their outline
+            size = 2 * self.carve_margin_px + 1
+            alpha = torch.nn.functional.max_pool2d(alpha[:, None], size, stride=1, padding=self.carve_margin_px)[:, 0]
         in_h, in_w = alpha.shape[1:]
         outside = torch.zeros(len(world), dtype=torch.bool)
         for n in range(len(input_poses)):
