@@ -67,3 +67,24 @@ def test_fused_reconstruction_from_all_eval_views_beats_two_views(tiny_banks):
         assert scores[40]["psnr"] > scores[2]["psnr"]
         assert scores[40]["vis"] > scores[2]["vis"] and scores[40]["cr"] > scores[2]["cr"]
         assert 0 < scores[2]["vis"] < 1 and 0 < scores[40]["vis_a"] <= 1
+
+
+@pytest.mark.blender
+def test_fused_points_from_the_eval_views_leave_no_holes_inside_their_silhouettes(tiny_banks):
+    """Surfaces seen at a grazing angle from one input land on that input's outline; carving them away
+    punches holes (with ``carve_margin_px = 0`` these objects have 1.5–4 % of their interior holed).
+    Rendered at the input poses, the interior must be filled."""
+    from scipy.ndimage import binary_erosion
+
+    from pun_lightning.avs.environment import BankEnvironment
+    from pun_lightning.avs.scoring import FusedPoints
+    from pun_lightning.avs.views import find_banks
+
+    holes = []
+    for path in find_banks(tiny_banks):
+        truth = BankEnvironment(path).eval_views()
+        reconstruction = FusedPoints().fit(truth)
+        image = reconstruction.render(truth.c2w, truth.intrinsics, *truth.rgba.shape[1:3])
+        inside = np.stack([binary_erosion(a >= 0.999, iterations=2) for a in truth.rgba[..., 3]])
+        holes.append(((image.min(axis=-1) > 0.98) & (truth.image.min(axis=-1) < 0.9))[inside].mean())
+    assert max(holes) < 0.01, holes
