@@ -15,4 +15,5 @@ max_objects: 12  # of the 19 validation objects (sorted by name): keeps the run 
 policy: {filter: small, aggregation: all, threshold: 0.1}
 cr_threshold: 0.01
 surface_samples: 10000
+coverage_px: 512  # rays per side for Vis: the reference evaluation resolution (64 px rays miss small faces)
 lpips_weights: null

@@ -62,6 +62,7 @@ class EvaluateConfig:
         oracle_nside: anchors of the oracle's UMaps (default: the model's).
         cr_threshold: completion-ratio distance.
         surface_samples: true-surface points for the mesh metrics.
+        coverage_px: rays per image side for Vis and Vis. A. (``Scorer``; null: the views' resolution).
         lpips_weights: local LPIPS-VGG weights (adds the LPIPS column).
         logs: a folder of selection logs to score instead of selecting.
     """
@@ -82,6 +83,7 @@ class EvaluateConfig:
     oracle_nside: int | None = None
     cr_threshold: float = 0.01
     surface_samples: int = 10_000
+    coverage_px: int | None = 512
     lpips_weights: str | None = None
     logs: str | None = None
 
@@ -92,6 +94,8 @@ class EvaluateConfig:
             raise ValueError("evaluate: set exactly one of banks (view bank folder) and objects (mesh files)")
         if any(parse_method(spec)[0] == "pun" for spec in self.methods) and self.ckpt is None and self.logs is None:
             raise ValueError("evaluate: methods include pun but ckpt is not set")
+        if self.coverage_px is not None and self.coverage_px < 1:
+            raise ValueError(f"evaluate: coverage_px must be a positive number of pixels or null, got {self.coverage_px}")
 
 
 def resolve_checkpoint(pattern: str) -> str:
@@ -142,7 +146,8 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     started = time.perf_counter()
     for env in _environments(config):
         scorer = Scorer(env.eval_views(), *env.mesh(), backbone=FusedPoints(), metrics=image_metrics,
-                        surface_samples=config.surface_samples, cr_threshold=config.cr_threshold)  # fmt: skip
+                        surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
+                        coverage_px=config.coverage_px)  # fmt: skip
         for seed in config.seeds:
             for spec in config.methods:
                 path = out / "logs" / log_name(env.name, spec, seed)

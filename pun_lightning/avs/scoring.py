@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from typing import Protocol
 
@@ -68,12 +69,26 @@ def surface_metrics(points: np.ndarray, surface: np.ndarray, cr_threshold: float
 
 def camera_rays(c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     """Origins and unit directions of the rays through every pixel centre: (H·W, 3) each."""
+    directions = _camera_frame_rays(np.asarray(intrinsics, np.float64).tobytes(), height, width) @ c2w[:3, :3].T
+    return np.broadcast_to(c2w[:3, 3], directions.shape), directions
+
+
+@functools.lru_cache(maxsize=8)
+def _camera_frame_rays(intrinsics_bytes: bytes, height: int, width: int) -> np.ndarray:
+    """(H·W, 3) unit ray directions in the camera frame (OpenGL: looking down −Z, +Y up), per intrinsics."""
+    k = np.frombuffer(intrinsics_bytes, np.float64).reshape(3, 3)
     rows, cols = np.mgrid[0:height, 0:width]
     uv = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=-1)
-    origin = c2w[:3, 3]
-    directions = unproject(uv, np.ones(len(uv)), c2w, intrinsics) - origin
+    directions = unproject(uv, np.ones(len(uv)), np.eye(4), k)  # camera at the origin, identity rotation
     directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
-    return np.broadcast_to(origin, directions.shape), directions
+    directions.setflags(write=False)
+    return directions
+
+
+def scaled_intrinsics(intrinsics: np.ndarray, width: int, target_px: int) -> np.ndarray:
+    """The intrinsics of the same camera (same field of view) at ``target_px`` instead of ``width`` pixels."""
+    scale = np.diag([target_px / width, target_px / width, 1.0])
+    return scale @ np.asarray(intrinsics, np.float64)
 
 
 class Coverage:
@@ -97,7 +112,8 @@ class Coverage:
     def visible_faces(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> np.ndarray:
         """(F,) bool: faces hit by a pixel ray of the camera ``c2w``."""
         origins, directions = camera_rays(c2w, intrinsics, height, width)
-        hits = self.scene.run(origins.astype(np.float32), directions.astype(np.float32), output=1)["primID"]
+        hits = self.scene.run(np.ascontiguousarray(origins, np.float32), directions.astype(np.float32),
+                              output=1)["primID"]  # fmt: skip
         seen = np.zeros(self.num_faces, dtype=bool)
         seen[hits[hits >= 0]] = True
         return seen
@@ -135,9 +151,11 @@ class FusedPointCloud:
     lands, so they fill the outline without floating in front of surfaces seen by other views.
     Among the points of the nearest surface at a pixel, those seen from the input direction closest to
     the target's win (``source``: each point's input view direction). A disc reaches up to its radius
-    past the object's outline; a rendered pixel whose surface point
-    (the pixel centre at the drawn depth) projects onto the background (bilinear ``alpha <
-    carve_alpha``) of any input view lies outside the visual hull and is cleared to white.
+    past the object's outline; a rendered pixel is cleared to white (outside the visual hull) when
+    some input view sees background (bilinear ``alpha < carve_alpha``) along the whole ray segment
+    within ``carve_depth_slack`` of the drawn depth. A disc's depth is not the surface's at the pixel
+    centre; testing that single point cleared surfaces that one input sees at a grazing angle (they
+    project onto its outline), punching holes that grew with the number of views.
     """
 
     xyz: torch.Tensor
@@ -152,7 +170,7 @@ class FusedPointCloud:
     surface_thickness: float = 0.02
     max_radius_px: int = 3
     carve_alpha: float = 0.1
-    carve_margin_px: int = 1
+    carve_depth_slack: float = 0.02
     views_per_batch: int = 8
 
     def _layer(self, xyz, rgba, radius, source, poses, k, height, width):
@@ -188,31 +206,35 @@ class FusedPointCloud:
         if len(index) == 0:
             return image
         z = depth[index[:, 0], index[:, 1], index[:, 2]]
-        camera = torch.stack([(index[:, 2] + 0.5 - k[0, 2]) / k[0, 0] * z, -(index[:, 1] + 0.5 - k[1, 2]) / k[1, 1] * z,
-                              -z], dim=-1)  # fmt: skip
         pose = poses[index[:, 0]]
-        world = torch.einsum("mij,mj->mi", pose[:, :3, :3], camera) + pose[:, :3, 3]
+        ray = torch.stack(
+            [(index[:, 2] + 0.5 - k[0, 2]) / k[0, 0], -(index[:, 1] + 0.5 - k[1, 2]) / k[1, 1], -torch.ones_like(z)],
+            dim=-1,
+        )  # fmt: skip  (camera frame, per unit depth)
+        # The ray segment around the drawn depth: a disc's depth is not the surface's at the pixel centre.
+        worlds = [torch.einsum("mij,mj->mi", pose[:, :3, :3], ray * (z + offset)[:, None]) + pose[:, :3, 3]
+                  for offset in (-self.carve_depth_slack, 0.0, self.carve_depth_slack)]  # fmt: skip
         inputs = self.inputs
         input_poses = torch.as_tensor(inputs.c2w, dtype=torch.float32)
         input_k = torch.as_tensor(inputs.intrinsics, dtype=torch.float32)
         alpha = torch.as_tensor(inputs.rgba[..., 3], dtype=torch.float32)  # (N, h, w)
-        if self.carve_margin_px > 0:  # silhouettes grown by the margin: grazing surfaces sit on their outline
-            size = 2 * self.carve_margin_px + 1
-            alpha = torch.nn.functional.max_pool2d(alpha[:, None], size, stride=1, padding=self.carve_margin_px)[:, 0]
         in_h, in_w = alpha.shape[1:]
-        outside = torch.zeros(len(world), dtype=torch.bool)
+        outside = torch.zeros(len(z), dtype=torch.bool)
         for n in range(len(input_poses)):
             rotation, centre = input_poses[n, :3, :3], input_poses[n, :3, 3]
-            local = (world - centre) @ rotation  # world → camera: R^T (x − c)
-            front = -local[:, 2] > 1e-6
-            zz = (-local[:, 2]).clamp_min(1e-6)
-            u = input_k[0, 2] + input_k[0, 0] * local[:, 0] / zz
-            v = input_k[1, 2] - input_k[1, 1] * local[:, 1] / zz
-            inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
-            grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[None, None]  # bilinear
-            seen_alpha = torch.nn.functional.grid_sample(alpha[n][None, None], grid, align_corners=False,
-                                                         padding_mode="border")[0, 0, 0]  # fmt: skip
-            outside |= inside & (seen_alpha < self.carve_alpha)
+            background = torch.ones(len(z), dtype=torch.bool)
+            for world in worlds:
+                local = (world - centre) @ rotation  # world → camera: R^T (x − c)
+                front = -local[:, 2] > 1e-6
+                zz = (-local[:, 2]).clamp_min(1e-6)
+                u = input_k[0, 2] + input_k[0, 0] * local[:, 0] / zz
+                v = input_k[1, 2] - input_k[1, 1] * local[:, 1] / zz
+                inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
+                grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[None, None]  # bilinear
+                seen_alpha = torch.nn.functional.grid_sample(alpha[n][None, None], grid, align_corners=False,
+                                                             padding_mode="border")[0, 0, 0]  # fmt: skip
+                background &= inside & (seen_alpha < self.carve_alpha)
+            outside |= background
         carved = index[outside]
         image = image.clone()
         image[carved[:, 0], carved[:, 1], carved[:, 2]] = 1.0
@@ -296,28 +318,44 @@ class Scorer:
         metrics: image metrics (default PSNR, SSIM, MSE; LPIPS with weights).
         surface_samples: true-surface points for the mesh metrics.
         cr_threshold: the completion-ratio distance.
+        coverage_px: rays per image side for coverage (the views' field of view, any image size); None:
+            the views' own resolution. Vis counts faces some ray hits, so it must be sampled finely
+            enough that small faces are not missed between rays: at 64 px a pixel spans 0.023 of the
+            unit-diagonal object and Vis of 20 views reads 0.72 on a procedural rifle whose value at
+            512 px (the reference's evaluation resolution, the default) is 0.89 (0.88 at 256 px).
     """
 
     def __init__(self, eval_views: Views, vertices: np.ndarray, faces: np.ndarray, backbone: Backbone | None = None,
                  metrics: ImageMetrics | None = None, surface_samples: int = 10_000, cr_threshold: float = 0.01,
-                 seed: int = 0):  # fmt: skip
+                 seed: int = 0, coverage_px: int | None = 512):  # fmt: skip
         self.eval_views = eval_views
         self.backbone = backbone or FusedPoints()
         self.metrics = metrics or ImageMetrics()
         self.coverage = Coverage(vertices, faces)
         self.surface = sample_surface(vertices, faces, surface_samples, seed)
-        self.cr_threshold, self.seed = cr_threshold, seed
+        self.cr_threshold, self.seed, self.coverage_px = cr_threshold, seed, coverage_px
         self.truth = torch.from_numpy(eval_views.image)
         self.fit_s = self.score_s = 0.0
+        self._seen: dict[bytes, np.ndarray] = {}  # faces seen per pose: methods and seeds share bank views
+
+    def visible_faces(self, c2w: np.ndarray, intrinsics: np.ndarray, width: int) -> np.ndarray:
+        """(F,) faces seen from one pose at the coverage resolution (cached per pose)."""
+        key = np.asarray(c2w, np.float64).tobytes() + np.asarray(intrinsics, np.float64).tobytes()
+        if key not in self._seen:
+            px = self.coverage_px or width
+            self._seen[key] = self.coverage.visible_faces(c2w, scaled_intrinsics(intrinsics, width, px), px, px)
+        return self._seen[key]
 
     def score(self, views: Views, prefixes: list[int] | None = None) -> dict[int, dict[str, float]]:
         """Scores of the first ``k`` views for every ``k`` in ``prefixes`` (default: all of them)."""
         prefixes = sorted({min(k, len(views)) for k in (prefixes or [len(views)])})
         height, width = views.rgba.shape[1:3]
+        if height != width:
+            raise ValueError(f"scoring expects square views, got {height}×{width}")
         seen = np.zeros(self.coverage.num_faces, dtype=bool)
         seen_by = []
         for index in range(len(views)):
-            seen |= self.coverage.visible_faces(views.c2w[index], views.intrinsics, height, width)
+            seen |= self.visible_faces(views.c2w[index], views.intrinsics, width)
             seen_by.append(seen.copy())
         results = {}
         for k in prefixes:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pun_lightning.avs.scoring import Coverage, Scorer, sample_surface, surface_metrics
+from pun_lightning.avs.scoring import Coverage, Scorer, sample_surface, scaled_intrinsics, surface_metrics
 from pun_lightning.geometry import intrinsics, look_at_directions
 
 
@@ -30,6 +30,19 @@ def test_cube_seen_from_its_six_face_normals_is_fully_covered_and_from_one_at_mo
     one = coverage.scores(coverage.visible_faces(look_at_directions(np.array([[1.0, 0, 0]]))[0], k, 64, 64))
     assert one["vis"] <= 0.5 and one["vis_a"] <= 0.5
     assert one["vis"] == pytest.approx(2 / 12)  # one face: its two triangles, nothing else
+
+
+def test_a_face_smaller_than_a_pixel_is_seen_when_rays_are_dense_enough():
+    """Vis counts faces some ray hits: a 6 mm triangle on the optical axis falls between the pixel rays
+    of a 64 px camera (they pass 1 cm off the axis) and is hit by those of the same camera at 512 px."""
+    vertices, faces = cube()
+    tiny = np.array([[0.30, -0.003, -0.003], [0.30, 0.003, -0.003], [0.30, 0.0, 0.004]])
+    coverage = Coverage(np.concatenate([vertices, tiny]), np.concatenate([faces, [[8, 9, 10]]]))
+    pose = look_at_directions(np.array([[1.0, 0, 0]]))[0]
+    coarse = intrinsics(30.0, 64)
+    assert not coverage.visible_faces(pose, coarse, 64, 64)[-1]
+    assert coverage.visible_faces(pose, scaled_intrinsics(coarse, 64, 512), 512, 512)[-1]
+    np.testing.assert_allclose(scaled_intrinsics(coarse, 64, 512), intrinsics(30.0, 512))
 
 
 def test_occluded_faces_are_not_covered():
@@ -65,6 +78,8 @@ def test_fused_reconstruction_from_all_eval_views_beats_two_views(tiny_banks):
         env = BankEnvironment(path)
         scores = Scorer(env.eval_views(), *env.mesh()).score(env.eval_views(), [2, 40])
         assert scores[40]["psnr"] > scores[2]["psnr"]
+        at_view_resolution = Scorer(env.eval_views(), *env.mesh(), coverage_px=None).score(env.eval_views(), [40])
+        assert at_view_resolution[40]["vis"] <= scores[40]["vis"]  # 64 px rays miss small faces
         assert scores[40]["vis"] > scores[2]["vis"] and scores[40]["cr"] > scores[2]["cr"]
         assert 0 < scores[2]["vis"] < 1 and 0 < scores[40]["vis_a"] <= 1
 
