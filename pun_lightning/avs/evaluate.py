@@ -95,7 +95,7 @@ class EvaluateConfig:
         if any(parse_method(spec)[0] == "pun" for spec in self.methods) and self.ckpt is None and self.logs is None:
             raise ValueError("evaluate: methods include pun but ckpt is not set")
         if self.coverage_px is not None and self.coverage_px < 1:
-            raise ValueError(f"evaluate: coverage_px must be a positive number of pixels or null, got {self.coverage_px}")
+            raise ValueError(f"evaluate: coverage_px must be a positive pixel count or null, got {self.coverage_px}")
 
 
 def resolve_checkpoint(pattern: str) -> str:
