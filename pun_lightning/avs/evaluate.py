@@ -9,8 +9,8 @@ first view), write the selection log, and score the first ``k`` views for every 
 
 Outputs in ``out_dir``: ``logs/*.json``; ``scores.csv`` (one row per object, method, seed and
 ``k``); ``table.csv`` and ``table.md`` (at ``num_views``: mean ± std over seeds of the per-seed mean
-over objects, the paper's columns; ``all-eval`` at its 40 views); ``wins.md`` (how often each
-method beats ``random`` and ``uniform`` on the same object and seed); ``timing.md`` (per method:
+over objects, the paper's columns; ``all-eval`` at its 40 views); ``wins.md`` (wins, ties and losses of
+each method against ``random`` and ``uniform`` on the same object and seed); ``timing.md`` (per method:
 selection compute, rendering, inference, retraining, peak RAM, GPU memory on a GPU);
 ``metric_vs_views.png``.
 """
@@ -186,6 +186,14 @@ def _mean_std_over_seeds(rows: list[dict[str, Any]], column: str) -> tuple[float
     return float(np.mean(means)), float(np.std(means))
 
 
+def _win_tie_loss(pairs: list[tuple[dict, dict]], column: str) -> str:
+    """``wins / ties / losses`` of the first row of each pair against the second, in ``column``'s direction."""
+    sign = 1.0 if HIGHER_IS_BETTER[column] else -1.0
+    differences = [sign * (a[column] - b[column]) for a, b in pairs]
+    wins, ties = sum(d > 0 for d in differences), sum(d == 0 for d in differences)
+    return f"{wins} / {ties} / {len(differences) - wins - ties}"
+
+
 def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[dict[str, float]]],
                   config: EvaluateConfig) -> dict[str, Any]:  # fmt: skip
     """Write scores.csv, table.{csv,md}, wins.md, timing.md and metric_vs_views.png."""
@@ -219,7 +227,8 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             f"over objects; reconstruction: fused points (pun_lightning.avs.scoring).\n")  # fmt: skip
     (out / "table.md").write_text("\n".join(lines) + "\n" + note)
 
-    wins = ["| method | vs | " + " | ".join(f"{c} wins" for c in ("psnr", "vis")) + " |", "|---|---|---|---|"]
+    header = " | ".join(f"{c} win / tie / loss" for c in ("psnr", "vis"))
+    wins = [f"| method | vs | {header} |", "|---|---|---|---|"]
     for reference in ("random", "uniform"):
         base = {(r["object"], r["seed"]): r for r in final(reference)}
         for method in config.methods:
@@ -228,8 +237,12 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             pairs = [(row, base[(row["object"], row["seed"])]) for row in final(method)
                      if (row["object"], row["seed"]) in base]  # fmt: skip
             if pairs:
-                cells = [f"{np.mean([a[c] > b[c] for a, b in pairs]):.0%} of {len(pairs)}" for c in ("psnr", "vis")]
+                cells = [_win_tie_loss(pairs, c) for c in ("psnr", "vis")]
                 wins.append(f"| {method} | {reference} | " + " | ".join(cells) + " |")
+    wins.append(
+        "\nPer object and seed (same candidates and first view); a tie is an equal score (Vis saturates "
+        "on simple objects)."
+    )
     (out / "wins.md").write_text("\n".join(wins) + "\n")
 
     timing_lines = ["| method | select s | render s | inference s | retrain s | total s | score s | peak RAM MB"
