@@ -215,26 +215,22 @@ class FusedPointCloud:
         worlds = [torch.einsum("mij,mj->mi", pose[:, :3, :3], ray * (z + offset)[:, None]) + pose[:, :3, 3]
                   for offset in (-self.carve_depth_slack, 0.0, self.carve_depth_slack)]  # fmt: skip
         inputs = self.inputs
-        input_poses = torch.as_tensor(inputs.c2w, dtype=torch.float32)
+        rotations = torch.as_tensor(inputs.c2w[:, :3, :3], dtype=torch.float32)  # (N, 3, 3)
+        centres = torch.as_tensor(inputs.c2w[:, :3, 3], dtype=torch.float32)
         input_k = torch.as_tensor(inputs.intrinsics, dtype=torch.float32)
-        alpha = torch.as_tensor(inputs.rgba[..., 3], dtype=torch.float32)  # (N, h, w)
-        in_h, in_w = alpha.shape[1:]
-        outside = torch.zeros(len(z), dtype=torch.bool)
-        for n in range(len(input_poses)):
-            rotation, centre = input_poses[n, :3, :3], input_poses[n, :3, 3]
-            background = torch.ones(len(z), dtype=torch.bool)
-            for world in worlds:
-                local = (world - centre) @ rotation  # world → camera: R^T (x − c)
-                front = -local[:, 2] > 1e-6
-                zz = (-local[:, 2]).clamp_min(1e-6)
-                u = input_k[0, 2] + input_k[0, 0] * local[:, 0] / zz
-                v = input_k[1, 2] - input_k[1, 1] * local[:, 1] / zz
-                inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
-                grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[None, None]  # bilinear
-                seen_alpha = torch.nn.functional.grid_sample(alpha[n][None, None], grid, align_corners=False,
-                                                             padding_mode="border")[0, 0, 0]  # fmt: skip
-                background &= inside & (seen_alpha < self.carve_alpha)
-            outside |= background
+        alpha = torch.as_tensor(inputs.rgba[..., 3], dtype=torch.float32)[:, None]  # (N, 1, h, w)
+        in_h, in_w = alpha.shape[2:]
+        samples = torch.cat(worlds)  # (S·M, 3)
+        local = torch.einsum("npj,nji->npi", samples[None] - centres[:, None], rotations)  # world → camera: R^T (x − c)
+        front = -local[..., 2] > 1e-6
+        zz = (-local[..., 2]).clamp_min(1e-6)
+        u = input_k[0, 2] + input_k[0, 0] * local[..., 0] / zz
+        v = input_k[1, 2] - input_k[1, 1] * local[..., 1] / zz
+        inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
+        grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[:, None]  # (N, 1, S·M, 2), bilinear
+        seen_alpha = torch.nn.functional.grid_sample(alpha, grid, align_corners=False, padding_mode="border")[:, 0, 0]
+        background = (inside & (seen_alpha < self.carve_alpha)).view(len(alpha), len(worlds), len(z))
+        outside = background.all(dim=1).any(dim=0)  # some input sees background along the whole segment
         carved = index[outside]
         image = image.clone()
         image[carved[:, 0], carved[:, 1], carved[:, 2]] = 1.0
