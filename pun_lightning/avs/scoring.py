@@ -331,6 +331,10 @@ class Scorer:
         self.surface = sample_surface(vertices, faces, surface_samples, seed)
         self.cr_threshold, self.seed, self.coverage_px = cr_threshold, seed, coverage_px
         self.truth = torch.from_numpy(eval_views.image)
+        # The 40 evaluation poses repeat (each pole 5 times, equal to rounding): render each pose once.
+        rounded = np.round(eval_views.c2w.reshape(len(eval_views), -1), 6)  # a micron at the camera
+        _, first, self._pose_of_view = np.unique(rounded, axis=0, return_index=True, return_inverse=True)
+        self._distinct_c2w = eval_views.c2w[first]
         self.fit_s = self.score_s = 0.0
         self._seen: dict[bytes, np.ndarray] = {}  # faces seen per pose: methods and seeds share bank views
 
@@ -360,7 +364,8 @@ class Scorer:
             self.fit_s += time.perf_counter() - clock
             clock = time.perf_counter()
             eval_height, eval_width = self.eval_views.rgba.shape[1:3]
-            images = reconstruction.render(self.eval_views.c2w, self.eval_views.intrinsics, eval_height, eval_width)
+            distinct = reconstruction.render(self._distinct_c2w, self.eval_views.intrinsics, eval_height, eval_width)
+            images = distinct[self._pose_of_view.reshape(-1)]
             values = {name: float(value.mean()) for name, value in self.metrics(torch.from_numpy(images),
                                                                                  self.truth).items()}  # fmt: skip
             values.update(surface_metrics(reconstruction.points(), self.surface, self.cr_threshold))
