@@ -171,6 +171,7 @@ class FusedPointCloud:
     max_radius_px: int = 3
     carve_alpha: float = 0.1
     carve_depth_slack: float = 0.02
+    carve_batch: int = 2_000_000
     views_per_batch: int = 8
 
     def _layer(self, xyz, rgba, radius, source, poses, k, height, width):
@@ -207,30 +208,35 @@ class FusedPointCloud:
             return image
         z = depth[index[:, 0], index[:, 1], index[:, 2]]
         pose = poses[index[:, 0]]
+        # Camera-frame rays per unit depth, and the segment around the drawn depth (a disc's depth is not
+        # the surface's at the pixel centre).
         ray = torch.stack(
             [(index[:, 2] + 0.5 - k[0, 2]) / k[0, 0], -(index[:, 1] + 0.5 - k[1, 2]) / k[1, 1], -torch.ones_like(z)],
             dim=-1,
-        )  # fmt: skip  (camera frame, per unit depth)
-        # The ray segment around the drawn depth: a disc's depth is not the surface's at the pixel centre.
-        worlds = [torch.einsum("mij,mj->mi", pose[:, :3, :3], ray * (z + offset)[:, None]) + pose[:, :3, 3]
-                  for offset in (-self.carve_depth_slack, 0.0, self.carve_depth_slack)]  # fmt: skip
+        )
+        offsets = (-self.carve_depth_slack, 0.0, self.carve_depth_slack)
         inputs = self.inputs
         rotations = torch.as_tensor(inputs.c2w[:, :3, :3], dtype=torch.float32)  # (N, 3, 3)
         centres = torch.as_tensor(inputs.c2w[:, :3, 3], dtype=torch.float32)
         input_k = torch.as_tensor(inputs.intrinsics, dtype=torch.float32)
         alpha = torch.as_tensor(inputs.rgba[..., 3], dtype=torch.float32)[:, None]  # (N, 1, h, w)
         in_h, in_w = alpha.shape[2:]
-        samples = torch.cat(worlds)  # (S·M, 3)
-        local = torch.einsum("npj,nji->npi", samples[None] - centres[:, None], rotations)  # world → camera: R^T (x − c)
-        front = -local[..., 2] > 1e-6
-        zz = (-local[..., 2]).clamp_min(1e-6)
-        u = input_k[0, 2] + input_k[0, 0] * local[..., 0] / zz
-        v = input_k[1, 2] - input_k[1, 1] * local[..., 1] / zz
-        inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
-        grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[:, None]  # (N, 1, S·M, 2), bilinear
-        seen_alpha = torch.nn.functional.grid_sample(alpha, grid, align_corners=False, padding_mode="border")[:, 0, 0]
-        background = (inside & (seen_alpha < self.carve_alpha)).view(len(alpha), len(worlds), len(z))
-        outside = background.all(dim=1).any(dim=0)  # some input sees background along the whole segment
+        outside = torch.zeros(len(z), dtype=torch.bool)
+        chunk = max(1, self.carve_batch // (len(alpha) * len(offsets)))  # pixels per batch: bounded memory
+        for part in torch.arange(len(z)).split(chunk):
+            direction = torch.einsum("mij,mj->mi", pose[part, :3, :3], ray[part])  # world frame, per unit depth
+            samples = torch.cat([pose[part, :3, 3] + direction * (z[part] + offset)[:, None] for offset in offsets])
+            local = torch.einsum("npj,nji->npi", samples[None] - centres[:, None], rotations)  # R^T (x − c)
+            front = -local[..., 2] > 1e-6
+            zz = (-local[..., 2]).clamp_min(1e-6)
+            u = input_k[0, 2] + input_k[0, 0] * local[..., 0] / zz
+            v = input_k[1, 2] - input_k[1, 1] * local[..., 1] / zz
+            inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
+            grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[:, None]  # (N, 1, S·m, 2), bilinear
+            seen_alpha = torch.nn.functional.grid_sample(alpha, grid, align_corners=False,
+                                                         padding_mode="border")[:, 0, 0]  # fmt: skip
+            background = (inside & (seen_alpha < self.carve_alpha)).view(len(alpha), len(offsets), len(part))
+            outside[part] = background.all(dim=1).any(dim=0)  # some input sees background along the whole segment
         carved = index[outside]
         image = image.clone()
         image[carved[:, 0], carved[:, 1], carved[:, 2]] = 1.0

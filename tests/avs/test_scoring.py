@@ -102,4 +102,7 @@ def test_fused_points_from_the_eval_views_leave_no_holes_inside_their_silhouette
         image = reconstruction.render(truth.c2w, truth.intrinsics, *truth.rgba.shape[1:3])
         inside = np.stack([binary_erosion(a >= 0.999, iterations=2) for a in truth.rgba[..., 3]])
         holes.append(((image.min(axis=-1) > 0.98) & (truth.image.min(axis=-1) < 0.9))[inside].mean())
+        reconstruction.carve_batch = 5_000  # carving in many small batches gives the same images
+        np.testing.assert_array_equal(reconstruction.render(truth.c2w[:8], truth.intrinsics, *truth.rgba.shape[1:3]),
+                                      image[:8])  # fmt: skip
     assert max(holes) < 0.01, holes
