@@ -26,7 +26,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from pun_lightning.geometry import unproject
+from pun_lightning.geometry import project_torch, unproject
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,14 +145,10 @@ def splat(
         nearest disc per pixel (``inf`` where none covers it).
     """
     views = c2w.shape[0]
-    rotation_t = c2w[:, :3, :3].transpose(1, 2)  # world → camera
-    centres = torch.einsum("tij,tj->ti", rotation_t, c2w[:, :3, 3])
-    camera = torch.einsum("tij,pj->tpi", rotation_t, points) - centres[:, None]
-    depth = -camera[..., 2]  # (T, P)
+    uv, depth = project_torch(points, c2w, intrinsics)  # (T, P, 2), (T, P)
     in_front = depth > 1e-6
     safe_depth = torch.where(in_front, depth, torch.ones_like(depth))
-    u = intrinsics[0, 2] + intrinsics[0, 0] * camera[..., 0] / safe_depth
-    v = intrinsics[1, 2] - intrinsics[1, 1] * camera[..., 1] / safe_depth
+    u, v = uv[..., 0], uv[..., 1]
     radius_px = (radius_world[None] * intrinsics[0, 0] / safe_depth).clamp(max=float(max_radius_px))
 
     # Candidates (pixel, depth, squared distance to the pixel centre, point) per disc. Points are

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from pun_lightning.avs.views import Views
-from pun_lightning.geometry import unproject
+from pun_lightning.geometry import project_torch, unproject, unproject_torch
 from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics
 
 #: Direction of every score (True: higher is better); image metrics take theirs from ``pun_lightning.metrics``.
@@ -208,30 +208,23 @@ class FusedPointCloud:
             return image
         z = depth[index[:, 0], index[:, 1], index[:, 2]]
         pose = poses[index[:, 0]]
-        # Camera-frame rays per unit depth, and the segment around the drawn depth (a disc's depth is not
-        # the surface's at the pixel centre).
-        ray = torch.stack(
-            [(index[:, 2] + 0.5 - k[0, 2]) / k[0, 0], -(index[:, 1] + 0.5 - k[1, 2]) / k[1, 1], -torch.ones_like(z)],
-            dim=-1,
-        )
+        centre_px = torch.stack([index[:, 2] + 0.5, index[:, 1] + 0.5], dim=-1).to(z.dtype)
+        # The ray segment around the drawn depth: a disc's depth is not the surface's at the pixel centre.
         offsets = (-self.carve_depth_slack, 0.0, self.carve_depth_slack)
         inputs = self.inputs
-        rotations = torch.as_tensor(inputs.c2w[:, :3, :3], dtype=torch.float32)  # (N, 3, 3)
-        centres = torch.as_tensor(inputs.c2w[:, :3, 3], dtype=torch.float32)
+        input_c2w = torch.as_tensor(inputs.c2w, dtype=torch.float32)
         input_k = torch.as_tensor(inputs.intrinsics, dtype=torch.float32)
         alpha = torch.as_tensor(inputs.rgba[..., 3], dtype=torch.float32)[:, None]  # (N, 1, h, w)
         in_h, in_w = alpha.shape[2:]
         outside = torch.zeros(len(z), dtype=torch.bool)
         chunk = max(1, self.carve_batch // (len(alpha) * len(offsets)))  # pixels per batch: bounded memory
         for part in torch.arange(len(z)).split(chunk):
-            direction = torch.einsum("mij,mj->mi", pose[part, :3, :3], ray[part])  # world frame, per unit depth
-            samples = torch.cat([pose[part, :3, 3] + direction * (z[part] + offset)[:, None] for offset in offsets])
-            local = torch.einsum("npj,nji->npi", samples[None] - centres[:, None], rotations)  # R^T (x − c)
-            front = -local[..., 2] > 1e-6
-            zz = (-local[..., 2]).clamp_min(1e-6)
-            u = input_k[0, 2] + input_k[0, 0] * local[..., 0] / zz
-            v = input_k[1, 2] - input_k[1, 1] * local[..., 1] / zz
-            inside = front & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
+            samples = torch.cat(
+                [unproject_torch(centre_px[part], z[part] + offset, pose[part], k) for offset in offsets]
+            )
+            uv, sample_depth = project_torch(samples, input_c2w, input_k)  # (N, S·m, 2), (N, S·m)
+            u, v = uv[..., 0], uv[..., 1]
+            inside = (sample_depth > 1e-6) & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
             grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[:, None]  # (N, 1, S·m, 2), bilinear
             seen_alpha = torch.nn.functional.grid_sample(alpha, grid, align_corners=False,
                                                          padding_mode="border")[:, 0, 0]  # fmt: skip

@@ -21,6 +21,7 @@ Conventions (PROTOCOL §1), defined here once for the whole project:
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from pun_lightning.geometry.sphere import normalize
 
@@ -131,3 +132,40 @@ def unproject(uv_px: np.ndarray, depth: np.ndarray, c2w: np.ndarray, intrinsics_
     camera = np.stack([x, y, -depth], axis=-1)
     c2w = np.asarray(c2w, dtype=np.float64)
     return np.einsum("...ij,...nj->...ni", c2w[..., :3, :3], camera) + c2w[..., None, :3, 3]
+
+
+def project_torch(
+    points: torch.Tensor, c2w: torch.Tensor, intrinsics_px: torch.Tensor, min_depth: float = 1e-6
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``project`` for torch tensors (CPU or GPU), one point set into many cameras.
+
+    Args:
+        points: (P, 3) world points.
+        c2w: (T, 4, 4) camera-to-world poses.
+        intrinsics_px: (3, 3) ``K`` shared by the cameras.
+        min_depth: points with a smaller depth are behind (or on) the camera plane; their pixel
+            coordinates are computed at depth 1 and mean nothing (mask them with ``depth > min_depth``).
+
+    Returns:
+        ``(uv_px, depth)``: (T, P, 2) pixel coordinates and (T, P) depth along each camera's −Z.
+    """
+    rotation_t = c2w[:, :3, :3].transpose(1, 2)  # world → camera: R^T (x − c)
+    camera = (
+        torch.einsum("tij,pj->tpi", rotation_t, points) - torch.einsum("tij,tj->ti", rotation_t, c2w[:, :3, 3])[:, None]
+    )
+    depth = -camera[..., 2]
+    safe_depth = torch.where(depth > min_depth, depth, torch.ones_like(depth))
+    u = intrinsics_px[0, 2] + intrinsics_px[0, 0] * camera[..., 0] / safe_depth
+    v = intrinsics_px[1, 2] - intrinsics_px[1, 1] * camera[..., 1] / safe_depth
+    return torch.stack([u, v], dim=-1), depth
+
+
+def unproject_torch(
+    uv_px: torch.Tensor, depth: torch.Tensor, c2w: torch.Tensor, intrinsics_px: torch.Tensor
+) -> torch.Tensor:
+    """``unproject`` for torch tensors, one pose per pixel: (M, 2) pixels, (M,) depths, (M, 4, 4) poses,
+    (3, 3) ``K`` → (M, 3) world points."""
+    x = (uv_px[:, 0] - intrinsics_px[0, 2]) / intrinsics_px[0, 0] * depth
+    y = -(uv_px[:, 1] - intrinsics_px[1, 2]) / intrinsics_px[1, 1] * depth
+    camera = torch.stack([x, y, -depth], dim=-1)
+    return torch.einsum("mij,mj->mi", c2w[:, :3, :3], camera) + c2w[:, :3, 3]

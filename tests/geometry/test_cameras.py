@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 
 from pun_lightning.geometry import (
     DEFAULT_FOV_DEG,
@@ -12,8 +13,10 @@ from pun_lightning.geometry import (
     look_at,
     look_at_directions,
     project,
+    project_torch,
     sample_area_uniform,
     unproject,
+    unproject_torch,
     world_to_camera,
 )
 
@@ -94,6 +97,24 @@ def test_project_unproject_round_trip_and_inverse_pose():
     uv, depth = project(points, poses, k)
     np.testing.assert_allclose(unproject(uv, depth, poses, k), points, atol=1e-12)
     np.testing.assert_allclose(world_to_camera(poses) @ poses, np.broadcast_to(np.eye(4), poses.shape), atol=1e-12)
+
+
+def test_torch_projection_matches_numpy():
+    poses = look_at(sample_area_uniform(3, seed=2) * DEFAULT_RADIUS_M)
+    k = intrinsics(30.0, 64)
+    points = np.random.default_rng(1).uniform(-0.5, 0.5, size=(50, 3))
+    uv, depth = project_torch(torch.as_tensor(points), torch.as_tensor(poses), torch.as_tensor(k))
+    expected_uv, expected_depth = project(np.broadcast_to(points, (3, 50, 3)), poses, k)
+    np.testing.assert_allclose(uv.numpy(), expected_uv, atol=1e-9)
+    np.testing.assert_allclose(depth.numpy(), expected_depth, atol=1e-12)
+    pose_of_pixel = torch.as_tensor(poses[[0, 1, 2, 0]])
+    world = unproject_torch(uv[[0, 1, 2, 0], [0, 1, 2, 3]], depth[[0, 1, 2, 0], [0, 1, 2, 3]], pose_of_pixel,
+                            torch.as_tensor(k))  # fmt: skip
+    np.testing.assert_allclose(world.numpy(), points[:4], atol=1e-12)
+    camera = torch.as_tensor(look_at(np.array([[2.0, 0.0, 0.0]])))  # looks down −X
+    uv, depth = project_torch(torch.tensor([[3.0, 0.0, 0.0], [1.0, 0.0, 0.0]], dtype=torch.float64), camera,
+                              torch.as_tensor(k))  # fmt: skip
+    assert depth[0].tolist() == [-1.0, 1.0] and torch.isfinite(uv).all()  # behind: negative depth, finite pixels
 
 
 def test_bad_camera_input_is_rejected():
