@@ -85,24 +85,29 @@ def test_fused_reconstruction_from_all_eval_views_beats_two_views(tiny_banks):
 
 
 @pytest.mark.blender
-def test_fused_points_from_the_eval_views_leave_no_holes_inside_their_silhouettes(tiny_banks):
-    """Surfaces seen at a grazing angle from one input land on that input's outline; carving them away
-    punches holes (with ``carve_margin_px = 0`` these objects have 1.5–4 % of their interior holed).
-    Rendered at the input poses, the interior must be filled."""
+def test_carving_punches_no_holes_inside_the_silhouettes_of_the_eval_views(tiny_banks):
+    """Surfaces seen at a grazing angle from one input land on that input's outline. Testing only the
+    drawn depth against the silhouettes (``carve_depth_slack = 0``, the old rule) clears them: on these
+    objects it adds holes to 3.0–3.4 % of the interior. Rendered from the eval views at the eval poses,
+    carving must add (almost) none to what the uncarved render has."""
     from scipy.ndimage import binary_erosion
 
     from pun_lightning.avs.environment import BankEnvironment
     from pun_lightning.avs.scoring import FusedPoints
     from pun_lightning.avs.views import find_banks
 
-    holes = []
+    def holes(image, truth):  # white where the truth is dark, inside the (eroded) silhouette
+        inside = np.stack([binary_erosion(a >= 0.999, iterations=2) for a in truth.rgba[..., 3]])
+        return ((image.min(axis=-1) > 0.98) & (truth.image.min(axis=-1) < 0.9))[inside].mean()
+
+    added = []
     for path in find_banks(tiny_banks):
         truth = BankEnvironment(path).eval_views()
+        size = truth.rgba.shape[1:3]
         reconstruction = FusedPoints().fit(truth)
-        image = reconstruction.render(truth.c2w, truth.intrinsics, *truth.rgba.shape[1:3])
-        inside = np.stack([binary_erosion(a >= 0.999, iterations=2) for a in truth.rgba[..., 3]])
-        holes.append(((image.min(axis=-1) > 0.98) & (truth.image.min(axis=-1) < 0.9))[inside].mean())
+        image = reconstruction.render(truth.c2w, truth.intrinsics, *size)
+        uncarved = FusedPoints(carve=False).fit(truth).render(truth.c2w, truth.intrinsics, *size)
+        added.append(holes(image, truth) - holes(uncarved, truth))
         reconstruction.carve_batch = 5_000  # carving in many small batches gives the same images
-        np.testing.assert_array_equal(reconstruction.render(truth.c2w[:8], truth.intrinsics, *truth.rgba.shape[1:3]),
-                                      image[:8])  # fmt: skip
-    assert max(holes) < 0.01, holes
+        np.testing.assert_array_equal(reconstruction.render(truth.c2w[:8], truth.intrinsics, *size), image[:8])
+    assert max(added) < 0.005, added
