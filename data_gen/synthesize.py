@@ -26,7 +26,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from pun_lightning.geometry import project_torch, unproject
+from pun_lightning.geometry import pixel_centres, project_torch, unproject
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,7 +85,7 @@ class DepthSplatSynthesizer:
         """(P, 3) world points, (P, 4) straight RGBA, (P,) source-pixel size at each point's depth."""
         depth = fill_silhouette_depth(view.depth, view.alpha)
         rows, cols = np.nonzero((view.alpha > 0) & np.isfinite(depth))
-        uv = np.stack([cols + 0.5, rows + 0.5], axis=-1)
+        uv = pixel_centres(rows, cols)
         points = unproject(uv, depth[rows, cols], view.c2w, view.intrinsics)
         rgba = np.concatenate([view.rgb[rows, cols], view.alpha[rows, cols, None]], axis=-1)
         pixel_size = depth[rows, cols] / view.intrinsics[0, 0]

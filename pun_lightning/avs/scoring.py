@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from pun_lightning.avs.views import Views
-from pun_lightning.geometry import project_torch, unproject, unproject_torch
+from pun_lightning.geometry import pixel_centres, project_torch, unproject, unproject_torch
 from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics
 
 #: Direction of every score (True: higher is better); image metrics take theirs from ``pun_lightning.metrics``.
@@ -78,7 +78,7 @@ def _camera_frame_rays(intrinsics_bytes: bytes, height: int, width: int) -> np.n
     """(H·W, 3) unit ray directions in the camera frame (OpenGL: looking down −Z, +Y up), per intrinsics."""
     k = np.frombuffer(intrinsics_bytes, np.float64).reshape(3, 3)
     rows, cols = np.mgrid[0:height, 0:width]
-    uv = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=-1)
+    uv = pixel_centres(rows.ravel(), cols.ravel())
     directions = unproject(uv, np.ones(len(uv)), np.eye(4), k)  # camera at the origin, identity rotation
     directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
     directions.setflags(write=False)
@@ -208,7 +208,7 @@ class FusedPointCloud:
             return image
         z = depth[index[:, 0], index[:, 1], index[:, 2]]
         pose = poses[index[:, 0]]
-        centre_px = torch.stack([index[:, 2] + 0.5, index[:, 1] + 0.5], dim=-1).to(z.dtype)
+        centre_px = pixel_centres(index[:, 1], index[:, 2]).to(z.dtype)
         # The ray segment around the drawn depth: a disc's depth is not the surface's at the pixel centre.
         offsets = (-self.carve_depth_slack, 0.0, self.carve_depth_slack)
         inputs = self.inputs
@@ -279,7 +279,7 @@ class FusedPoints:
 
         def points(mask):
             rows, cols = np.nonzero(mask)
-            uv = np.stack([cols + 0.5, rows + 0.5], axis=-1)
+            uv = pixel_centres(rows, cols)
             return unproject(uv, filled[rows, cols], c2w, k), rgba[rows, cols], filled[rows, cols] / k[0, 0]
 
         return points(reliable), points(edge)

@@ -99,6 +99,14 @@ def world_to_camera(c2w: np.ndarray) -> np.ndarray:
     return w2c
 
 
+def pixel_centres(rows, cols):
+    """Row and column indices → (..., 2) pixel-centre coordinates ``(u, v) = (col + 0.5, row + 0.5)``
+    (the module's pixel convention); numpy arrays or torch tensors."""
+    if isinstance(rows, torch.Tensor):
+        return torch.stack([cols + 0.5, rows + 0.5], dim=-1)
+    return np.stack([np.asarray(cols) + 0.5, np.asarray(rows) + 0.5], axis=-1)
+
+
 def project(points_world: np.ndarray, c2w: np.ndarray, intrinsics_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Project world points into a camera.
 

@@ -12,6 +12,7 @@ from pun_lightning.geometry import (
     load_eval_poses,
     look_at,
     look_at_directions,
+    pixel_centres,
     project,
     project_torch,
     sample_area_uniform,
@@ -97,6 +98,11 @@ def test_project_unproject_round_trip_and_inverse_pose():
     uv, depth = project(points, poses, k)
     np.testing.assert_allclose(unproject(uv, depth, poses, k), points, atol=1e-12)
     np.testing.assert_allclose(world_to_camera(poses) @ poses, np.broadcast_to(np.eye(4), poses.shape), atol=1e-12)
+
+
+def test_pixel_centres_numpy_and_torch():
+    np.testing.assert_array_equal(pixel_centres(np.array([0, 2]), np.array([1, 3])), [[1.5, 0.5], [3.5, 2.5]])
+    assert pixel_centres(torch.tensor([0, 2]), torch.tensor([1, 3])).tolist() == [[1.5, 0.5], [3.5, 2.5]]
 
 
 def test_torch_projection_matches_numpy():
