@@ -115,30 +115,38 @@ def time_selection(device: str, steps: int, repeats: int = 3) -> None:
 
     model = UPNet("vit_small_patch16_224", num_anchors=48).to(device).eval()
     config = resolve_data_config({}, pretrained_cfg=timm.get_pretrained_cfg("vit_small_patch16_224").to_dict())
-    umaps = ModelUMaps(model, create_transform(**config, is_training=False))
+    transform = create_transform(**config, is_training=False)
     env = synthetic_bank()
-    rollout(env, PUNSelector("pun", umaps, PolicyConfig()), 2, 0)  # warm-up
-    runs = []
-    for _ in range(repeats):  # the best of a few runs: a shared machine's noise only ever adds time
-        clock = time.perf_counter()
-        log, _ = rollout(env, PUNSelector("pun", umaps, PolicyConfig()), steps, 0)
-        runs.append((time.perf_counter() - clock, log))
-    total, log = min(runs, key=lambda run: run[0])
-    median = float(np.median([run[0] for run in runs]))
-    t = log.timings
-    mapped = steps - 1  # the last view is never mapped
     print(
         f"select {steps} views with ViT-S/16 at 224 px from a 1,024-view bank on {device} "
-        f"({torch.get_num_threads()} threads):"
+        f"({torch.get_num_threads()} threads), best of {repeats} runs (target ≤ 3 s):"
     )
-    print(f"  best of {repeats} {total:.2f} s (median {median:.2f} s; target ≤ 3 s): "
-          f"inference {t['inference_s']:.2f} s for {mapped} UMaps, "
-          f"policy {t['select_s']:.2f} s, bank look-ups {t['render_s']:.3f} s")  # fmt: skip
+    results = {}
+    for fuse in (False, True) if device == "cpu" else (False,):
+        umaps = ModelUMaps(model, transform, fuse_cpu=fuse)
+        rollout(env, PUNSelector("pun", umaps, PolicyConfig()), 2, 0)  # warm-up (and the fused trace)
+        runs = []
+        for _ in range(repeats):  # the best of a few runs: a shared machine's noise only ever adds time
+            clock = time.perf_counter()
+            log, _ = rollout(env, PUNSelector("pun", umaps, PolicyConfig()), steps, 0)
+            runs.append((time.perf_counter() - clock, log))
+        total, log = min(runs, key=lambda run: run[0])
+        median = float(np.median([run[0] for run in runs]))
+        results[fuse] = (total, log)
+        t = log.timings
+        label = "oneDNN-fused TorchScript (fuse_cpu=True)" if fuse else "eager PyTorch (the default)"
+        print(f"  {label}: {total:.2f} s (median {median:.2f} s): inference {t['inference_s']:.2f} s for "
+              f"{steps - 1} UMaps, policy {t['select_s']:.2f} s, bank look-ups {t['render_s']:.3f} s")  # fmt: skip
+    if True in results:
+        (eager, eager_log), (fused, fused_log) = results[False], results[True]
+        same = bool(np.array_equal(eager_log.c2w, fused_log.c2w))
+        print(f"  fused / eager: {fused / eager:.2f}×; same views chosen: {same}")
     if device == "cpu":
         flops = forward_flops(model)
         peak = matmul_flops_per_s()
-        print(f"  floor: {mapped} forward passes × {flops / 1e9:.1f} GFLOP at this CPU's float32 matmul rate "
-              f"({peak / 1e9:.0f} GFLOP/s on a ViT-S MLP-sized product) = {mapped * flops / peak:.2f} s")  # fmt: skip
+        floor = (steps - 1) * flops / peak
+        print(f"  floor: {steps - 1} forward passes × {flops / 1e9:.1f} GFLOP at this CPU's float32 matmul rate "
+              f"({peak / 1e9:.0f} GFLOP/s on a ViT-S MLP-sized product) = {floor:.2f} s")  # fmt: skip
 
 
 def forward_flops(model: torch.nn.Module, size: int = 224) -> float:

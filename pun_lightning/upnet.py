@@ -8,6 +8,8 @@ checkpoint; predictions are always returned in raw metric units.
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -142,6 +144,12 @@ class UPNet(pl.LightningModule):
         """(B, 3, H, W) normalised images → (B, K) UMaps in raw metric units."""
         return self.net(images) * self.target_std + self.target_mean
 
+    def fused_for_cpu(self, example: torch.Tensor) -> Callable[[torch.Tensor], torch.Tensor]:
+        """``forward`` with the backbone fused for CPU inference at ``example``'s shape (``onednn_fused``)."""
+        net = onednn_fused(self.net, example)
+        std, mean = self.target_std.detach().clone(), self.target_mean.detach().clone()
+        return lambda images: net(images) * std + mean
+
     def _shared_step(self, batch: dict[str, Any], stage: str) -> torch.Tensor:
         standardized = self.net(batch["image"])
         target = batch["target"]
@@ -198,3 +206,30 @@ class UPNet(pl.LightningModule):
 
         scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+
+
+def onednn_fused(model: nn.Module, example: torch.Tensor) -> torch.jit.ScriptModule:
+    """``model`` (a plain module, not a LightningModule) for CPU inference at ``example``'s shape:
+    traced, frozen and fused with oneDNN Graph.
+
+    TorchScript's oneDNN Graph fuser joins each linear layer with its bias, GELU or residual add
+    and uses oneDNN's matmul kernels; on the 2-core AMD CPU this project is tested on, a ViT-S/16 at
+    224 px takes about 120 ms a pass instead of 150 ms (``python benchmarks/policy.py``), with
+    outputs within 1e-5 of eager. The weights are copied in: retrace after training. TorchScript is
+    deprecated upstream, so this is opt-in (``ModelUMaps(fuse_cpu=True)``, ``UPNet.fused_for_cpu``) and its warnings are
+    silenced here; the fuser flag is switched on only while the fused graph is built.
+    """
+    if example.device.type != "cpu":
+        raise ValueError(f"onednn_fused: the example is on {example.device}; oneDNN fusion is for the CPU")
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore", FutureWarning)  # torch.jit.trace / freeze: deprecated upstream
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        traced = torch.jit.freeze(torch.jit.trace(model.eval(), example))
+        enabled = torch.jit.onednn_fusion_enabled()
+        torch.jit.enable_onednn_fusion(True)
+        try:
+            for _ in range(2):  # the profiling executor optimises (and fuses) on the second call
+                traced(example)
+        finally:
+            torch.jit.enable_onednn_fusion(enabled)
+    return traced

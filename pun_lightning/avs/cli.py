@@ -39,6 +39,8 @@ def _parser() -> ArgumentParser:
     choose.add_argument("--export", type=str | None, default=None, help="write a NeRF/nerfstudio dataset here")
     choose.add_argument("--score", type=bool, default=True, help="print coverage and fused-point scores")
     choose.add_argument("--render", type=dict, default={}, help="RenderSettings for a mesh file")
+    choose.add_argument("--fuse-cpu", "--fuse_cpu", dest="fuse_cpu", type=bool, default=False,
+                        help="run UPNet through oneDNN-fused TorchScript (about 20 %% faster on a CPU)")  # fmt: skip
     commands.add_subcommand("select", choose, help="choose views for one object")
 
     bench = ArgumentParser(description="Methods × objects × seeds → logs, scores, tables and a figure.")
@@ -71,7 +73,9 @@ def select_command(options) -> int:
     checkpoint = resolve_checkpoint(options.ckpt) if options.ckpt else None
     if method == "pun" and checkpoint is None:
         raise SystemExit("select: --method pun needs --ckpt")
-    model = ModelUMaps.from_checkpoint(checkpoint) if checkpoint and method == "pun" else None
+    model = None
+    if checkpoint and method == "pun":
+        model = ModelUMaps.from_checkpoint(checkpoint, fuse_cpu=options.fuse_cpu)
     target = Path(options.object)
     if is_bank(target):
         env = BankEnvironment(target)

@@ -64,6 +64,7 @@ class EvaluateConfig:
         surface_samples: true-surface points for the mesh metrics.
         coverage_px: rays per image side for Vis and Vis. A. (``Scorer``; null: the views' resolution).
         lpips_weights: local LPIPS-VGG weights (adds the LPIPS column).
+        fuse_cpu: run UPNet through oneDNN-fused TorchScript (``ModelUMaps``; about 20 % faster on a CPU).
         logs: a folder of selection logs to score instead of selecting.
     """
 
@@ -85,6 +86,7 @@ class EvaluateConfig:
     surface_samples: int = 10_000
     coverage_px: int | None = 512
     lpips_weights: str | None = None
+    fuse_cpu: bool = False
     logs: str | None = None
 
     def __post_init__(self) -> None:
@@ -136,7 +138,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     checkpoint = None
     if config.logs is None and any(parse_method(spec)[0] == "pun" for spec in config.methods):
         checkpoint = resolve_checkpoint(config.ckpt)
-        model = ModelUMaps.from_checkpoint(checkpoint)
+        model = ModelUMaps.from_checkpoint(checkpoint, fuse_cpu=config.fuse_cpu)
     metric = model.metric if model is not None else config.policy.get("metric", "psnr")
     nside = config.oracle_nside or (nside_for_num_anchors(model.num_anchors) if model is not None else 2)
     oracle = OracleUMaps(metric, nside, lpips_weights=config.lpips_weights)

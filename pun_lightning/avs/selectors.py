@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import re
 import time
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -228,16 +229,23 @@ class ModelUMaps:
     Args:
         model: a ``pun_lightning.upnet.UPNet``.
         transform: PIL image → normalised (3, H, W) tensor (``NUMDataModule.transform()``).
+        fuse_cpu: run a oneDNN-fused TorchScript copy of the model (``UPNet.fused_for_cpu``, one per
+            input shape, made on first use): about 20 % faster on the CPU. Only for a model on the
+            CPU whose weights no longer change (not the training-time rollout callback).
     """
 
-    def __init__(self, model, transform, data_hparams: dict[str, Any] | None = None):
+    def __init__(self, model, transform, data_hparams: dict[str, Any] | None = None, fuse_cpu: bool = False):
         self.model, self.transform = model, transform
         self.data_hparams = data_hparams or {}
         self.metric = model.hparams.metric
         self.num_anchors = model.hparams.num_anchors
+        if fuse_cpu and model.device.type != "cpu":
+            raise ValueError(f"ModelUMaps: fuse_cpu=True needs the model on the CPU, it is on {model.device}")
+        self.fuse_cpu = fuse_cpu
+        self._fused: dict[tuple[int, ...], Callable[[torch.Tensor], torch.Tensor]] = {}
 
     @classmethod
-    def from_checkpoint(cls, path: str, device: str = "cpu") -> ModelUMaps:
+    def from_checkpoint(cls, path: str, device: str = "cpu", fuse_cpu: bool = False) -> ModelUMaps:
         """Load a ``fit`` checkpoint (read once); the transform comes from the data module settings in it."""
         import inspect
         from pathlib import Path
@@ -259,7 +267,7 @@ class ModelUMaps:
         model = UPNet(**init_args(UPNet, checkpoint["hyper_parameters"]))
         model.load_state_dict(checkpoint["state_dict"])
         transform = NUMDataModule(**init_args(NUMDataModule, data_hparams)).transform()
-        return cls(model.to(device).eval(), transform, dict(data_hparams))
+        return cls(model.to(device).eval(), transform, dict(data_hparams), fuse_cpu)
 
     @torch.no_grad()
     def __call__(self, views: Views, env: Environment) -> torch.Tensor:
@@ -270,9 +278,17 @@ class ModelUMaps:
         was_training = self.model.training
         self.model.eval()
         try:
-            return self.model(batch.to(self.model.device)).float().cpu()
+            return self._forward(batch.to(self.model.device)).float().cpu()
         finally:
             self.model.train(was_training)
+
+    def _forward(self, batch: torch.Tensor) -> torch.Tensor:
+        if not self.fuse_cpu:
+            return self.model(batch)
+        shape = tuple(batch.shape)
+        if shape not in self._fused:
+            self._fused[shape] = self.model.fused_for_cpu(batch)
+        return self._fused[shape](batch)
 
 
 class OracleUMaps:

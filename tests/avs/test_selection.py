@@ -127,6 +127,23 @@ def test_rollout_callback_logs_selection_scores_during_a_fit(tiny_checkpoint):
     assert metrics["avs/seconds"] < 60
 
 
+def test_fused_cpu_inference_matches_eager_and_selects_the_same_views(tiny_checkpoint, env):
+    from pun_lightning.avs.selectors import ModelUMaps
+
+    checkpoint, _ = tiny_checkpoint
+    eager = ModelUMaps.from_checkpoint(checkpoint)
+    fused = ModelUMaps.from_checkpoint(checkpoint, fuse_cpu=True)
+    views = env.eval_views()[np.arange(3)]
+    expected = eager(views, env)
+    torch.testing.assert_close(fused(views, env), expected, rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(fused(views[np.arange(1)], env), expected[:1], rtol=1e-4, atol=1e-4)  # a second shape
+    assert set(fused._fused) == {(3, 3, 32, 32), (1, 3, 32, 32)}
+    logs = [rollout(env, PUNSelector("pun", umaps, PolicyConfig()), 5, 0, 32)[0] for umaps in (eager, fused)]
+    np.testing.assert_array_equal(logs[0].c2w, logs[1].c2w)
+    with pytest.raises(ValueError, match="fuse_cpu=True needs the model on the CPU, it is on meta"):
+        ModelUMaps(eager.model.to("meta"), eager.transform, fuse_cpu=True)
+
+
 def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     from pun_lightning.avs.cli import main
     from pun_lightning.geometry import read_transforms
