@@ -10,6 +10,10 @@ seeded candidates and first view (``pun_lightning.avs.rollout``), score the firs
 - ``avs/<method>/psnr_gap_uniform@<k>`` (the method minus ``uniform``; when ``uniform`` runs);
 - a figure of the chosen views per method (PNG under ``<log_dir>/avs/``, and to W&B).
 
+Methods that do not use the model (all but ``pun`` and its variants: ``uniform``, ``random``,
+``farthest``, ``pun-oracle``, ``all-eval``) choose the same views on every call, since the banks,
+candidates and seed are fixed; they are selected and scored on the first call and reused after.
+
 Skipped during the sanity check and ``fast_dev_run``. Needs no bpy (banks are pre-rendered:
 ``python -m data_gen bank``). The model is put in eval mode for the rollout and restored after.
 """
@@ -48,8 +52,10 @@ class AVSRollout(pl.Callback):
         self.num_views, self.methods, self.score_at = num_views, tuple(methods), tuple(score_at)
         self.num_candidates, self.seed = num_candidates, seed
         self._environments = None
+        self._model_free: dict[tuple[str, str], tuple[np.ndarray, dict[int, dict[str, float]]]] = {}
         self.last_metrics: dict[str, float] = {}
         self.last_seconds = 0.0
+        self.last_reused = 0  # selections of model-free methods taken from the first call
 
     def _prepare(self):
         from pun_lightning.avs.environment import BankEnvironment
@@ -67,8 +73,7 @@ class AVSRollout(pl.Callback):
     def on_validation_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         if trainer.sanity_checking or trainer.fast_dev_run or trainer.current_epoch % self.every_n_epochs:
             return
-        from pun_lightning.avs.rollout import rollout
-        from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps, make_selector
+        from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps
 
         start = time.perf_counter()
         datamodule = trainer.datamodule
@@ -77,13 +82,17 @@ class AVSRollout(pl.Callback):
             spec.startswith("pun-oracle") for spec in self.methods) else None  # fmt: skip
         sums: dict[str, list[float]] = {}
         figures = {}
+        self.last_reused = 0
         for env, scorer in self._prepare():
             chosen = {}
             for spec in self.methods:
-                _, views = rollout(env, make_selector(spec, model, oracle), self.num_views, self.seed,
-                                     self.num_candidates)  # fmt: skip
-                chosen[spec] = views.directions
-                for k, values in scorer.score(views, [k for k in self.score_at if k <= len(views)]).items():
+                if (env.name, spec) in self._model_free:
+                    directions, scores = self._model_free[env.name, spec]
+                    self.last_reused += 1
+                else:
+                    directions, scores = self._select_and_score(env, scorer, spec, model, oracle)
+                chosen[spec] = directions
+                for k, values in scores.items():
                     for name in ("psnr", "vis"):
                         sums.setdefault(f"avs/{spec}/{name}@{k}", []).append(values[name])
             figures[env.name] = chosen
@@ -101,6 +110,17 @@ class AVSRollout(pl.Callback):
         for logger in trainer.loggers:
             logger.log_metrics(metrics, step=trainer.global_step)
         self._save_figures(trainer, figures)
+
+    def _select_and_score(self, env, scorer, spec: str, model, oracle):
+        """One selection's directions and its scores at ``score_at``; kept when ``spec`` does not use the model."""
+        from pun_lightning.avs.rollout import rollout
+        from pun_lightning.avs.selectors import make_selector, parse_method
+
+        _, views = rollout(env, make_selector(spec, model, oracle), self.num_views, self.seed, self.num_candidates)
+        scores = scorer.score(views, [k for k in self.score_at if k <= len(views)])
+        if parse_method(spec)[0] != "pun":
+            self._model_free[env.name, spec] = (views.directions, scores)
+        return views.directions, scores
 
     def _save_figures(self, trainer: pl.Trainer, figures: dict[str, dict[str, np.ndarray]]) -> None:
         import matplotlib.pyplot as plt

@@ -101,8 +101,8 @@ def test_method_names_and_bank_errors(tiny_banks, tmp_path):
 
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tiny_banks, tiny_dataset, tmp_path_factory):
-    """A tiny UPNet (32 px; bank images are resized by its transform) fitted one epoch on the numpy-written
-    shards, with an AVSRollout on the banks."""
+    """A tiny UPNet (32 px; bank images are resized by its transform) fitted two epochs on the numpy-written
+    shards, with an AVSRollout on the banks (called after each epoch)."""
     from pun_lightning.cli import main
 
     root = tmp_path_factory.mktemp("avs-fit")
@@ -111,7 +111,7 @@ def tiny_checkpoint(tiny_banks, tiny_dataset, tmp_path_factory):
                 "init_args": {"banks": str(tiny_banks), "every_n_epochs": 1, "objects": 1, "num_views": 5,
                               "score_at": [2, 5], "num_candidates": 32}}  # fmt: skip
     cli = main(["fit", "--config", "tests/conf/tiny_upnet.yaml", "--data.root", str(data),
-                f"--trainer.default_root_dir={root}",
+                f"--trainer.default_root_dir={root}", "--trainer.max_epochs=2",
                 "--trainer.enable_checkpointing=true", f"--trainer.callbacks={json.dumps([callback])}"])  # fmt: skip
     rollout_callback = next(c for c in cli.trainer.callbacks if type(c).__name__ == "AVSRollout")
     return cli.trainer.checkpoint_callback.last_model_path or cli.trainer.checkpoint_callback.best_model_path, \
@@ -125,6 +125,14 @@ def test_rollout_callback_logs_selection_scores_during_a_fit(tiny_checkpoint):
         assert 0 < metrics[f"avs/{spec}/vis@5"] <= 1 and metrics[f"avs/{spec}/psnr@5"] > 5
     assert "avs/pun/psnr_gap_uniform@5" in metrics
     assert metrics["avs/seconds"] < 60
+    # the second call reused the model-free selections of the first (1 object × uniform, random), not pun's;
+    # they are what selecting and scoring again gives
+    assert callback.last_reused == 2 and {spec for _, spec in callback._model_free} == {"uniform", "random"}
+    (env, scorer), = callback._prepare()
+    again = callback._select_and_score(env, scorer, "random", None, None)
+    directions, scores = callback._model_free[env.name, "random"]
+    np.testing.assert_array_equal(again[0], directions)
+    assert again[1] == scores
 
 
 def test_fused_cpu_inference_matches_eager_and_selects_the_same_views(tiny_checkpoint, env):
