@@ -10,7 +10,8 @@ first view), write the selection log, and score the first ``k`` views for every 
 Outputs in ``out_dir``: ``logs/*.json``; ``scores.csv`` (one row per object, method, seed and
 ``k``); ``table.csv`` and ``table.md`` (at ``num_views``: mean ± std over seeds of the per-seed mean
 over objects, the paper's columns; ``all-eval`` at its 40 views); ``wins.md`` (wins, ties and losses of
-each method against ``random`` and ``uniform`` on the same object and seed); ``timing.md`` (per method:
+each method against ``random`` and ``uniform`` on the same object and seed, and the mean
+difference with a bootstrap interval over objects); ``timing.md`` (per method:
 selection compute, rendering, inference, retraining, peak RAM, GPU memory on a GPU);
 ``metric_vs_views.png``.
 """
@@ -196,6 +197,23 @@ def _win_tie_loss(pairs: list[tuple[dict, dict]], column: str) -> str:
     return f"{wins} / {ties} / {len(differences) - wins - ties}"
 
 
+def _paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: int = 10_000) -> str:
+    """Mean of (first − second) over the pairs, and its 95 % bootstrap interval over objects.
+
+    Objects are resampled with all their seeds (the seeds of one object are not independent), from a
+    fixed generator, so the interval is the same on every run of the same scores.
+    """
+    by_object: dict[str, list[float]] = defaultdict(list)
+    for a, b in pairs:
+        by_object[a["object"]].append(a[column] - b[column])
+    per_object = np.array([np.mean(values) for values in by_object.values()])
+    draws = np.random.default_rng(0).integers(0, len(per_object), (resamples, len(per_object)))
+    low, high = np.percentile(per_object[draws].mean(axis=1), [2.5, 97.5])
+    digits = 2 if column == "psnr" else 4
+    mean = float(np.mean([a[column] - b[column] for a, b in pairs]))
+    return f"{mean:+.{digits}f} [{low:+.{digits}f}, {high:+.{digits}f}]"
+
+
 def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[dict[str, float]]],
                   config: EvaluateConfig) -> dict[str, Any]:  # fmt: skip
     """Write scores.csv, table.{csv,md}, wins.md, timing.md and metric_vs_views.png."""
@@ -229,8 +247,9 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             f"over objects; reconstruction: fused points (pun_lightning.avs.scoring).\n")  # fmt: skip
     (out / "table.md").write_text("\n".join(lines) + "\n" + note)
 
-    header = " | ".join(f"{c} win / tie / loss" for c in ("psnr", "vis"))
-    wins = [f"| method | vs | {header} |", "|---|---|---|---|"]
+    compared = ("psnr", "vis")
+    header = " | ".join([*(f"{c} win / tie / loss" for c in compared), *(f"{c} Δ [95 % CI]" for c in compared)])
+    wins = [f"| method | vs | {header} |", "|---|---|---|---|---|---|"]
     for reference in ("random", "uniform"):
         base = {(r["object"], r["seed"]): r for r in final(reference)}
         for method in config.methods:
@@ -239,11 +258,12 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             pairs = [(row, base[(row["object"], row["seed"])]) for row in final(method)
                      if (row["object"], row["seed"]) in base]  # fmt: skip
             if pairs:
-                cells = [_win_tie_loss(pairs, c) for c in ("psnr", "vis")]
+                cells = [_win_tie_loss(pairs, c) for c in compared] + [_paired_difference(pairs, c) for c in compared]
                 wins.append(f"| {method} | {reference} | " + " | ".join(cells) + " |")
     wins.append(
         "\nPer object and seed (same candidates and first view); a tie is an equal score (Vis saturates "
-        "on simple objects)."
+        "on simple objects). Δ: the method minus the reference, mean over objects and seeds, with a 95 % "
+        "bootstrap interval that resamples objects (an interval containing 0: no difference shown)."
     )
     (out / "wins.md").write_text("\n".join(wins) + "\n")
 

@@ -128,7 +128,7 @@ def test_rollout_callback_logs_selection_scores_during_a_fit(tiny_checkpoint):
     # the second call reused the model-free selections of the first (1 object × uniform, random), not pun's;
     # they are what selecting and scoring again gives
     assert callback.last_reused == 2 and {spec for _, spec in callback._model_free} == {"uniform", "random"}
-    (env, scorer), = callback._prepare()
+    ((env, scorer),) = callback._prepare()
     again = callback._select_and_score(env, scorer, "random", None, None)
     directions, scores = callback._model_free[env.name, "random"]
     np.testing.assert_array_equal(again[0], directions)
@@ -174,6 +174,8 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     rows = (out / "scores.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * (3 * 2 + 1)  # 2 objects × (3 methods × 2 prefixes + all-eval once)
     assert (out / "metric_vs_views.png").stat().st_size > 0 and "peak RAM" in (out / "timing.md").read_text()
+    wins = (out / "wins.md").read_text()
+    assert "| pun | random | " in wins and "psnr Δ [95 % CI]" in wins
     # scoring the logs again without selecting gives the same scores
     again = tmp_path / "again"
     assert main([*args[:-1], str(again), "--logs", str(out / "logs")]) == 0

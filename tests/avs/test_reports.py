@@ -1,0 +1,32 @@
+"""The evaluate command's paired comparisons (wins.md), on hand-made scores."""
+
+from pun_lightning.avs.evaluate import _paired_difference, _win_tie_loss
+
+
+def _pairs(differences: dict[str, list[float]], column: str = "psnr"):
+    """(method row, reference row) pairs whose difference in ``column`` is given per object and seed."""
+    return [({"object": name, column: 20.0 + d}, {"object": name, column: 20.0})
+            for name, values in differences.items() for d in values]  # fmt: skip
+
+
+def test_win_tie_loss_follows_the_metric_direction():
+    pairs = _pairs({"a": [1.0, 0.0], "b": [-2.0]}, "psnr")
+    assert _win_tie_loss(pairs, "psnr") == "1 / 1 / 1"
+    pairs = [({"object": "a", "mse": 0.1}, {"object": "a", "mse": 0.2})]
+    assert _win_tie_loss(pairs, "mse") == "1 / 0 / 0"  # lower MSE wins
+
+
+def test_paired_difference_resamples_objects_not_seeds():
+    # every object and seed 0.5 dB better: the interval is the point
+    assert _paired_difference(_pairs({"a": [0.5, 0.5], "b": [0.5]}), "psnr") == "+0.50 [+0.50, +0.50]"
+    # one object +1, one −1 (each on three seeds): the mean is 0 and resampling the two objects spans ±1;
+    # treating the six rows as independent would give a far narrower interval
+    text = _paired_difference(_pairs({"a": [1.0] * 3, "b": [-1.0] * 3}), "psnr")
+    assert text == "+0.00 [-1.00, +1.00]"
+    # Vis differences are printed with four decimals
+    assert _paired_difference(_pairs({"a": [0.001], "b": [0.003]}, "vis"), "vis").startswith("+0.0020 [+0.0010, ")
+
+
+def test_paired_difference_is_reproducible():
+    pairs = _pairs({f"o{i}": [0.1 * i - 0.3, 0.05 * i] for i in range(8)})
+    assert _paired_difference(pairs, "psnr") == _paired_difference(pairs, "psnr")  # a seeded generator
