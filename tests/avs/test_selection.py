@@ -71,6 +71,16 @@ def test_methods_share_the_first_view_and_candidates_and_logs_replay(env, tmp_pa
     assert len(views) == 40
 
 
+def test_each_object_draws_its_own_candidates(tiny_banks):
+    first, second = (BankEnvironment(path) for path in find_banks(tiny_banks)[:2])
+    np.testing.assert_array_equal(first.bank.views.directions, second.bank.views.directions)  # the same bank poses
+    np.testing.assert_array_equal(candidate_set(first, 0, 3, 32), candidate_set(first, 0, 3, 32))
+    assert not np.array_equal(candidate_set(first, 0, 3, 32), candidate_set(second, 0, 3, 32))
+    # so random chooses different views on different objects with the same seed (it once chose the same)
+    chosen = [rollout(env, make_selector("random"), 4, 0, 32)[1].directions for env in (first, second)]
+    assert not np.array_equal(*chosen)
+
+
 def test_uniform_prefixes_are_spread_and_farthest_maximises_the_minimum_angle(env):
     _, views = rollout(env, make_selector("uniform"), num_views=12, seed=0, num_candidates=32)
     angles = np.degrees(angular_distance(views.directions[:4], views.directions[:4]))
