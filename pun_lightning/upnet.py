@@ -216,8 +216,9 @@ def onednn_fused(model: nn.Module, example: torch.Tensor) -> torch.jit.ScriptMod
     and uses oneDNN's matmul kernels; on the 2-core AMD CPU this project is tested on, a ViT-S/16 at
     224 px takes about 120 ms a pass instead of 150 ms (``python benchmarks/policy.py``), with
     outputs within 1e-5 of eager. The weights are copied in: retrace after training. TorchScript is
-    deprecated upstream, so this is opt-in (``ModelUMaps(fuse_cpu=True)``, ``UPNet.fused_for_cpu``) and its warnings are
-    silenced here; the fuser flag is switched on only while the fused graph is built.
+    deprecated upstream, so this is opt-in (``UPNet.fused_for_cpu``, ``ModelUMaps(fuse_cpu=True)``)
+    and its warnings are silenced here; the fuser flag is switched on only while the fused graph is
+    built.
     """
     if example.device.type != "cpu":
         raise ValueError(f"onednn_fused: the example is on {example.device}; oneDNN fusion is for the CPU")
