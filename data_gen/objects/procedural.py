@@ -12,13 +12,13 @@ facing −Y (the "front" seen from a camera at φ = 270°), and normalised (boun
 
 from __future__ import annotations
 
-import zlib
 from collections.abc import Callable
 
 import numpy as np
 
 from data_gen.objects import primitives as P
 from data_gen.objects.mesh import TEXTURES, Material, ObjectMesh, PartMesh
+from pun_lightning.seeding import name_key
 
 
 class _Builder:
@@ -456,8 +456,7 @@ CATEGORIES: tuple[str, ...] = tuple(_GENERATORS)
 
 
 def _rng(category: str, index: int, seed: int) -> np.random.Generator:
-    # crc32, not hash(): Python's str hash is salted per process.
-    return np.random.default_rng([seed, zlib.crc32(category.encode()), index])
+    return np.random.default_rng([seed, name_key(category), index])
 
 
 def make_object(category: str, index: int, seed: int = 0) -> ObjectMesh:

@@ -203,14 +203,15 @@ def _paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: i
     Objects are resampled with all their seeds (the seeds of one object are not independent), from a
     fixed generator, so the interval is the same on every run of the same scores.
     """
+    differences = [(a["object"], a[column] - b[column]) for a, b in pairs]
     by_object: dict[str, list[float]] = defaultdict(list)
-    for a, b in pairs:
-        by_object[a["object"]].append(a[column] - b[column])
+    for name, difference in differences:
+        by_object[name].append(difference)
     per_object = np.array([np.mean(values) for values in by_object.values()])
     draws = np.random.default_rng(0).integers(0, len(per_object), (resamples, len(per_object)))
     low, high = np.percentile(per_object[draws].mean(axis=1), [2.5, 97.5])
     digits = 2 if column == "psnr" else 4
-    mean = float(np.mean([a[column] - b[column] for a, b in pairs]))
+    mean = float(np.mean([difference for _, difference in differences]))
     return f"{mean:+.{digits}f} [{low:+.{digits}f}, {high:+.{digits}f}]"
 
 

@@ -1,8 +1,8 @@
 """One selection run (object × method × seed) and its replayable JSON log.
 
 Every method of a run sees the same views of chance: the candidates of step ``t`` are
-``env.candidates(num_candidates, numpy.random.default_rng([seed, object_key(env.name), t]))`` and
-the first view is the first candidate of step 0. The object's key (a CRC-32 of its name) gives each
+``env.candidates(num_candidates, numpy.random.default_rng([seed, name_key(env.name), t]))`` and
+the first view is the first candidate of step 0. The object's key (``pun_lightning.seeding``) gives each
 object its own draws: with the seed alone, every object of a benchmark got the same candidates, so
 ``random`` (the first candidate) and ``uniform`` (rotated onto the first view) chose one view set
 per seed for all objects, and a benchmark's baselines rested on as many draws as it had seeds.
@@ -23,7 +23,6 @@ import dataclasses
 import json
 import resource
 import time
-import zlib
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +32,7 @@ import torch
 from pun_lightning.avs.environment import Environment
 from pun_lightning.avs.selectors import Selector
 from pun_lightning.avs.views import Views
+from pun_lightning.seeding import name_key
 
 LOG_FORMAT_VERSION = 1
 NUM_CANDIDATES = 512
@@ -101,14 +101,9 @@ def log_name(object_name: str, method: str, seed: int) -> str:
     return f"{safe(object_name.replace('/', '__'))}__{safe(method)}__s{seed}.json"
 
 
-def object_key(name: str) -> int:
-    """A stable integer for an object's name (CRC-32 of its UTF-8 bytes), for seeding its draws."""
-    return zlib.crc32(name.encode("utf-8"))
-
-
 def candidate_set(env: Environment, seed: int, step: int, count: int = NUM_CANDIDATES) -> np.ndarray:
     """The candidates every method sees at ``step`` of a run of ``env``'s object with ``seed``."""
-    return env.candidates(count, np.random.default_rng([seed, object_key(env.name), step]))
+    return env.candidates(count, np.random.default_rng([seed, name_key(env.name), step]))
 
 
 def peak_rss_mb() -> float:
