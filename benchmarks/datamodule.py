@@ -17,8 +17,8 @@ import numpy as np
 import webdataset as wds
 from PIL import Image
 
-from data_gen.schema import IMAGE_KEY, umap_key
-from pun_lightning.datamodule import NUMDataModule
+from pun_lightning.formats.shards import IMAGE_KEY, umap_key
+from pun_lightning.training import NUMDataModule
 
 
 def _forever(loader):

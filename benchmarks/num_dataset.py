@@ -23,9 +23,11 @@ import numpy as np
 import torch
 import yaml
 
-from data_gen.generate import Chunk, ObjectProcessor, config_from_dict
+from data_gen.config import config_from_dict
+from data_gen.generate import ObjectProcessor
 from data_gen.objects.sources import procedural_objects
-from data_gen.synthesize import DepthSplatSynthesizer, InputView
+from data_gen.plan import Chunk
+from data_gen.synthesize import DepthSplatSynthesizer
 from pun_lightning.geometry import DEFAULT_RADIUS_M, canonical_anchors, look_at_directions, view_anchors
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,7 +38,7 @@ def _per_object(config, objects: int) -> dict[str, float]:
     refs = procedural_objects(["chair", "mug", "sofa", "lamp", "car"][:objects], instances_per_category=1)
     with tempfile.TemporaryDirectory() as folder:
         processor.write_chunk(Chunk("train", 0, tuple(refs[:1])), Path(folder))  # warm-up
-        processor.timings = dict.fromkeys(processor.timings, 0.0)
+        processor.stopwatch.reset()
         start = time.perf_counter()
         processor.write_chunk(Chunk("train", 1, tuple(refs)), Path(folder))
         total = time.perf_counter() - start
@@ -75,7 +77,7 @@ def main() -> None:
         direction = canonical_anchors(2)[5]
         poses = look_at_directions(view_anchors(direction, 2), DEFAULT_RADIUS_M)
         batch = renderer.render(poses[:1])
-    view = InputView(batch.rgba[0, ..., :3], batch.rgba[0, ..., 3], batch.depth[0], batch.c2w[0], batch.intrinsics)
+    view = batch[0]
     synthesizer = DepthSplatSynthesizer()
     synthesizer(view, poses)
     runs = []

@@ -89,8 +89,9 @@ def time_policy_step(device: str, repeats: int = 100) -> None:
 def synthetic_bank(views: int = 1024, size: int = 224):
     """A numpy-made bank environment: a shaded sphere seen from Fibonacci directions (no Blender)."""
     from pun_lightning.avs.environment import BankEnvironment
-    from pun_lightning.avs.views import ViewBank, Views
+    from pun_lightning.formats.banks import ViewBank
     from pun_lightning.geometry import intrinsics, look_at_directions
+    from pun_lightning.views import Views
 
     c2w = look_at_directions(fibonacci_sphere(views))
     rgba = np.zeros((views, size, size, 4), np.float32)
@@ -111,7 +112,7 @@ def time_selection(device: str, steps: int, repeats: int = 3) -> None:
 
     from pun_lightning.avs.rollout import rollout
     from pun_lightning.avs.selectors import ModelUMaps, PUNSelector
-    from pun_lightning.upnet import UPNet
+    from pun_lightning.training import UPNet
 
     model = UPNet("vit_small_patch16_224", num_anchors=48).to(device).eval()
     config = resolve_data_config({}, pretrained_cfg=timm.get_pretrained_cfg("vit_small_patch16_224").to_dict())

@@ -16,7 +16,7 @@ import lightning.pytorch as pl
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from pun_lightning.upnet import UPNet
+from pun_lightning.training import UPNet
 
 
 class _Batches(Dataset):

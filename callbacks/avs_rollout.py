@@ -25,8 +25,17 @@ from pathlib import Path
 
 import lightning.pytorch as pl
 import numpy as np
+from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.utilities import rank_zero_only
 from typing_extensions import override
+
+from pun_lightning.app.sources import make_oracle
+from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.avs.rollout import rollout
+from pun_lightning.avs.scoring import Scorer
+from pun_lightning.avs.selectors import ModelUMaps, make_selector, parse_method
+from pun_lightning.formats.banks import find_banks
+from pun_lightning.plots import save_figure, selection_figure
 
 
 class AVSRollout(pl.Callback):
@@ -44,8 +53,6 @@ class AVSRollout(pl.Callback):
     def __init__(self, banks: str, every_n_epochs: int = 5, objects: int = 2, num_views: int = 20,
                  methods: tuple[str, ...] = ("pun", "uniform", "random"), score_at: tuple[int, ...] = (5, 10, 20),
                  num_candidates: int = 512, seed: int = 0):  # fmt: skip
-        from pun_lightning.avs.selectors import parse_method
-
         for spec in methods:
             parse_method(spec)
         self.banks, self.every_n_epochs, self.objects = banks, every_n_epochs, objects
@@ -58,10 +65,6 @@ class AVSRollout(pl.Callback):
         self.last_reused = 0  # selections of model-free methods taken from the first call
 
     def _prepare(self):
-        from pun_lightning.avs.environment import BankEnvironment
-        from pun_lightning.avs.scoring import Scorer
-        from pun_lightning.avs.views import find_banks
-
         if self._environments is None:
             environments = [BankEnvironment(path) for path in find_banks(self.banks)[: self.objects]]
             self._environments = [(env, Scorer(env.eval_views(), *env.mesh(), surface_samples=2000))
@@ -73,12 +76,10 @@ class AVSRollout(pl.Callback):
     def on_validation_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         if trainer.sanity_checking or trainer.fast_dev_run or trainer.current_epoch % self.every_n_epochs:
             return
-        from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps
-
         start = time.perf_counter()
         datamodule = trainer.datamodule
         model = ModelUMaps(pl_module, datamodule.transform())
-        oracle = OracleUMaps(model.metric, datamodule.hparams.nside) if any(
+        oracle = make_oracle(model.metric, datamodule.hparams.nside) if any(
             spec.startswith("pun-oracle") for spec in self.methods) else None  # fmt: skip
         sums: dict[str, list[float]] = {}
         figures = {}
@@ -113,9 +114,6 @@ class AVSRollout(pl.Callback):
 
     def _select_and_score(self, env, scorer, spec: str, model, oracle):
         """One selection's directions and its scores at ``score_at``; kept when ``spec`` does not use the model."""
-        from pun_lightning.avs.rollout import rollout
-        from pun_lightning.avs.selectors import make_selector, parse_method
-
         _, views = rollout(env, make_selector(spec, model, oracle), self.num_views, self.seed, self.num_candidates)
         scores = scorer.score(views, [k for k in self.score_at if k <= len(views)])
         if parse_method(spec)[0] != "pun":
@@ -123,20 +121,12 @@ class AVSRollout(pl.Callback):
         return views.directions, scores
 
     def _save_figures(self, trainer: pl.Trainer, figures: dict[str, dict[str, np.ndarray]]) -> None:
-        import matplotlib.pyplot as plt
-        from lightning.pytorch.loggers import WandbLogger
-
-        from pun_lightning.plots import selection_figure
-
         folder = Path(trainer.log_dir or trainer.default_root_dir) / "avs" / f"epoch={trainer.current_epoch:03d}"
         folder.mkdir(parents=True, exist_ok=True)
         paths = []
         for name, chosen in figures.items():
             figure = selection_figure(chosen, f"{name}, epoch {trainer.current_epoch}")
-            path = folder / (name.replace("/", "__") + ".png")
-            figure.savefig(path, dpi=100)
-            plt.close(figure)
-            paths.append(str(path))
+            paths.append(str(save_figure(figure, folder / (name.replace("/", "__") + ".png"), dpi=100)))
         for logger in trainer.loggers:
             if isinstance(logger, WandbLogger):
                 logger.log_image(key="avs/selections", images=paths, step=trainer.global_step)

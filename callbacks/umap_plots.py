@@ -13,10 +13,12 @@ from pathlib import Path
 import lightning.pytorch as pl
 import numpy as np
 import torch
+from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.utilities import rank_zero_only
 from typing_extensions import override
 
 from pun_lightning.geometry import nside_for_num_anchors, view_anchors
+from pun_lightning.plots import new_figure, save_figure, umap_comparison_figure
 
 
 class UMapPlots(pl.Callback):
@@ -42,10 +44,6 @@ class UMapPlots(pl.Callback):
             return
         if trainer.current_epoch % self.every_n_epochs:
             return
-        import matplotlib.pyplot as plt
-
-        from pun_lightning.plots import umap_comparison_figure
-
         batch, self._batch = self._batch, None
         with torch.no_grad():
             predicted = pl_module(batch["image"].to(pl_module.device)).cpu().numpy()
@@ -58,12 +56,10 @@ class UMapPlots(pl.Callback):
         for index in range(min(self.num_samples, len(target))):
             directions = view_anchors(batch["pose"][index, :3, 3].cpu().numpy(), nside)
             figure = umap_comparison_figure(directions, predicted[index], target[index], metric, batch["key"][index])
-            path = folder / f"{batch['key'][index]}.png"
-            figure.savefig(path, dpi=90)
-            plt.close(figure)
-            images[f"val/umap_{index}"] = path
+            images[f"val/umap_{index}"] = save_figure(figure, folder / f"{batch['key'][index]}.png", dpi=90)
         r = float(np.corrcoef(predicted.reshape(-1), target.reshape(-1))[0, 1])
-        figure, axes = plt.subplots(figsize=(3.6, 3.6))
+        figure = new_figure(figsize=(3.6, 3.6))
+        axes = figure.subplots()
         axes.scatter(target.reshape(-1), predicted.reshape(-1), s=3, alpha=0.4)
         low, high = float(target.min()), float(target.max())
         axes.plot([low, high], [low, high], "k--", linewidth=1)
@@ -71,12 +67,7 @@ class UMapPlots(pl.Callback):
         axes.set_ylabel(f"predicted {metric}")
         axes.set_title(f"epoch {trainer.current_epoch}: Pearson r = {r:.3f}", fontsize=9)
         figure.tight_layout()
-        path = folder / "scatter.png"
-        figure.savefig(path, dpi=90)
-        plt.close(figure)
-        images["val/scatter"] = path
-        from lightning.pytorch.loggers import WandbLogger
-
+        images["val/scatter"] = save_figure(figure, folder / "scatter.png", dpi=90)
         for logger in trainer.loggers:
             if isinstance(logger, WandbLogger):
                 logger.log_image(key="val/umaps", images=[str(p) for p in images.values()], step=trainer.global_step)

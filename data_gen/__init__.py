@@ -1,11 +1,5 @@
-"""Dataset generation with Blender: objects, rendering, and the NUM dataset (uncertainty maps).
+"""Dataset generation with Blender: objects, rendering, UMap labels, and the NUM dataset's shards.
 
-Only the rendering modules import ``bpy``; the geometry they follow is ``pun_lightning.geometry``.
+Only ``render`` imports ``bpy``; the geometry and formats it follows are ``pun_lightning``'s bottom
+layer (``geometry``, ``views``, ``formats``). Importing this package changes no process state.
 """
-
-import os as _os
-
-# Generation interleaves Blender renders with torch ops (synthesis, metrics). torch's OpenMP threads
-# spin-wait after each op by default and steal the cores Cycles renders on (3× slower quickstart
-# generation, measured). Passive waiting must be chosen before torch loads; an explicit user setting wins.
-_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")

@@ -1,4 +1,4 @@
-"""View banks: the pre-rendered environments of validation/test objects (format: ``pun_lightning.avs.views``).
+"""View banks: the pre-rendered environments of validation/test objects (format: ``pun_lightning.formats.banks``).
 
     python -m data_gen bank --config configs/bank/quickstart.yaml
 
@@ -20,10 +20,10 @@ from typing import Any
 
 import yaml
 
-from data_gen.generate import config_from_dict as dataset_config_from_dict
-from data_gen.generate import plan_chunks
-from data_gen.schema import SPLITS
-from pun_lightning.avs.views import Views, is_bank, save_bank
+from data_gen.config import config_from_dict as dataset_config_from_dict
+from data_gen.plan import plan_chunks
+from pun_lightning.formats.banks import bank_folder_name, is_bank, save_bank
+from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
 
 INDEX_FILE = "banks.json"
@@ -54,10 +54,6 @@ class BankConfig:
             raise ValueError(f"split: unknown split {self.split!r}; expected one of {SPLITS}")
         if self.num_views < 1:
             raise ValueError(f"num_views must be positive, got {self.num_views}")
-
-
-def bank_folder_name(category: str, instance_id: str) -> str:
-    return f"{category}__{instance_id.replace('/', '-')}"
 
 
 def read_data_config(path: str | Path):
@@ -100,8 +96,8 @@ def make_banks(config: BankConfig, progress: bool = True) -> dict[str, Any]:
             except ObjectLoadError as error:
                 failures.append({"object": ref.name, "reason": str(error)})
                 continue
-            views = _views(renderer.render(dense, seed=config.seed))
-            eval_views = _views(renderer.render(eval_poses, seed=config.seed))
+            views = renderer.render(dense, seed=config.seed)
+            eval_views = renderer.render(eval_poses, seed=config.seed)
             vertices, faces = renderer.mesh_arrays()
             meta = {
                 "object": {"name": ref.name, "category": ref.category, "instance_id": ref.instance_id,
@@ -125,10 +121,6 @@ def make_banks(config: BankConfig, progress: bool = True) -> dict[str, Any]:
     temporary.write_text(json.dumps(index, indent=2))
     temporary.replace(out / INDEX_FILE)
     return index
-
-
-def _views(batch) -> Views:
-    return Views(batch.c2w, batch.rgba, batch.depth, batch.intrinsics)
 
 
 def bank_config_from_yaml(path: str | Path, **overrides: Any) -> BankConfig:

@@ -20,7 +20,13 @@ from collections.abc import Sequence
 
 from jsonargparse import ActionConfigFile, ArgumentParser
 
-from data_gen.generate import GenerateConfig, config_from_dict, generate, merge
+from data_gen.bank import BankConfig, make_banks
+from data_gen.config import GenerateConfig, config_from_dict
+from data_gen.generate import generate
+from data_gen.import_num import import_num
+from data_gen.shards import merge
+from data_gen.splits import SplitConfig
+from data_gen.verify import VerificationError, verify
 
 
 def _parser() -> ArgumentParser:
@@ -56,8 +62,6 @@ def _parser() -> ArgumentParser:
     official.add_argument("--split_seed", type=int, default=0)
     subcommands.add_subcommand("import-num", official, help="import the official NUM folder layout")
 
-    from data_gen.bank import BankConfig
-
     bank = ArgumentParser(description="Render view banks (dense views, evaluation views, mesh) of one split.")
     bank.add_argument("--config", action=ActionConfigFile, help="a bank config YAML (configs/bank/*.yaml)")
     bank.add_class_arguments(BankConfig, as_positional=False)
@@ -92,8 +96,6 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f"{options.out_dir}: manifest written ({len(manifest['shards'])} shards)")
         return 0
     if command == "verify":
-        from data_gen.verify import VerificationError, verify
-
         try:
             report = verify(options.out_dir)
         except VerificationError as error:
@@ -102,17 +104,12 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f"{options.out_dir}: {report}")
         return 0
     if command == "import-num":
-        from data_gen.import_num import import_num
-        from data_gen.splits import SplitConfig
-
         splits = SplitConfig(heldout_categories=tuple(options.heldout_categories), seed=options.split_seed)
         manifest = import_num(options.src, options.out, splits, options.objects_per_shard)
         print(f"{options.out}: imported {sum(s['samples'] for s in manifest['splits'].values())} samples, "
               f"{len(manifest['failures'])} problems")  # fmt: skip
         return 0 if not manifest["failures"] else 1
     if command == "bank":
-        from data_gen.bank import BankConfig, make_banks
-
         data = options.as_dict()
         config = BankConfig(**{field.name: data[field.name] for field in dataclasses.fields(BankConfig)})
         index = make_banks(config, options.progress)

@@ -16,10 +16,20 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from data_gen.labels import UMapLabeler
 from data_gen.objects.procedural import CATEGORIES
 from data_gen.objects.sources import procedural_objects
 from data_gen.render import BlenderRenderer, RenderSettings
-from pun_lightning.geometry import DEFAULT_RADIUS_M, look_at, look_at_directions, spherical_to_cartesian
+from pun_lightning.geometry import (
+    DEFAULT_RADIUS_M,
+    canonical_anchors,
+    look_at,
+    look_at_directions,
+    spherical_to_cartesian,
+    view_anchors,
+)
+from pun_lightning.plots import new_figure, plot_umap
+from pun_lightning.views import to_uint8
 
 
 def render_gallery(
@@ -35,44 +45,33 @@ def render_gallery(
             draw.text((6, row * resolution_px + resolution_px // 2 - 6), category, fill="black")
             for ref in procedural_objects([category], instances_per_category=instances, seed=seed):
                 renderer.load(ref)
-                tile = renderer.render(pose).rgb_white[0]
-                image = Image.fromarray(np.round(tile * 255).astype(np.uint8))
+                image = Image.fromarray(to_uint8(renderer.render(pose).on_white[0]))
                 sheet.paste(image, (label_px + ref.index * resolution_px, row * resolution_px))
     return sheet
 
 
 def umap_figure(category: str, instance: int, view_index: int, metric: str, resolution_px: int, samples: int):
     """The input view, anchors 0/23/46 (ground truth over synthesis), and the UMap of one object."""
-    import matplotlib.pyplot as plt
-    import torch
-
-    from data_gen.synthesize import DepthSplatSynthesizer, InputView
-    from pun_lightning.geometry import canonical_anchors, view_anchors
-    from pun_lightning.metrics import ImageMetrics
-    from pun_lightning.plots import plot_umap
-
     direction = canonical_anchors(2)[view_index]
     anchors = view_anchors(direction, 2)
     poses = look_at_directions(anchors, DEFAULT_RADIUS_M)
     with BlenderRenderer(RenderSettings(resolution_px=resolution_px, samples=samples)) as renderer:
         renderer.load(procedural_objects([category], instances_per_category=instance + 1)[instance])
-        view_batch = renderer.render(poses[:1], seed=0)
-        truth = renderer.render(poses, seed=1).rgb_white
-    view = InputView(
-        view_batch.rgba[0, ..., :3], view_batch.rgba[0, ..., 3], view_batch.depth[0], poses[0], view_batch.intrinsics
-    )
-    synthesized = DepthSplatSynthesizer()(view, poses)
-    values = ImageMetrics()(torch.from_numpy(synthesized), torch.from_numpy(truth))[metric].numpy()
+        view = renderer.render(poses[:1], seed=0)
+        truth = renderer.render(poses, seed=1)
+    labeler = UMapLabeler()
+    synthesized = labeler.synthesizer(view, poses)
+    values = labeler(view, truth)[metric].numpy()
 
     shown = (0, 23, 46)
-    figure = plt.figure(figsize=(10, 3.4))
+    figure = new_figure(figsize=(10, 3.4))
     grid = figure.add_gridspec(2, 5, width_ratios=[1, 1, 1, 1, 2.2])
     axes = figure.add_subplot(grid[:, 0])
-    axes.imshow(view_batch.rgb_white[0])
+    axes.imshow(view.on_white[0])
     axes.set_title(f"input: {category} view {view_index}", fontsize=9)
     axes.axis("off")
     for column, anchor in enumerate(shown, start=1):
-        for row, (image, label) in enumerate(((truth[anchor], "truth"), (synthesized[anchor], "synthesis"))):
+        for row, (image, label) in enumerate(((truth.on_white[anchor], "truth"), (synthesized[anchor], "synthesis"))):
             axes = figure.add_subplot(grid[row, column])
             axes.imshow(image)
             axes.set_title(f"anchor {anchor} {label}" + (f"\n{metric} {values[anchor]:.1f}" if row else ""), fontsize=8)

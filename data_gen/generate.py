@@ -1,353 +1,151 @@
-"""NUM dataset generation: objects → renders → single-view synthesis → UMaps → WebDataset shards.
+"""NUM dataset generation: objects → renders → UMap labels → WebDataset shards.
 
 For each object and each input view (the canonical nside-2 anchors, PROTOCOL §1): render the input,
-render its anchor views for every configured nside, synthesise those anchors from the input view
-alone, and compare (PSNR, SSIM, MSE, LPIPS; ``pun_lightning.metrics``). One sample per (object, view),
-keys in ``data_gen.schema``.
+render its anchor views for every configured nside, and label them (``data_gen.labels``: synthesise
+the anchors from the input view alone and compare, PSNR, SSIM, MSE, LPIPS). One sample per
+(object, view), in the format of ``pun_lightning.formats.shards``.
 
-Work is planned as *chunks*: the objects of one split, in a seeded order, ``objects_per_shard`` at a
-time; chunk ``c`` of split ``s`` becomes shard ``s-<c>.tar``. The plan depends only on the config,
-so ``--shard-index i --num-shards n`` (a cluster job array) takes every n-th chunk with no
-coordination, and ``--workers N`` runs chunks in N local processes, one Blender each. A shard is
-written to ``<name>.tmp`` and renamed when complete, after its sidecar ``<name>.json`` (objects,
-sample count, failures, SHA-256); a chunk whose shard and sidecar exist is done and skipped on a
+The pieces, by role: ``config`` (what to make), ``plan`` (which objects go into which shard),
+``shards`` (the writer: temporary name, sidecar, rename; the manifest; ``merge``) and, here, the
+per-object work (``ObjectProcessor``) and the runs over the plan: ``--shard-index i --num-shards n``
+(a cluster job array) takes every n-th chunk with no coordination, and ``--workers N`` runs chunks in
+N local processes, one Blender each. A chunk whose shard and sidecar exist is done and skipped on a
 re-run, so a killed run resumes with the same samples and no truncated tar. When every chunk of the
-plan is done, ``manifest.json`` is written (``merge`` rewrites it from the sidecars).
-
-The shards are written with ``webdataset.TarWriter`` (what ``ShardWriter`` uses underneath) because
-shard boundaries follow chunks of objects, not sample counts, and each goes through a temporary name.
+plan is done, ``manifest.json`` is written.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import hashlib
-import importlib
 import json
 import multiprocessing
 import os
-import platform
 import queue
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import torch
-import webdataset
 
-from data_gen import schema
-from data_gen.objects.sources import ObjectRef, mesh_folder_objects, procedural_objects, shapenet_objects
-from data_gen.settings import RenderSettings
-from data_gen.splits import SplitConfig, assign_split, unit_hash
-from pun_lightning.geometry import DEFAULT_RADIUS_M, canonical_anchors, check_nside, look_at_directions, view_anchors
+from data_gen.config import GenerateConfig, load_class
+from data_gen.labels import UMapLabeler
+from data_gen.objects.sources import ObjectRef
+from data_gen.plan import Chunk, plan_chunks
+from data_gen.shards import ShardWriter, check_generation_file, chunk_done, merge
+from pun_lightning.formats import shards
+from pun_lightning.geometry import canonical_anchors, look_at_directions, view_anchors
 from pun_lightning.metrics import ImageMetrics
+from pun_lightning.timing import Stopwatch
+from pun_lightning.views import Views
 
-GENERATION_FILE = "generation.json"
-MANIFEST_FILE = "manifest.json"
-NUM_INPUT_VIEWS = 48  # the canonical nside-2 anchor set
 INPUT_SEED, GROUND_TRUTH_SEED = 0, 1  # Cycles seeds of input renders and of anchor ground truth
 
 
-@dataclasses.dataclass(frozen=True)
-class ObjectsConfig:
-    """Which objects to use.
-
-    Attributes:
-        source: ``procedural`` (built in), ``shapenet`` (a ShapeNetCore v2 folder) or ``meshes`` (a folder
-            of OBJ/GLB/PLY/STL files, one sub-folder per category).
-        root: the folder, for ``shapenet`` and ``meshes``.
-        categories: categories to use (None: all the source has).
-        instances_per_category: procedural instances per category; for ``shapenet``, at most this many
-            models per category (0: all).
-        seed: procedural seed.
-    """
-
-    source: Literal["procedural", "shapenet", "meshes"] = "procedural"
-    root: str | None = None
-    categories: tuple[str, ...] | None = None
-    instances_per_category: int = 4
-    seed: int = 0
-
-    def refs(self) -> list[ObjectRef]:
-        """The objects, sorted by category and instance id."""
-        categories = list(self.categories) if self.categories is not None else None
-        if self.source == "procedural":
-            return procedural_objects(categories, self.instances_per_category, self.seed)
-        if self.root is None:
-            raise ValueError(f"objects.root: the {self.source!r} source needs a folder (objects.root: /path/to/data)")
-        if self.source == "shapenet":
-            return shapenet_objects(self.root, categories, self.instances_per_category or None)
-        if self.source == "meshes":
-            return mesh_folder_objects(self.root, categories)
-        raise ValueError(f"objects.source: unknown source {self.source!r}; expected procedural, shapenet or meshes")
-
-
-@dataclasses.dataclass(frozen=True)
-class GenerateConfig:
-    """A NUM dataset.
-
-    Attributes:
-        out_dir: folder of the shards, sidecars and manifest.
-        objects: the objects.
-        render: Blender settings (resolution, samples, lighting, device, ...).
-        splits: train/val/test/held-out assignment.
-        input_views: indices into the 48 canonical nside-2 anchors used as input views (None: all 48).
-        radius_m: camera distance (2.732; the NUM-cam-dist variant uses 2.732 / 1.5).
-        nsides: HEALPix resolutions of the UMaps (1, 2, 3 → 12, 48, 108 anchors); several may be stored.
-        lpips_weights: local LPIPS-VGG weights; None leaves LPIPS out (the manifest says why).
-        synthesizer: class path of the single-view synthesizer (``data_gen.synthesize`` protocol).
-        synthesizer_args: keyword arguments of the synthesizer.
-        objects_per_shard: objects per chunk (= per shard).
-    """
-
-    out_dir: str
-    objects: ObjectsConfig = dataclasses.field(default_factory=ObjectsConfig)
-    render: RenderSettings = dataclasses.field(default_factory=RenderSettings)
-    splits: SplitConfig = dataclasses.field(default_factory=SplitConfig)
-    input_views: tuple[int, ...] | None = None
-    radius_m: float = DEFAULT_RADIUS_M
-    nsides: tuple[int, ...] = (2,)
-    lpips_weights: str | None = None
-    synthesizer: str = "data_gen.synthesize.DepthSplatSynthesizer"
-    synthesizer_args: dict[str, Any] = dataclasses.field(default_factory=dict)
-    objects_per_shard: int = 8
-
-    def __post_init__(self) -> None:
-        for nside in self.nsides:
-            check_nside(nside)
-        if not self.nsides:
-            raise ValueError("nsides: at least one HEALPix resolution is needed, e.g. [2]")
-        bad = [i for i in self.input_views or () if not 0 <= i < NUM_INPUT_VIEWS]
-        if bad:
-            raise ValueError(f"input_views: indices {bad} are outside 0..{NUM_INPUT_VIEWS - 1}")
-        if self.objects_per_shard < 1:
-            raise ValueError(f"objects_per_shard must be at least 1, got {self.objects_per_shard}")
-
-    @property
-    def view_indices(self) -> tuple[int, ...]:
-        return tuple(self.input_views) if self.input_views is not None else tuple(range(NUM_INPUT_VIEWS))
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict (what ``generation.json`` and the manifest record)."""
-        return json.loads(json.dumps(dataclasses.asdict(self), default=list))
-
-
-@dataclasses.dataclass(frozen=True)
-class Chunk:
-    """A group of objects of one split that becomes one shard."""
-
-    split: str
-    index: int
-    refs: tuple[ObjectRef, ...]
-
-    @property
-    def name(self) -> str:
-        return schema.shard_name(self.split, self.index)
-
-
-def plan_chunks(config: GenerateConfig) -> list[Chunk]:
-    """Every chunk of the dataset, in a fixed order (split, then chunk index)."""
-    by_split: dict[str, list[ObjectRef]] = {split: [] for split in schema.SPLITS}
-    for ref in config.objects.refs():
-        by_split[assign_split(ref.category, ref.instance_id, config.splits)].append(ref)
-    chunks = []
-    for split, refs in by_split.items():
-        # A seeded order mixes categories within shards (better shuffling) and is stable.
-        refs.sort(key=lambda ref: unit_hash(config.splits.seed, "order", ref.name))
-        size = config.objects_per_shard
-        chunks += [
-            Chunk(split, start // size, tuple(refs[start : start + size])) for start in range(0, len(refs), size)
-        ]
-    return chunks
-
-
-def load_class(path: str):
-    """The class (or callable) at ``package.module.Name``."""
-    module, _, name = path.rpartition(".")
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError, ValueError) as error:
-        raise ValueError(f"synthesizer: cannot import {path!r} ({error})") from error
-
-
 class ObjectProcessor:
-    """Renders, synthesises and scores the samples of one object; holds one Blender and one synthesizer."""
+    """Renders and labels the samples of one object at a time; holds one Blender and one labeler.
+
+    The work of an object, step by step: ``render_inputs`` (the input views), then per input view
+    ``truth_at_anchors`` (ground truth at its anchors, per nside) and ``label`` (its UMaps), and
+    ``sample`` (the shard members). ``stopwatch`` adds up the seconds of each phase (render,
+    synthesis, metrics, writing).
+    """
 
     def __init__(self, config: GenerateConfig):
         from data_gen.render import BlenderRenderer  # bpy only where rendering happens
 
         self.config = config
         self.renderer = BlenderRenderer(config.render)
-        self.synthesizer = load_class(config.synthesizer)(**config.synthesizer_args)
-        self.metrics = ImageMetrics(config.lpips_weights)
-        self.timings = {"render": 0.0, "synthesis": 0.0, "metrics": 0.0, "writing": 0.0}
+        self.stopwatch = Stopwatch("render", "synthesis", "metrics", "writing")
+        synthesizer = load_class(config.synthesizer)(**config.synthesizer_args)
+        self.labeler = UMapLabeler(synthesizer, ImageMetrics(config.lpips_weights), self.stopwatch)
         directions = canonical_anchors(2)[list(config.view_indices)]
         self.input_poses = look_at_directions(directions, config.radius_m)
         self.anchor_poses = {
             nside: look_at_directions(view_anchors(directions, nside), config.radius_m) for nside in config.nsides
         }  # (V, K, 4, 4) per nside
 
+    @property
+    def timings(self) -> dict[str, float]:
+        return self.stopwatch.seconds
+
+    def render_inputs(self, ref: ObjectRef) -> Views:
+        """Load the object (``ObjectLoadError`` for a broken one) and render its input views."""
+        with self.stopwatch("render"):
+            self.renderer.load(ref)
+            return self.renderer.render(self.input_poses, seed=INPUT_SEED)
+
+    def truth_at_anchors(self, position: int, nside: int) -> Views:
+        """Ground truth at the anchors of input view ``position``, rendered with another sampling seed
+        than the input, so that every anchor, anchor 0 (the input pose) included, compares against an
+        independent render."""
+        with self.stopwatch("render"):
+            return self.renderer.render(self.anchor_poses[nside][position], seed=GROUND_TRUTH_SEED)
+
+    def label(self, view: Views, position: int) -> dict[str, np.ndarray]:
+        """The shard members of every UMap of one input view (all metrics, every nside)."""
+        members = {}
+        for nside in self.config.nsides:
+            values = self.labeler(view, self.truth_at_anchors(position, nside))
+            with self.stopwatch("writing"):
+                for metric, umap in values.items():
+                    members[shards.umap_key(metric, nside)] = shards.encode_npy(umap.numpy().astype(np.float32))
+        return members
+
+    def sample(self, ref: ObjectRef, view: Views, view_index: int) -> dict[str, Any]:
+        """The image, pose, intrinsics and metadata members of one input view."""
+        meta = {
+            "view_index": view_index,
+            "category": ref.category,
+            "instance_id": ref.instance_id,
+            "source": ref.source,
+            "frame": "z_up",
+            "radius_m": self.config.radius_m,
+        }
+        with self.stopwatch("writing"):
+            return {
+                "__key__": shards.sample_key(ref.category, ref.instance_id, view_index),
+                shards.IMAGE_KEY: shards.encode_png(view.on_white[0]),
+                shards.POSE_KEY: shards.encode_npy(view.c2w[0]),
+                shards.INTRINSICS_KEY: shards.encode_npy(view.intrinsics),
+                shards.META_KEY: json.dumps(meta).encode(),
+            }
+
     def samples(self, ref: ObjectRef) -> Iterator[dict[str, Any]]:
         """The object's samples, one per input view (raises ``ObjectLoadError`` for a broken object)."""
-        from data_gen.synthesize import InputView
-
-        clock = time.perf_counter()
-        self.renderer.load(ref)
-        inputs = self.renderer.render(self.input_poses, seed=INPUT_SEED)
-        self.timings["render"] += time.perf_counter() - clock
+        inputs = self.render_inputs(ref)
         for position, view_index in enumerate(self.config.view_indices):
-            clock = time.perf_counter()
-            rgba = inputs.rgba[position]
-            view = InputView(
-                rgba[..., :3], rgba[..., 3], inputs.depth[position], inputs.c2w[position], inputs.intrinsics
-            )
-            meta = {
-                "view_index": view_index,
-                "category": ref.category,
-                "instance_id": ref.instance_id,
-                "source": ref.source,
-                "frame": "z_up",
-                "radius_m": self.config.radius_m,
-            }
-            sample: dict[str, Any] = {
-                "__key__": schema.sample_key(ref.category, ref.instance_id, view_index),
-                schema.IMAGE_KEY: schema.encode_png(inputs.rgb_white[position]),
-                schema.POSE_KEY: schema.encode_npy(inputs.c2w[position]),
-                schema.INTRINSICS_KEY: schema.encode_npy(inputs.intrinsics),
-                schema.META_KEY: json.dumps(meta).encode(),
-            }
-            self.timings["writing"] += time.perf_counter() - clock
-            for nside, poses in self.anchor_poses.items():
-                clock = time.perf_counter()
-                # Ground truth is rendered with another sampling seed than the input, so that every anchor,
-                # anchor 0 (the input pose) included, compares against an independent render.
-                truth = self.renderer.render(poses[position], seed=GROUND_TRUTH_SEED).rgb_white
-                self.timings["render"] += time.perf_counter() - clock
-                clock = time.perf_counter()
-                synthesized = self.synthesizer(view, poses[position])
-                self.timings["synthesis"] += time.perf_counter() - clock
-                clock = time.perf_counter()
-                values = self.metrics(torch.from_numpy(np.ascontiguousarray(synthesized)), torch.from_numpy(truth))
-                self.timings["metrics"] += time.perf_counter() - clock
-                clock = time.perf_counter()
-                for metric, umap in values.items():
-                    sample[schema.umap_key(metric, nside)] = schema.encode_npy(umap.numpy().astype(np.float32))
-                self.timings["writing"] += time.perf_counter() - clock
-            yield sample
+            view = inputs[position]
+            yield {**self.sample(ref, view, view_index), **self.label(view, position)}
 
     def write_chunk(self, chunk: Chunk, out_dir: Path, on_object=None) -> dict[str, Any]:
-        """Write one shard (temporary name, then rename) and its sidecar; returns the sidecar.
+        """Write one shard (``data_gen.shards.ShardWriter``); returns its sidecar.
 
         ``on_object(failed: bool)`` is called after each object (progress reporting)."""
         from data_gen.render import ObjectLoadError
 
-        temporary = out_dir / (chunk.name + ".tmp")
-        objects, failures, count = [], [], 0
-        with webdataset.TarWriter(str(temporary)) as sink:
-            for ref in chunk.refs:
-                try:
-                    samples = list(self.samples(ref))
-                except ObjectLoadError as error:
-                    failures.append({"object": ref.name, "reason": str(error)})
-                    if on_object is not None:
-                        on_object(True)
-                    continue
-                clock = time.perf_counter()
-                for sample in samples:
-                    sink.write(sample)
-                self.timings["writing"] += time.perf_counter() - clock
-                objects.append(ref.name)
-                count += len(samples)
+        writer = ShardWriter(out_dir, chunk.split, chunk.index)
+        for ref in chunk.refs:
+            try:
+                samples = list(self.samples(ref))
+            except ObjectLoadError as error:
+                writer.add_failure(ref.name, str(error))
                 if on_object is not None:
-                    on_object(False)
-        return finish_shard(
-            temporary,
-            out_dir,
-            chunk,
-            objects=objects,
-            samples=count,
-            failures=failures,
-            metrics=list(self.metrics.available),
-            lpips_unavailable_reason=self.metrics.lpips_unavailable_reason,
-        )
+                    on_object(True)
+                continue
+            with self.stopwatch("writing"):
+                for sample in samples:
+                    writer.write(sample)
+            writer.add_object(ref.name)
+            if on_object is not None:
+                on_object(False)
+        metrics = self.labeler.metrics
+        return writer.finish(metrics=list(metrics.available), lpips_unavailable_reason=metrics.lpips_unavailable_reason)
 
     def close(self) -> None:
         self.renderer.close()
-
-
-def finish_shard(temporary: Path, out_dir: Path, chunk: Chunk, **fields: Any) -> dict[str, Any]:
-    """Checksum a completed temporary shard, write its sidecar, then rename the shard into place."""
-    sidecar = {"shard": chunk.name, "split": chunk.split, "chunk": chunk.index, "sha256": _sha256(temporary),
-               "versions": package_versions(), **fields}  # fmt: skip
-    _write_json(out_dir / (chunk.name.removesuffix(".tar") + ".json"), sidecar)
-    temporary.replace(out_dir / chunk.name)
-    return sidecar
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def _write_json(path: Path, data: Any) -> None:
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(data, indent=2, sort_keys=True))
-    temporary.replace(path)
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of what shaped the data (bpy only when it is already imported)."""
-
-    import healpy
-    import torchmetrics
-
-    import pun_lightning
-
-    versions = {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-        "torchmetrics": torchmetrics.__version__,
-        "webdataset": getattr(webdataset, "__version__", "unknown"),
-        "healpy": healpy.__version__,
-        "pun_lightning": pun_lightning.__version__,
-    }
-    if "bpy" in sys.modules:
-        versions["bpy"] = sys.modules["bpy"].app.version_string
-    return versions
-
-
-def chunk_done(chunk: Chunk, out_dir: Path) -> bool:
-    """A chunk is done when its shard and sidecar both exist (the shard is renamed last)."""
-    return (out_dir / chunk.name).is_file() and (out_dir / (chunk.name.removesuffix(".tar") + ".json")).is_file()
-
-
-def _check_generation_file(config: GenerateConfig, out_dir: Path) -> None:
-    """Record the config, or refuse to mix it with a different one already in ``out_dir``."""
-    path = out_dir / GENERATION_FILE
-    current = {"schema_version": schema.SCHEMA_VERSION, "config": config.to_dict()}
-    current["config"].pop("out_dir")
-    if path.is_file():
-        recorded = json.loads(path.read_text())
-        if recorded != current:
-            differing = sorted(
-                key
-                for key in set(recorded.get("config", {})) | set(current["config"])
-                if recorded.get("config", {}).get(key) != current["config"].get(key)
-            )
-            raise ValueError(
-                f"{path}: this folder holds a dataset made with a different config (keys {differing} differ); "
-                "use another out_dir, or the same config to resume"
-            )
-    else:
-        _write_json(path, current)
 
 
 # -- processes --------------------------------------------------------------------------------------
@@ -377,18 +175,25 @@ def _run_chunk(arguments: tuple[Chunk, str]) -> dict[str, Any]:
 
 
 @contextlib.contextmanager
-def _without_blender_script_paths() -> Iterator[None]:
-    """Hide the folders that importing bpy adds to sys.path while processes are spawned.
+def _spawn_environment() -> Iterator[None]:
+    """The process state that spawned generation workers start from, set only while they are spawned.
 
-    Spawned children start with the parent's sys.path; with Blender's ``scripts/modules`` on it,
-    ``import bpy`` finds Blender's pure-Python ``bpy`` package before the bpy module itself.
+    - ``OMP_WAIT_POLICY=PASSIVE`` (unless set): torch's OpenMP threads otherwise spin-wait after each
+      op and steal the cores Cycles renders on (3× slower generation, measured); it must be in the
+      environment before a worker loads torch.
+    - ``sys.path`` without the folders that importing bpy adds: children start with the parent's
+      sys.path, and with Blender's ``scripts/modules`` on it ``import bpy`` finds Blender's pure-Python
+      ``bpy`` package before the bpy module itself.
     """
-    saved = list(sys.path)
-    sys.path[:] = [entry for entry in saved if f"{os.sep}bpy{os.sep}" not in entry]
+    saved_path, saved_policy = list(sys.path), os.environ.get("OMP_WAIT_POLICY")
+    sys.path[:] = [entry for entry in saved_path if f"{os.sep}bpy{os.sep}" not in entry]
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     try:
         yield
     finally:
-        sys.path[:] = saved
+        sys.path[:] = saved_path
+        if saved_policy is None:
+            os.environ.pop("OMP_WAIT_POLICY", None)
 
 
 def generate(
@@ -406,7 +211,7 @@ def generate(
         raise ValueError(f"--workers must be at least 1, got {workers}")
     out_dir = Path(config.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _check_generation_file(config, out_dir)
+    check_generation_file(config, out_dir)
     chunks = plan_chunks(config)
     if not chunks:
         raise ValueError("the object source lists no objects")
@@ -436,7 +241,7 @@ def generate(
         threads = max(1, (os.cpu_count() or 1) // workers)
         context = multiprocessing.get_context("spawn")  # one fresh Blender per process
         events = context.Queue()
-        with _without_blender_script_paths():
+        with _spawn_environment():
             pool = context.Pool(workers, initializer=_init_worker, initargs=(config, threads, events))
         with pool:
             pending = pool.map_async(_run_chunk, [(chunk, str(out_dir)) for chunk in todo])
@@ -450,78 +255,3 @@ def generate(
     if all(chunk_done(chunk, out_dir) for chunk in chunks):
         return merge(out_dir)
     return None
-
-
-def merge(out_dir: str | Path) -> dict[str, Any]:
-    """Write ``manifest.json`` from the generation config and every chunk's sidecar.
-
-    Raises:
-        FileNotFoundError: the folder has no ``generation.json``, or a planned chunk is missing
-            (the message names it and the part that makes it).
-    """
-    out_dir = Path(out_dir)
-    generation_path = out_dir / GENERATION_FILE
-    if not generation_path.is_file():
-        raise FileNotFoundError(
-            f"{generation_path}: missing; is {out_dir} a folder made by `python -m data_gen generate`?"
-        )
-    recorded = json.loads(generation_path.read_text())
-    config = config_from_dict({**recorded["config"], "out_dir": str(out_dir)})
-    chunks = plan_chunks(config)
-    missing = [chunk.name for chunk in chunks if not chunk_done(chunk, out_dir)]
-    if missing:
-        raise FileNotFoundError(
-            f"{out_dir}: {len(missing)} of {len(chunks)} shards are not done yet, e.g. {missing[:3]}"
-        )
-    sidecars = [json.loads((out_dir / (chunk.name.removesuffix(".tar") + ".json")).read_text()) for chunk in chunks]
-    header = {
-        "config": recorded["config"],
-        "frame": "z_up",
-        "image_size_px": config.render.resolution_px,
-        "nsides": list(config.nsides),
-        "views_per_object": len(config.view_indices),
-    }
-    return write_manifest(out_dir, header, sidecars)
-
-
-def write_manifest(out_dir: Path, header: dict[str, Any], sidecars: list[dict[str, Any]]) -> dict[str, Any]:
-    """``manifest.json`` from a header (config, frame, image size, nsides) and the shards' sidecars."""
-    splits: dict[str, dict[str, Any]] = {}
-    for sidecar in sidecars:
-        entry = splits.setdefault(sidecar["split"], {"objects": [], "samples": 0, "shards": []})
-        entry["objects"] += sidecar["objects"]
-        entry["samples"] += sidecar["samples"]
-        entry["shards"].append(sidecar["shard"])
-    for entry in splits.values():
-        entry["objects"].sort()
-    manifest = {
-        "schema_version": schema.SCHEMA_VERSION,
-        "format": "pun-lightning NUM shards",
-        **header,
-        "num_anchors": {str(nside): 12 * nside * nside for nside in header["nsides"]},
-        "metrics": sidecars[0]["metrics"] if sidecars else [],
-        "lpips_unavailable_reason": sidecars[0]["lpips_unavailable_reason"] if sidecars else None,
-        "versions": sidecars[0]["versions"] if sidecars else package_versions(),
-        "splits": splits,
-        "shards": {
-            sidecar["shard"]: {key: sidecar[key] for key in ("split", "samples", "objects", "sha256")}
-            for sidecar in sidecars
-        },
-        "failures": [failure for sidecar in sidecars for failure in sidecar["failures"]],
-    }
-    _write_json(out_dir / MANIFEST_FILE, manifest)
-    return manifest
-
-
-def config_from_dict(data: dict[str, Any]) -> GenerateConfig:
-    """Rebuild a ``GenerateConfig`` from its ``to_dict`` form."""
-    data = dict(data)
-    objects = ObjectsConfig(**{**data.pop("objects", {})})
-    if objects.categories is not None:
-        objects = dataclasses.replace(objects, categories=tuple(objects.categories))
-    render = RenderSettings(**data.pop("render", {}))
-    splits = SplitConfig(**data.pop("splits", {}))
-    for key in ("input_views", "nsides"):
-        if data.get(key) is not None:
-            data[key] = tuple(data[key])
-    return GenerateConfig(objects=objects, render=render, splits=splits, **data)

@@ -16,13 +16,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import webdataset
 from PIL import Image
 
-from data_gen import schema
-from data_gen.generate import Chunk, finish_shard, write_manifest
 from data_gen.objects.sources import SHAPENET_SYNSETS
+from data_gen.shards import ShardWriter, write_manifest
 from data_gen.splits import SplitConfig, assign_split, unit_hash
+from pun_lightning.formats import shards
 from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, canonical_anchors, intrinsics, look_at_directions
 
 OFFICIAL_METRICS = {"psnr": "PSNR", "ssim": "SSIM", "mse": "MSE", "lpips": "LPIPS"}
@@ -55,11 +54,11 @@ def _official_sample(instance_dir: Path, category: str, view: int, poses: np.nda
     meta = {"view_index": view, "category": category, "instance_id": instance_dir.name, "source": "num_official",
             "frame": "y_up", "radius_m": DEFAULT_RADIUS_M}  # fmt: skip
     sample = {
-        "__key__": schema.sample_key(category, instance_dir.name, view),
-        schema.IMAGE_KEY: schema.encode_png(np.asarray(image)),
-        schema.POSE_KEY: schema.encode_npy(poses[view]),
-        schema.INTRINSICS_KEY: schema.encode_npy(intrinsics(DEFAULT_FOV_DEG, OFFICIAL_SIZE_PX)),
-        schema.META_KEY: json.dumps(meta).encode(),
+        "__key__": shards.sample_key(category, instance_dir.name, view),
+        shards.IMAGE_KEY: shards.encode_png(np.asarray(image)),
+        shards.POSE_KEY: shards.encode_npy(poses[view]),
+        shards.INTRINSICS_KEY: shards.encode_npy(intrinsics(DEFAULT_FOV_DEG, OFFICIAL_SIZE_PX)),
+        shards.META_KEY: json.dumps(meta).encode(),
     }
     for metric, official in OFFICIAL_METRICS.items():
         if official not in values:
@@ -69,7 +68,7 @@ def _official_sample(instance_dir: Path, category: str, view: int, poses: np.nda
             raise ValueError(
                 f"{umap_path}: key {official!r} must be {OFFICIAL_VIEWS} finite numbers, got shape {umap.shape}"
             )
-        sample[schema.umap_key(metric, 2)] = schema.encode_npy(umap)
+        sample[shards.umap_key(metric, 2)] = shards.encode_npy(umap)
     return sample
 
 
@@ -86,7 +85,7 @@ def import_num(
         raise FileNotFoundError(f"import-num: {src} has no <synset>/<instance>/uncertainties folders")
     out.mkdir(parents=True, exist_ok=True)
     poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
-    by_split: dict[str, list[tuple[str, Path]]] = {split: [] for split in schema.SPLITS}
+    by_split: dict[str, list[tuple[str, Path]]] = {split: [] for split in shards.SPLITS}
     for instance_dir in instances:
         category = SHAPENET_SYNSETS.get(instance_dir.parent.name, instance_dir.parent.name)
         by_split[assign_split(category, instance_dir.name, splits)].append((category, instance_dir))
@@ -94,23 +93,18 @@ def import_num(
     for split, members in by_split.items():
         members.sort(key=lambda item: unit_hash(splits.seed, "order", f"{item[0]}/{item[1].name}"))
         for start in range(0, len(members), objects_per_shard):
-            chunk = Chunk(split, start // objects_per_shard, ())
-            temporary = out / (chunk.name + ".tmp")
-            objects, failures, count = [], [], 0
-            with webdataset.TarWriter(str(temporary)) as sink:
-                for category, instance_dir in members[start : start + objects_per_shard]:
-                    written = 0
-                    for view in range(OFFICIAL_VIEWS):
-                        try:
-                            sink.write(_official_sample(instance_dir, category, view, poses))
-                            written += 1
-                        except (OSError, ValueError) as error:
-                            failures.append({"object": f"{category}/{instance_dir.name}", "reason": str(error)})
-                    if written:
-                        objects.append(f"{category}/{instance_dir.name}")
-                        count += written
-            sidecars.append(finish_shard(temporary, out, chunk, objects=objects, samples=count, failures=failures,
-                                         metrics=list(OFFICIAL_METRICS), lpips_unavailable_reason=None))  # fmt: skip
+            writer = ShardWriter(out, split, start // objects_per_shard)
+            for category, instance_dir in members[start : start + objects_per_shard]:
+                written = 0
+                for view in range(OFFICIAL_VIEWS):
+                    try:
+                        writer.write(_official_sample(instance_dir, category, view, poses))
+                        written += 1
+                    except (OSError, ValueError) as error:
+                        writer.add_failure(f"{category}/{instance_dir.name}", str(error))
+                if written:
+                    writer.add_object(f"{category}/{instance_dir.name}")
+            sidecars.append(writer.finish(metrics=list(OFFICIAL_METRICS), lpips_unavailable_reason=None))
     header = {
         "config": {"import_num": {"src": str(src), "splits": json.loads(json.dumps(splits.__dict__, default=list))}},
         "frame": "y_up",

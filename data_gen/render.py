@@ -4,17 +4,15 @@ The only module of the project that imports ``bpy``. Poses and intrinsics are th
 ``pun_lightning.geometry`` (OpenGL/Blender camera-to-world matrices, square images, field of view
 across the width), so a Blender camera takes a pose matrix unchanged.
 
-Outputs per pose (``RenderBatch``):
+A render is a ``pun_lightning.views.Views``:
 
 - ``rgba``: straight (un-premultiplied) colour and alpha, float32 in [0, 1]. Colour is sRGB-encoded
   by default (what Blender's "Standard" view transform writes to a PNG), or linear with
-  ``color_space="linear"``.
-- ``rgb_white``: the input image composited on white, ``α·rgb + (1 − α)``, in the same colour space
-  (for sRGB this is what viewing the RGBA PNG on a white page gives, and what the reference's
-  "alpha-0 pixels to white" preprocessing approximates).
+  ``color_space="linear"``. ``Views.on_white`` composites it on white, ``α·rgb + (1 − α)``, in the
+  same colour space (for sRGB this is what viewing the RGBA PNG on a white page gives, and what the
+  reference's "alpha-0 pixels to white" preprocessing approximates); ``Views.mask`` is ``α ≥ 0.5``.
 - ``depth``: metric depth along the camera's −Z (Cycles' Z pass), float32, ``inf`` where no surface
   was hit.
-- ``mask``: the object mask, ``alpha ≥ 0.5``.
 
 How arrays come back: headless bpy never executes compositor Viewer nodes and exposes no pixels of
 the Render Result, so each frame is written as one uncompressed multilayer EXR into a private
@@ -45,7 +43,8 @@ from data_gen.objects.procedural import make_object
 from data_gen.objects.sources import ObjectRef
 from data_gen.objects.validate import missing_obj_textures, non_finite_vertex_count
 from data_gen.settings import RenderSettings
-from pun_lightning.geometry import intrinsics
+from pun_lightning.geometry import intrinsics, look_at
+from pun_lightning.views import Views
 
 _BACKGROUND_DEPTH = 1e9  # Cycles writes ~1e10 where a ray hits nothing
 _OBJECT_COLLECTION = "pun_object"
@@ -59,18 +58,6 @@ class ObjectLoadError(RuntimeError):
         super().__init__(f"{where}: {reason}")
         self.ref = ref
         self.reason = reason
-
-
-@dataclasses.dataclass(frozen=True)
-class RenderBatch:
-    """Renders of one object at N poses (see the module docstring for each array's meaning)."""
-
-    rgba: np.ndarray  # (N, H, W, 4) float32
-    rgb_white: np.ndarray  # (N, H, W, 3) float32
-    depth: np.ndarray  # (N, H, W) float32, inf on background
-    mask: np.ndarray  # (N, H, W) bool
-    c2w: np.ndarray  # (N, 4, 4) float64
-    intrinsics: np.ndarray  # (3, 3) float64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -360,7 +347,7 @@ class BlenderRenderer:
         """(3, 3) ``K`` of every render."""
         return intrinsics(self.settings.fov_deg, self.settings.resolution_px)
 
-    def render(self, c2w: np.ndarray, seed: int = 0) -> RenderBatch:
+    def render(self, c2w: np.ndarray, seed: int = 0) -> Views:
         """Render the loaded object at (N, 4, 4) or (4, 4) camera-to-world poses.
 
         ``seed`` is Cycles' sampling seed: the same pose, object and seed give the same pixels; another
@@ -375,7 +362,7 @@ class BlenderRenderer:
         frames = [self._render_one(pose) for pose in poses]
         combined = np.stack([frame[0] for frame in frames])
         depth = np.stack([frame[1] for frame in frames])
-        return _to_batch(combined, depth, poses, self.intrinsics, self.settings.color_space)
+        return _to_views(combined, depth, poses, self.intrinsics, self.settings.color_space)
 
     def _render_one(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.camera.matrix_world = Matrix(pose.tolist())
@@ -425,17 +412,14 @@ def read_frame(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return combined, depth
 
 
-def _to_batch(
-    combined: np.ndarray, depth: np.ndarray, poses: np.ndarray, k: np.ndarray, color_space: str
-) -> RenderBatch:
+def _to_views(combined: np.ndarray, depth: np.ndarray, poses: np.ndarray, k: np.ndarray, color_space: str) -> Views:
     alpha = np.clip(combined[..., 3:4], 0.0, 1.0)
     straight = np.where(alpha > 1e-6, combined[..., :3] / np.maximum(alpha, 1e-6), 0.0)
     color = srgb_encode(straight) if color_space == "srgb" else np.clip(straight, 0.0, 1.0)
     color = color.astype(np.float32)
     rgba = np.concatenate([color, alpha], axis=-1)
-    rgb_white = (color * alpha + (1.0 - alpha)).astype(np.float32)
     depth = np.where(depth < _BACKGROUND_DEPTH, depth, np.inf).astype(np.float32)
-    return RenderBatch(rgba, rgb_white, depth, alpha[..., 0] >= 0.5, poses, k)
+    return Views(poses, rgba, depth, k)
 
 
 def _world_vertices(obj) -> np.ndarray:
@@ -448,8 +432,6 @@ def _world_vertices(obj) -> np.ndarray:
 
 def _track_matrix(direction: np.ndarray) -> Matrix:
     """A rotation whose −Z points away from ``direction`` (a sun shining from ``direction``)."""
-    from pun_lightning.geometry import look_at
-
     pose = look_at(direction / np.linalg.norm(direction))
     return Matrix(pose.tolist())
 
@@ -496,7 +478,7 @@ class Failure:
 
 def render_objects(
     renderer: BlenderRenderer, refs: Iterable[ObjectRef], c2w: np.ndarray, failures: list[Failure]
-) -> Iterator[tuple[LoadedObject, RenderBatch]]:
+) -> Iterator[tuple[LoadedObject, Views]]:
     """Load and render each object at the same poses; a broken object is reported, appended to
     ``failures`` and skipped, and the run continues with the next one."""
     for ref in refs:

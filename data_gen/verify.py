@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from data_gen import schema
-from data_gen.schema import decode_npy
+from pun_lightning.formats import shards
+from pun_lightning.formats.shards import decode_npy
 
 #: Plausible ranges of raw metric values (PSNR capped at 100 dB for identical images).
 METRIC_RANGES: dict[str, tuple[float, float]] = {
@@ -57,7 +57,7 @@ def _samples(path: Path):
 def verify(out_dir: str | Path) -> str:
     """Check a dataset folder; returns a one-line summary or raises ``VerificationError``."""
     out_dir = Path(out_dir)
-    manifest_path = out_dir / "manifest.json"
+    manifest_path = out_dir / shards.MANIFEST_FILE
     if not manifest_path.is_file():
         raise VerificationError(f"{manifest_path}: missing (run `python -m data_gen merge {out_dir}` after generation)")
     manifest = json.loads(manifest_path.read_text())
@@ -90,29 +90,29 @@ def verify(out_dir: str | Path) -> str:
 
 def _check_sample(path: Path, key: str, members: dict[str, bytes], size: int, metrics, nsides, frame) -> None:
     where = f"{path} sample {key}"
-    for required in (schema.IMAGE_KEY, schema.POSE_KEY, schema.INTRINSICS_KEY, schema.META_KEY):
+    for required in (shards.IMAGE_KEY, shards.POSE_KEY, shards.INTRINSICS_KEY, shards.META_KEY):
         if required not in members:
             raise VerificationError(f"{where}: key {required!r} is missing (present: {sorted(members)})")
     try:
-        image = np.asarray(Image.open(io.BytesIO(members[schema.IMAGE_KEY])))
+        image = np.asarray(Image.open(io.BytesIO(members[shards.IMAGE_KEY])))
     except OSError as error:
-        raise VerificationError(f"{where}: key {schema.IMAGE_KEY!r} is not a readable PNG ({error})") from error
+        raise VerificationError(f"{where}: key {shards.IMAGE_KEY!r} is not a readable PNG ({error})") from error
     if image.shape != (size, size, 3):
         raise VerificationError(
-            f"{where}: key {schema.IMAGE_KEY!r} has shape {image.shape}, expected {(size, size, 3)}"
+            f"{where}: key {shards.IMAGE_KEY!r} has shape {image.shape}, expected {(size, size, 3)}"
         )
-    pose = decode_npy(members[schema.POSE_KEY])
+    pose = decode_npy(members[shards.POSE_KEY])
     if pose.shape != (4, 4) or not np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-4):
-        raise VerificationError(f"{where}: key {schema.POSE_KEY!r} is not a rigid 4×4 pose")
-    meta = json.loads(members[schema.META_KEY])
+        raise VerificationError(f"{where}: key {shards.POSE_KEY!r} is not a rigid 4×4 pose")
+    meta = json.loads(members[shards.META_KEY])
     if frame is not None and meta.get("frame") != frame:
         raise VerificationError(
-            f"{where}: key {schema.META_KEY!r} frame {meta.get('frame')!r}, manifest says {frame!r}"
+            f"{where}: key {shards.META_KEY!r} frame {meta.get('frame')!r}, manifest says {frame!r}"
         )
     for metric in metrics:
         low, high = METRIC_RANGES[metric]
         for nside in nsides:
-            umap_key = schema.umap_key(metric, nside)
+            umap_key = shards.umap_key(metric, nside)
             if umap_key not in members:
                 raise VerificationError(f"{where}: key {umap_key!r} is missing")
             values = decode_npy(members[umap_key])

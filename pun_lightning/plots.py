@@ -3,19 +3,31 @@
 A UMap is drawn on polar axes in the world's spherical coordinates (PROTOCOL §1): the angle is the
 azimuth φ, the radius the polar angle θ from +Z (the north pole at the centre, the south pole on the
 rim). Each anchor is a dot coloured by its value.
+
+Figures are ``matplotlib.figure.Figure`` objects made without pyplot, so no backend is chosen and no
+global state changes: ``save_figure`` writes one to a file (the Agg canvas, no display needed).
 """
 
 from __future__ import annotations
 
-import matplotlib
+from pathlib import Path
 
-matplotlib.use("Agg")  # files only; no display is ever needed
-
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from pun_lightning.geometry import cartesian_to_spherical
 from pun_lightning.metrics import HIGHER_IS_CERTAIN, UNITS
+
+
+def new_figure(**options) -> Figure:
+    """A figure that belongs to no pyplot window (``Figure(**options)``)."""
+    return Figure(**options)
+
+
+def save_figure(figure: Figure, path: str | Path, dpi: int = 100) -> Path:
+    """Write ``figure`` to ``path`` (the format follows the suffix); returns the path."""
+    figure.savefig(path, dpi=dpi)
+    return Path(path)
 
 
 def plot_umap(axes, directions: np.ndarray, values: np.ndarray, metric: str, title: str = "", vmin=None, vmax=None):
@@ -44,7 +56,8 @@ def umap_comparison_figure(
     directions: np.ndarray, predicted: np.ndarray, target: np.ndarray, metric: str, title: str = ""
 ):
     """A figure with the ground-truth and predicted UMap side by side on one colour scale."""
-    figure, axes = plt.subplots(1, 2, subplot_kw={"projection": "polar"}, figsize=(6.4, 3.2))
+    figure = new_figure(figsize=(6.4, 3.2))
+    axes = figure.subplots(1, 2, subplot_kw={"projection": "polar"})
     low, high = float(min(predicted.min(), target.min())), float(max(predicted.max(), target.max()))
     plot_umap(axes[0], directions, target, metric, "ground truth", low, high)
     scatter = plot_umap(axes[1], directions, predicted, metric, "predicted", low, high)
@@ -60,12 +73,8 @@ def selection_figure(selections: dict[str, np.ndarray], title: str = ""):
     Args:
         selections: ``{method: (N, 3) directions}``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(1, len(selections), figsize=(3.4 * len(selections), 2.2), squeeze=False)
+    figure = new_figure(figsize=(3.4 * len(selections), 2.2))
+    axes = figure.subplots(1, len(selections), squeeze=False)
     for axis, (method, directions) in zip(axes[0], selections.items(), strict=True):
         directions = np.asarray(directions, np.float64)
         azimuth = np.degrees(np.arctan2(directions[:, 1], directions[:, 0]))

@@ -7,10 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import webdataset as wds
 
-from data_gen import schema
-from data_gen.generate import Chunk, finish_shard, write_manifest
+from data_gen.shards import ShardWriter, write_manifest
+from pun_lightning.formats import shards as schema
 from pun_lightning.geometry import canonical_anchors, intrinsics, look_at_directions
 
 
@@ -29,48 +28,43 @@ def write_tiny_dataset(
     root.mkdir(parents=True, exist_ok=True)
     for split, count in objects_per_split.items():
         for chunk_index in range(count // 2):
-            chunk = Chunk(split, chunk_index, ())
-            temporary = root / (chunk.name + ".tmp")
-            objects, samples = [], 0
-            with wds.TarWriter(str(temporary)) as sink:
-                for local in range(2):
-                    name = f"{split}{chunk_index}{local}"
-                    category = "car" if split == "heldout" else "mug"
-                    colour = rng.uniform(0.2, 0.9, 3)
-                    for view in range(views):
-                        image = np.ones((size, size, 3))
-                        offset = 4 + 4 * view
-                        image[offset : offset + 10, 8:24] = colour
-                        brightness = float(colour.mean())
-                        sample = {
-                            "__key__": schema.sample_key(category, name, view),
-                            schema.IMAGE_KEY: schema.encode_png(image),
-                            schema.POSE_KEY: schema.encode_npy(poses[view]),
-                            schema.INTRINSICS_KEY: schema.encode_npy(intrinsics(30.0, size)),
-                            schema.META_KEY: json.dumps(
-                                {
-                                    "view_index": view,
-                                    "category": category,
-                                    "instance_id": name,
-                                    "source": "test",
-                                    "frame": "z_up",
-                                    "radius_m": 2.732,
-                                }
-                            ).encode(),
-                        }
-                        for nside in nsides:
-                            k = 12 * nside * nside
-                            pattern = np.cos(np.linspace(0, np.pi, k) + view)
-                            psnr = (15 + 5 * brightness + 2 * pattern).astype(np.float32)
-                            sample[schema.umap_key("psnr", nside)] = schema.encode_npy(psnr)
-                            sample[schema.umap_key("mse", nside)] = schema.encode_npy(
-                                (10 ** (-psnr / 10)).astype(np.float32)
-                            )
-                        sink.write(sample)
-                        samples += 1
-                    objects.append(f"{category}/{name}")
-            sidecars.append(finish_shard(temporary, root, chunk, objects=objects, samples=samples, failures=[],
-                                         metrics=["psnr", "mse"], lpips_unavailable_reason="test data"))  # fmt: skip
+            writer = ShardWriter(root, split, chunk_index)
+            for local in range(2):
+                name = f"{split}{chunk_index}{local}"
+                category = "car" if split == "heldout" else "mug"
+                colour = rng.uniform(0.2, 0.9, 3)
+                for view in range(views):
+                    image = np.ones((size, size, 3))
+                    offset = 4 + 4 * view
+                    image[offset : offset + 10, 8:24] = colour
+                    brightness = float(colour.mean())
+                    sample = {
+                        "__key__": schema.sample_key(category, name, view),
+                        schema.IMAGE_KEY: schema.encode_png(image),
+                        schema.POSE_KEY: schema.encode_npy(poses[view]),
+                        schema.INTRINSICS_KEY: schema.encode_npy(intrinsics(30.0, size)),
+                        schema.META_KEY: json.dumps(
+                            {
+                                "view_index": view,
+                                "category": category,
+                                "instance_id": name,
+                                "source": "test",
+                                "frame": "z_up",
+                                "radius_m": 2.732,
+                            }
+                        ).encode(),
+                    }
+                    for nside in nsides:
+                        k = 12 * nside * nside
+                        pattern = np.cos(np.linspace(0, np.pi, k) + view)
+                        psnr = (15 + 5 * brightness + 2 * pattern).astype(np.float32)
+                        sample[schema.umap_key("psnr", nside)] = schema.encode_npy(psnr)
+                        sample[schema.umap_key("mse", nside)] = schema.encode_npy(
+                            (10 ** (-psnr / 10)).astype(np.float32)
+                        )
+                    writer.write(sample)
+                writer.add_object(f"{category}/{name}")
+            sidecars.append(writer.finish(metrics=["psnr", "mse"], lpips_unavailable_reason="test data"))
     header = {
         "config": {"test": True},
         "frame": "z_up",
@@ -80,6 +74,21 @@ def write_tiny_dataset(
     }
     write_manifest(root, header, sidecars)
     return root
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``blender`` need bpy, which the README set-up installs: without it the run fails here,
+    with how to install it, instead of skipping them."""
+    if not any(item.get_closest_marker("blender") for item in items):
+        return
+    try:
+        import bpy  # noqa: F401
+    except ImportError as error:
+        raise pytest.UsageError(
+            f"tests marked 'blender' need bpy ({error}); the README set-up installs it: "
+            'python3.11 -m venv .venv && . .venv/bin/activate && pip install -e ".[blender,dev]" '
+            "(deselect them with -m 'not blender' to run without Blender)"
+        ) from error
 
 
 @pytest.fixture(scope="session")

@@ -7,14 +7,15 @@ from pathlib import Path
 import pytest
 import yaml
 
-from data_gen.generate import config_from_dict, plan_chunks
+from data_gen.config import config_from_dict
+from data_gen.plan import plan_chunks
 
 REPO = Path(__file__).resolve().parents[1]
 DATA_CONFIGS = sorted((REPO / "configs" / "data").glob("*.yaml"))
 
 
 def test_there_are_data_configs():
-    assert [p.name for p in DATA_CONFIGS] == ["quickstart.yaml"]
+    assert "quickstart.yaml" in [p.name for p in DATA_CONFIGS]
 
 
 @pytest.mark.parametrize("path", DATA_CONFIGS, ids=lambda p: p.name)
@@ -43,7 +44,7 @@ def test_quickstart_data_is_small_and_covers_every_category():
 
 def test_selection_configs_parse_into_their_dataclasses():
     from data_gen.bank import bank_config_from_yaml
-    from pun_lightning.avs.cli import _parser
+    from pun_lightning.app.avs_cli import _parser
 
     for path in sorted((REPO / "configs" / "avs").glob("*.yaml")):
         namespace = _parser().parse_args(["evaluate", "--config", str(path)])
@@ -57,7 +58,7 @@ def test_bad_bank_and_evaluate_keys_are_named(tmp_path):
     import pytest
 
     from data_gen.bank import bank_config_from_yaml
-    from pun_lightning.avs.evaluate import EvaluateConfig
+    from pun_lightning.app.evaluate import EvaluateConfig
 
     bad = tmp_path / "bank.yaml"
     bad.write_text("out_dir: x\ndata_config: y\nnum_view: 3\n")

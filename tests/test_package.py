@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pun_lightning import cli
+from pun_lightning.app import train as cli
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -20,7 +20,7 @@ def _run_python(code: str, cwd: Path) -> subprocess.CompletedProcess:
 
 def test_core_imports_without_bpy_from_any_directory(tmp_path):
     result = _run_python(
-        "import sys, pun_lightning, pun_lightning.geometry, pun_lightning.cli, data_gen, callbacks; "
+        "import sys, pun_lightning, pun_lightning.geometry, pun_lightning.app.cli, data_gen, callbacks; "
         "assert 'bpy' not in sys.modules, 'the core imported bpy'; "
         "print(pun_lightning.geometry.load_eval_poses().c2w.shape)",
         cwd=tmp_path,
@@ -46,7 +46,7 @@ def test_cli_rejects_a_missing_config(tmp_path):
 def test_readme_commands_are_the_ci_commands():
     ci_script = (REPO / ".ci" / "run").read_text()
     readme = (REPO / "README.md").read_text()
-    for name in ("SETUP_COMMAND", "TEST_COMMAND"):
+    for name in ("SETUP_COMMAND", "TEST_COMMAND", "SLOW_COMMAND"):
         match = re.search(rf"^{name}='([^']+)'$", ci_script, flags=re.MULTILINE)
         assert match, f".ci/run must define {name}='...'"
         assert f"\n{match.group(1)}\n" in readme, f"README.md must show .ci/run's {name} verbatim: {match.group(1)}"

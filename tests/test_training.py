@@ -12,9 +12,9 @@ import pytest
 import timm
 import torch
 
-from pun_lightning.cli import main
-from pun_lightning.datamodule import DatasetError, NUMDataModule
-from pun_lightning.upnet import UPNet
+from pun_lightning.app.train import main
+from pun_lightning.formats.shards import DatasetError
+from pun_lightning.training import NUMDataModule, UPNet
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = str(REPO / "tests" / "conf" / "tiny_upnet.yaml")
@@ -28,30 +28,40 @@ def test_fit_fast_dev_run(tiny_dataset, tmp_path):
     assert torch.isfinite(cli.trainer.callback_metrics["train/loss"])
 
 
+EXPERIMENTS = sorted((REPO / "configs").glob("*.yaml"))  # experiment configs (each includes configs/base/)
+OVERLAYS = sorted((REPO / "configs" / "debug").glob("*.yaml"))  # debug overlays, layered after an experiment
+CONFIG_KINDS = {"base", "debug", "data", "avs", "bank"}  # folders of configs/, each with its own tests
+
+
 @pytest.mark.parametrize(
     "configs",
-    [["configs/quickstart.yaml"], ["configs/quickstart.yaml", "configs/debug/fast_dev_run.yaml"],
-     ["configs/quickstart.yaml", "configs/debug/overfit.yaml"], ["configs/quickstart.yaml", "configs/debug/cpu.yaml"],
-     ["configs/upnet_paper.yaml"]],
+    [[path] for path in EXPERIMENTS] + [[path, overlay] for path in EXPERIMENTS for overlay in OVERLAYS],
     ids=lambda c: "+".join(Path(p).stem for p in c),
-)  # fmt: skip
+)
 def test_every_shipped_training_config_instantiates(configs, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # whatever it would write stays here
-    args = [item for path in configs for item in ("--config", str(REPO / path))]  # run=False: no subcommand
+    args = [item for path in configs for item in ("--config", str(path))]  # run=False: no subcommand
     cli = main([*args, "--model.pretrained=false"], run=False)  # timm's weights cannot be downloaded here
     assert isinstance(cli.model, UPNet) and isinstance(cli.datamodule, NUMDataModule)
     assert cli.model.hparams.metric == cli.datamodule.hparams.metric
     assert cli.datamodule.hparams.backbone == cli.model.hparams.backbone
 
 
-def test_training_configs_are_all_covered():
-    shipped = sorted(
-        str(p.relative_to(REPO))
-        for p in (REPO / "configs").rglob("*.yaml")
-        if not {"data", "avs", "bank"} & set(p.parts)
-    )
-    assert shipped == ["configs/debug/cpu.yaml", "configs/debug/fast_dev_run.yaml", "configs/debug/overfit.yaml",
-                       "configs/quickstart.yaml", "configs/upnet_paper.yaml"]  # fmt: skip
+def test_every_config_folder_is_a_known_kind_and_every_base_is_used():
+    assert EXPERIMENTS and OVERLAYS
+    folders = {path.relative_to(REPO / "configs").parts[0] for path in (REPO / "configs").rglob("*.yaml")}
+    assert folders - {path.name for path in EXPERIMENTS} <= CONFIG_KINDS, "a new kind of config needs its tests"
+    included = {line.split(":", 1)[1].strip() for path in EXPERIMENTS for line in path.read_text().splitlines()
+                if line.startswith("config:")}  # fmt: skip
+    assert {f"base/{path.name}" for path in (REPO / "configs" / "base").glob("*.yaml")} <= included
+
+
+def test_an_experiment_is_its_base_plus_its_deltas(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    quickstart = main(["--config", str(REPO / "configs" / "quickstart.yaml"), "--model.pretrained=false"], run=False)
+    assert quickstart.trainer.max_epochs == 15  # a delta
+    assert quickstart.model.hparams.weight_decay == 1e-4 and quickstart.datamodule.hparams.batch_size == 32  # base
+    assert quickstart.trainer.logger.save_dir == "runs/quickstart"  # a delta inside the base's logger block
 
 
 class _Losses(pl.Callback):
@@ -62,6 +72,7 @@ class _Losses(pl.Callback):
         self.values.append(float(outputs["loss"]))
 
 
+@pytest.mark.slow  # 150 epochs
 def test_tiny_model_overfits_a_few_batches(tiny_dataset):
     torch.manual_seed(0)
     data = NUMDataModule(root=str(tiny_dataset), image_size=32, batch_size=8, num_workers=0, shuffle_buffer=1,
@@ -117,6 +128,7 @@ def test_anchor_count_mismatch_and_missing_metric_are_clear_errors(tiny_dataset,
         main(["fit", "--config", TINY, "--data.roots", str(tiny_dataset)])
 
 
+@pytest.mark.slow  # a W&B subprocess
 def test_wandb_offline_run_directory_without_network(tiny_dataset, tmp_path):
     env = {
         **os.environ,
@@ -136,6 +148,7 @@ def test_wandb_offline_run_directory_without_network(tiny_dataset, tmp_path):
     assert len(runs) == 1 and any(runs[0].glob("*.wandb"))
 
 
+@pytest.mark.slow  # two DDP processes
 def test_ddp_ranks_see_distinct_samples_and_equal_batch_counts(tiny_dataset, tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "pun_lightning", "fit", "--config", TINY, "--data.root", str(tiny_dataset),

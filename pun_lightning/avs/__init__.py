@@ -1,14 +1,14 @@
-"""Active view selection: the PUN policy, selectors, environments, scoring and the benchmark.
+"""Active view selection: the PUN policy, selectors, environments, rollouts and scoring.
 
 - ``policy``: the PUN next-best-view step (interpolation, redundancy filters, aggregations), torch.
-- ``views``: observations (``Views``) and pre-rendered view banks (format, reader).
-- ``environment``: where observations come from (``BankEnvironment``, ``BlenderEnvironment``).
+- ``environment``: where observations come from (the ``Environment`` protocol, ``BankEnvironment``).
 - ``selectors``: methods behind one interface (``pun``, ``pun-oracle``, ``random``, ``uniform``,
   ``farthest``, ``all-eval``).
 - ``rollout``: one selection run and its replayable JSON log.
 - ``scoring``: coverage (Vis, Vis. A.), the fused-point reconstruction backbone, image and mesh metrics.
 - ``export``: a selection as a NeRF / nerfstudio dataset.
-- ``evaluate`` / ``cli``: ``python -m pun_lightning select|evaluate``.
 
-Nothing here imports bpy unless a ``BlenderEnvironment`` is made.
+Selection imports only the bottom layer (``geometry``, ``metrics``, ``seeding``, ``views``,
+``formats``): never ``data_gen`` or training. What joins them (the Blender environment, UPNet
+checkpoints, the oracle's labels, ``select`` / ``evaluate``) is in ``pun_lightning.app``.
 """

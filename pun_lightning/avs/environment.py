@@ -1,14 +1,14 @@
 """Where views come from: an environment returns the observation of an object at requested viewpoints.
 
-Two implementations of one protocol (``Environment``):
+Implementations of one protocol (``Environment``; defaults in ``EnvironmentBase``):
 
-- ``BankEnvironment``: a pre-rendered view bank (``pun_lightning.avs.views``; made by
+- ``BankEnvironment`` (here): a pre-rendered view bank (``pun_lightning.formats.banks``; made by
   ``python -m data_gen bank``). Candidates are drawn from the bank's dense directions and a request
   returns the nearest bank view, so a selection made from bank candidates is exact. Needs no bpy:
   this is what the training-time rollout callback uses.
-- ``BlenderEnvironment``: renders on demand with ``data_gen.render.BlenderRenderer`` at exactly the
-  requested poses; candidates are fresh directions from a sampler (area-uniform by default). The
-  default for evaluation of a mesh file.
+- ``BlenderEnvironment`` (``pun_lightning.app.environments``, where selection meets ``data_gen``):
+  renders on demand at exactly the requested poses; candidates are fresh directions from a sampler
+  (area-uniform by default). The default for evaluation of a mesh file.
 
 Cameras always look at the origin from ``radius_m`` (``pun_lightning.geometry.look_at``).
 """
@@ -21,9 +21,9 @@ from typing import Protocol
 
 import numpy as np
 
-from pun_lightning.avs.views import ViewBank, Views, load_bank
-from pun_lightning.geometry import DEFAULT_RADIUS_M, eval_c2w, look_at_directions, normalize
-from pun_lightning.geometry.samplers import SamplerName, sample_directions
+from pun_lightning.formats.banks import ViewBank, load_bank
+from pun_lightning.geometry import normalize
+from pun_lightning.views import Views
 
 
 class Environment(Protocol):
@@ -43,6 +43,10 @@ class Environment(Protocol):
         """Observations at (N, 3) directions (the returned poses are the ones actually used)."""
         ...
 
+    def observe_poses(self, c2w: np.ndarray) -> Views:
+        """Observations at (N, 4, 4) logged poses (``rollout.replay``): the same views a selection got."""
+        ...
+
     def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
         """(count, 3) candidate directions drawn with ``rng``."""
         ...
@@ -59,11 +63,32 @@ class Environment(Protocol):
         """What a selection log records to rebuild this environment."""
         ...
 
+    def close(self) -> None:
+        """Release what the environment holds (a renderer); a no-op by default."""
+        ...
 
-class BankEnvironment:
+
+class EnvironmentBase:
+    """Defaults of the ``Environment`` protocol: replay by direction, nothing to close."""
+
+    name: str
+    radius_m: float
+    render_s: float = 0.0
+
+    def observe(self, directions: np.ndarray) -> Views:
+        raise NotImplementedError
+
+    def observe_poses(self, c2w: np.ndarray) -> Views:
+        """The observations at the directions of (N, 4, 4) poses (every pose looks at the origin)."""
+        centres = np.asarray(c2w, np.float64).reshape(-1, 4, 4)[:, :3, 3]
+        return self.observe(centres / np.linalg.norm(centres, axis=-1, keepdims=True))
+
+    def close(self) -> None:
+        return None
+
+
+class BankEnvironment(EnvironmentBase):
     """An environment backed by a view bank (no rendering)."""
-
-    kind = "bank"
 
     def __init__(self, bank: ViewBank | str | Path):
         self.bank = bank if isinstance(bank, ViewBank) else load_bank(bank)
@@ -96,74 +121,4 @@ class BankEnvironment:
         return self.bank.vertices, self.bank.faces
 
     def describe(self) -> dict:
-        return {"kind": self.kind, "bank": str(self.bank.path)}
-
-
-class BlenderEnvironment:
-    """Renders one object on demand with Blender (imports bpy on construction).
-
-    Args:
-        ref: the object (``data_gen.objects.sources.ObjectRef``), or a path to a mesh file.
-        render: ``data_gen.settings.RenderSettings`` (those of the model's training data).
-        radius_m: camera distance.
-        sampler: candidate sampler (``area_uniform``, or the reference's ``polar_uniform``).
-        seed: Cycles seed of the observations.
-    """
-
-    kind = "blender"
-
-    def __init__(self, ref, render=None, radius_m: float = DEFAULT_RADIUS_M, sampler: SamplerName = "area_uniform",
-                 seed: int = 0):  # fmt: skip
-        from data_gen.objects.sources import ObjectRef, mesh_file_object
-        from data_gen.render import BlenderRenderer
-        from data_gen.settings import RenderSettings
-
-        self.ref = ref if isinstance(ref, ObjectRef) else mesh_file_object(ref)
-        self.settings = render or RenderSettings()
-        self.renderer = BlenderRenderer(self.settings)
-        self.renderer.load(self.ref)
-        self.name = self.ref.name
-        self.radius_m = radius_m
-        self.sampler = sampler
-        self.seed = seed
-        self.render_s = 0.0
-        self._eval: Views | None = None
-
-    def render(self, c2w: np.ndarray) -> Views:
-        clock = time.perf_counter()
-        batch = self.renderer.render(c2w, seed=self.seed)
-        self.render_s += time.perf_counter() - clock
-        return Views(batch.c2w, batch.rgba, batch.depth, batch.intrinsics)
-
-    def observe(self, directions: np.ndarray) -> Views:
-        return self.render(look_at_directions(normalize(np.asarray(directions, np.float64).reshape(-1, 3)),
-                                              self.radius_m))  # fmt: skip
-
-    def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
-        return sample_directions(self.sampler, count, rng)
-
-    def eval_views(self) -> Views:
-        if self._eval is None:
-            self._eval = self.render(eval_c2w(self.radius_m))
-        return self._eval
-
-    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.renderer.mesh_arrays()
-
-    def describe(self) -> dict:
-        return {"kind": self.kind, "object": str(self.ref.path or self.ref.name), "render": vars(self.settings)}
-
-    def close(self) -> None:
-        self.renderer.close()
-
-
-def open_environment(target: str | Path, **blender_options) -> Environment:
-    """A bank folder → ``BankEnvironment``; a mesh file → ``BlenderEnvironment``."""
-    from pun_lightning.avs.views import is_bank
-
-    path = Path(target)
-    if is_bank(path):
-        return BankEnvironment(path)
-    if path.is_file():
-        return BlenderEnvironment(path, **blender_options)
-    raise FileNotFoundError(f"--object {target}: neither a view bank folder nor a mesh file")
+        return {"kind": "bank", "bank": str(self.bank.path)}

@@ -19,8 +19,8 @@ from typing import Any
 
 from PIL import Image
 
-from pun_lightning.avs.views import Views, to_uint8
 from pun_lightning.geometry import CameraSet, write_transforms
+from pun_lightning.views import Views, to_uint8
 
 
 def _write_views(folder: Path, views: Views, extra: dict[str, Any]) -> Path:

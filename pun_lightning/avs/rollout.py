@@ -31,8 +31,8 @@ import torch
 
 from pun_lightning.avs.environment import Environment
 from pun_lightning.avs.selectors import Selector
-from pun_lightning.avs.views import Views
 from pun_lightning.seeding import name_key
+from pun_lightning.views import Views
 
 LOG_FORMAT_VERSION = 1
 NUM_CANDIDATES = 512
@@ -121,9 +121,9 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
     start, render_start = time.perf_counter(), env.render_s
     selector.reset(env, num_views)
     steps: list[dict[str, Any]] = []
-    fixed = getattr(selector, "fixed_views", None)
+    fixed = selector.fixed_views(env)
     if fixed is not None:
-        observed = fixed(env)
+        observed = fixed
         selector.observe(observed)
         for index in range(len(observed)):
             steps.append(_step(index, observed.directions[index], observed.c2w[index], {}, 0.0, 0.0, 0.0))
@@ -148,7 +148,7 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
     if torch.cuda.is_available():
         resources["peak_gpu_mb"] = torch.cuda.max_memory_allocated() / 2**20
     log = SelectionLog(env.name, selector.name, seed, env.describe(), num_candidates, steps, timings,
-                       policy=getattr(selector, "policy_config", lambda: None)(), resources=resources)  # fmt: skip
+                       policy=selector.policy_config(), resources=resources)  # fmt: skip
     return log, observed
 
 
@@ -175,7 +175,4 @@ def replay(log: SelectionLog, env: Environment) -> Views:
     """
     if log.method == "all-eval":
         return env.eval_views()
-    if getattr(env, "kind", None) == "bank":
-        directions = log.c2w[:, :3, 3]
-        return env.observe(directions / np.linalg.norm(directions, axis=-1, keepdims=True))
-    return env.render(log.c2w)
+    return env.observe_poses(log.c2w)

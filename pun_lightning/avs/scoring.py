@@ -6,8 +6,8 @@
   can see (interiors of intersecting parts) count as unseen, as in the paper.
 - **Reconstruction** (``Backbone`` protocol: ``fit(views) -> Reconstruction`` with ``render`` and
   ``points``). The built-in ``FusedPoints`` fuses the views' RGB-D into one coloured point set (one
-  point per covered pixel, ``data_gen.synthesize``'s un-projection) and renders it with the same
-  z-buffered disc splatting that makes the NUM labels. A radiance-field backbone slots in later.
+  point per covered pixel, the un-projection of the NUM labels' synthesis) and renders it with the
+  same z-buffered disc splatting (``pun_lightning.geometry.splatting``). A radiance-field backbone slots in later.
 - **Image metrics** at the 40 evaluation views against their renders: PSNR, SSIM, MSE (and LPIPS
   with local weights), per view, then averaged (``pun_lightning.metrics.ImageMetrics``).
 - **Mesh metrics** (iMAP / NICE-SLAM): ``acc`` = mean distance from reconstruction points to points
@@ -26,9 +26,17 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from pun_lightning.avs.views import Views
-from pun_lightning.geometry import pixel_centres, project_torch, unproject, unproject_torch
+from pun_lightning.geometry import (
+    depth_neighbourhood,
+    fill_silhouette_depth,
+    pixel_centres,
+    project_torch,
+    splat,
+    unproject,
+    unproject_torch,
+)
 from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics
+from pun_lightning.views import Views
 
 #: Direction of every score (True: higher is better); image metrics take theirs from ``pun_lightning.metrics``.
 HIGHER_IS_BETTER = {**HIGHER_IS_CERTAIN, "acc": False, "comp": False, "cr": True, "vis": True, "vis_a": True}
@@ -175,8 +183,6 @@ class FusedPointCloud:
     views_per_batch: int = 8
 
     def _layer(self, xyz, rgba, radius, source, poses, k, height, width):
-        from data_gen.synthesize import splat
-
         if len(xyz) == 0:
             return torch.ones((len(poses), height, width, 3)), torch.full((len(poses), height, width), torch.inf)
         # Prefer points seen from directions close to the target's (exact at an input pose; view-dependent
@@ -251,9 +257,9 @@ class FusedPoints:
     front of the surface; they only fill pixels no reliable point reaches.
 
     Args:
-        footprint: disc radius in source pixels (``data_gen.synthesize.DepthSplatSynthesizer`` uses 0.85
+        footprint: disc radius in source pixels (the labels' ``DepthSplatSynthesizer`` uses 0.85
             for one view; with many views the discs overlap anyway, and larger discs widen silhouettes).
-        surface_thickness, max_radius_px: the splatting settings (``data_gen.synthesize.splat``).
+        surface_thickness, max_radius_px: the splatting settings (``pun_lightning.geometry.splat``).
         min_alpha: coverage a pixel needs to become a point.
         edge_slope: the depth range of a 3×3 neighbourhood, in pixel footprints, that marks a depth edge.
         carve: clear rendered pixels outside the input views' visual hull (``FusedPointCloud``).
@@ -268,8 +274,6 @@ class FusedPoints:
 
     def view_points(self, rgba: np.ndarray, depth: np.ndarray, c2w: np.ndarray, k: np.ndarray):
         """Points of one view: ``(xyz, rgba, pixel size)`` of the reliable pixels and of the edge pixels."""
-        from data_gen.synthesize import depth_neighbourhood, fill_silhouette_depth
-
         window = depth_neighbourhood(depth)
         with np.errstate(invalid="ignore"):
             flat = (window.max(axis=0) - window.min(axis=0)) < self.edge_slope * depth / k[0, 0]
@@ -329,7 +333,7 @@ class Scorer:
         self.coverage = Coverage(vertices, faces)
         self.surface = sample_surface(vertices, faces, surface_samples, seed)
         self.cr_threshold, self.seed, self.coverage_px = cr_threshold, seed, coverage_px
-        self.truth = torch.from_numpy(eval_views.image)
+        self.truth = torch.from_numpy(eval_views.on_white)
         # The 40 evaluation poses repeat (each pole 5 times, equal to rounding): render each pose once.
         rounded = np.round(eval_views.c2w.reshape(len(eval_views), -1), 6)  # a micron at the camera
         _, first, self._pose_of_view = np.unique(rounded, axis=0, return_index=True, return_inverse=True)

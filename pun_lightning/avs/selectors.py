@@ -3,19 +3,19 @@
 A selector is driven by ``pun_lightning.avs.rollout.rollout``:
 
 1. ``reset(env, num_views)`` before a run;
-2. ``observe(views)`` after each new observation (the shared first view included): PUN predicts
-   its UMap here, the oracle computes the true one;
-3. ``choose(candidates) -> Choice`` for every further view.
-
-A selector with ``fixed_views(env)`` (``all-eval``) skips the loop and returns its whole set.
+2. ``fixed_views(env)``: a selector with a fixed set (``all-eval``) returns it and the loop is
+   skipped; the others return None (``SelectorBase``);
+3. ``observe(views)`` after each new observation (the shared first view included): PUN keeps the
+   view, to map it when it next chooses;
+4. ``choose(candidates) -> Choice`` for every further view.
 
 Methods, by name (``make_selector``):
 
 =====================  ========================================================================
 ``pun[:F+A[@τ]]``      the PUN policy (``pun_lightning.avs.policy``) on UPNet's predicted UMaps;
                        ``F`` filter, ``A`` aggregation, ``τ`` threshold, e.g. ``pun:small+all@0.1``
-``pun-oracle[:...]``   the same policy on ground-truth UMaps computed at the chosen views with the
-                       data_gen synthesizer (the upper bound of a perfect UPNet)
+``pun-oracle[:...]``   the same policy on ground-truth UMaps computed at the chosen views by the
+                       NUM labels' function (the upper bound of a perfect UPNet)
 ``random``             a uniformly random candidate
 ``uniform``            a Fibonacci sphere of ``num_views`` directions, rotated so its first point is
                        the shared first view, visited farthest-first (so every prefix is spread out)
@@ -34,10 +34,10 @@ from typing import Any, Protocol
 
 import numpy as np
 import torch
+from PIL import Image
 
 from pun_lightning.avs.environment import Environment
 from pun_lightning.avs.policy import PolicyConfig, select
-from pun_lightning.avs.views import Views, to_uint8
 from pun_lightning.geometry import (
     angular_distance,
     fibonacci_sphere,
@@ -45,6 +45,8 @@ from pun_lightning.geometry import (
     nside_for_num_anchors,
     view_anchors,
 )
+from pun_lightning.metrics import check_metric
+from pun_lightning.views import Views, to_uint8
 
 METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
 _SPEC = re.compile(
@@ -70,12 +72,22 @@ class Selector(Protocol):
 
     def reset(self, env: Environment, num_views: int) -> None: ...
 
+    def fixed_views(self, env: Environment) -> Views | None:
+        """The whole set of views, for a selector that does not choose step by step; else None."""
+        ...
+
     def observe(self, views: Views) -> None: ...
 
     def choose(self, candidates: np.ndarray) -> Choice: ...
 
+    def policy_config(self) -> dict[str, Any] | None:
+        """The policy settings a selection log records (None: no policy)."""
+        ...
 
-class _Base:
+
+class SelectorBase:
+    """Defaults of the ``Selector`` protocol: keeps the observed directions; no fixed set, no policy."""
+
     def __init__(self, name: str):
         self.name = name
         self.inference_s = 0.0
@@ -87,14 +99,20 @@ class _Base:
         self.inference_s = self.select_s = 0.0
         self.directions = []
 
+    def fixed_views(self, env: Environment) -> Views | None:
+        return None
+
     def observe(self, views: Views) -> None:
         self.directions += list(views.directions)
+
+    def choose(self, candidates: np.ndarray) -> Choice:
+        raise NotImplementedError
 
     def policy_config(self) -> dict[str, Any] | None:
         return None
 
 
-class RandomSelector(_Base):
+class RandomSelector(SelectorBase):
     """A uniformly random candidate (candidates are already a seeded random draw: take the first)."""
 
     def __init__(self):
@@ -104,7 +122,7 @@ class RandomSelector(_Base):
         return Choice(candidates[0])
 
 
-class FarthestSelector(_Base):
+class FarthestSelector(SelectorBase):
     """The candidate farthest (largest minimum angle) from every view so far."""
 
     def __init__(self):
@@ -130,7 +148,7 @@ def farthest_first_order(directions: np.ndarray, start: int = 0) -> np.ndarray:
     return np.asarray(order)
 
 
-class UniformSelector(_Base):
+class UniformSelector(SelectorBase):
     """A Fibonacci sphere of ``num_views`` points, rotated onto the first view, visited farthest-first."""
 
     def __init__(self):
@@ -149,7 +167,7 @@ class UniformSelector(_Base):
         return Choice(self._plan[len(self.directions)])
 
 
-class AllEvalSelector(_Base):
+class AllEvalSelector(SelectorBase):
     """The evaluation views themselves (train-on-test upper bound)."""
 
     def __init__(self):
@@ -158,7 +176,7 @@ class AllEvalSelector(_Base):
     def fixed_views(self, env: Environment) -> Views:
         return env.eval_views()
 
-    def choose(self, candidates: np.ndarray) -> Choice:  # pragma: no cover - fixed_views is used instead
+    def choose(self, candidates: np.ndarray) -> Choice:
         raise RuntimeError("all-eval has a fixed set of views; the rollout uses fixed_views()")
 
 
@@ -171,7 +189,7 @@ class UMapSource(Protocol):
     def __call__(self, views: Views, env: Environment) -> torch.Tensor: ...
 
 
-class PUNSelector(_Base):
+class PUNSelector(SelectorBase):
     """The PUN policy on UMaps from ``source`` (UPNet predictions, or the oracle's ground truth).
 
     UMaps are computed when a choice needs them, in one batch for the views observed since the last
@@ -226,8 +244,11 @@ class PUNSelector(_Base):
 class ModelUMaps:
     """UPNet predictions: the model, and the image transform it was trained with.
 
+    ``pun_lightning.app.sources.load_model_umaps`` makes one from a ``fit`` checkpoint.
+
     Args:
-        model: a ``pun_lightning.upnet.UPNet``.
+        model: a ``pun_lightning.training.UPNet`` (any module with ``hparams.metric`` and
+            ``hparams.num_anchors`` that maps a (B, 3, H, W) batch to (B, K) raw metric values).
         transform: PIL image → normalised (3, H, W) tensor (``NUMDataModule.transform()``).
         fuse_cpu: run a oneDNN-fused TorchScript copy of the model (``UPNet.fused_for_cpu``, one per
             input shape, made on first use): about 20 % faster on the CPU. Only for a model on the
@@ -244,36 +265,9 @@ class ModelUMaps:
         self.fuse_cpu = fuse_cpu
         self._fused: dict[tuple[int, ...], Callable[[torch.Tensor], torch.Tensor]] = {}
 
-    @classmethod
-    def from_checkpoint(cls, path: str, device: str = "cpu", fuse_cpu: bool = False) -> ModelUMaps:
-        """Load a ``fit`` checkpoint (read once); the transform comes from the data module settings in it."""
-        import inspect
-        from pathlib import Path
-
-        from pun_lightning.datamodule import NUMDataModule
-        from pun_lightning.upnet import UPNet
-
-        if not Path(path).is_file():
-            raise FileNotFoundError(f"--ckpt {path} does not exist")
-        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
-        data_hparams = checkpoint.get("datamodule_hyper_parameters")
-        if data_hparams is None:
-            raise ValueError(f"{path}: no data module settings in the checkpoint (was it written by `fit`?)")
-
-        def init_args(cls, hparams) -> dict[str, Any]:  # LightningCLI also stores an "_instantiator" entry
-            accepted = inspect.signature(cls).parameters
-            return {key: value for key, value in dict(hparams).items() if key in accepted}
-
-        model = UPNet(**init_args(UPNet, checkpoint["hyper_parameters"]))
-        model.load_state_dict(checkpoint["state_dict"])
-        transform = NUMDataModule(**init_args(NUMDataModule, data_hparams)).transform()
-        return cls(model.to(device).eval(), transform, dict(data_hparams), fuse_cpu)
-
     @torch.no_grad()
     def __call__(self, views: Views, env: Environment) -> torch.Tensor:
-        from PIL import Image
-
-        images = to_uint8(views.image)  # what input.png holds
+        images = to_uint8(views.on_white)  # what input.png holds
         batch = torch.stack([self.transform(Image.fromarray(image)) for image in images])
         was_training = self.model.training
         self.model.eval()
@@ -291,37 +285,42 @@ class ModelUMaps:
         return self._fused[shape](batch)
 
 
+class Labeler(Protocol):
+    """The NUM labels' function (``data_gen.labels.UMapLabeler``): ``labeler(view, truth)`` → raw values
+    per metric at the K anchors of one view, from the ground truth ``truth`` there."""
+
+    available: tuple[str, ...]
+
+    def __call__(self, view: Views, truth: Views) -> dict[str, torch.Tensor]: ...
+
+
 class OracleUMaps:
     """Ground-truth UMaps at observed views, as the NUM dataset computes them.
 
-    The view's anchors are observed in the environment (a bank returns its nearest views; the
-    synthesis then targets the same poses, so every value compares like with like), synthesised from
-    the view alone with the data_gen synthesizer, and scored with ``metric``.
+    The view's anchors are observed in the environment (a bank returns its nearest views; the labels
+    then target the same poses, so every value compares like with like) and ``labeler`` scores the
+    view's single-view synthesis there.
+
+    Args:
+        labeler: the labels' function (``Labeler``).
+        metric: which of its metrics the maps hold.
+        nside: the anchors (12·nside²).
     """
 
-    def __init__(self, metric: str = "psnr", nside: int = 2, synthesizer=None, lpips_weights: str | None = None):
-        from data_gen.synthesize import DepthSplatSynthesizer
-        from pun_lightning.metrics import ImageMetrics, check_metric
-
+    def __init__(self, labeler: Labeler, metric: str = "psnr", nside: int = 2):
+        self.labeler = labeler
         self.metric = check_metric(metric)
         self.nside = nside
         self.num_anchors = 12 * nside * nside
-        self.synthesizer = synthesizer or DepthSplatSynthesizer()
-        self.metrics = ImageMetrics(lpips_weights)
-        if metric not in self.metrics.available:
-            raise ValueError(f"pun-oracle: metric {metric!r} needs {self.metrics.lpips_unavailable_reason}")
+        if metric not in labeler.available:
+            raise ValueError(f"pun-oracle: metric {metric!r} is not among the labels' {list(labeler.available)} "
+                             "(LPIPS needs local weights: lpips_weights)")  # fmt: skip
 
     def __call__(self, views: Views, env: Environment) -> torch.Tensor:
-        from data_gen.synthesize import InputView
-
         maps = []
         for index in range(len(views)):
             truth = env.observe(view_anchors(views.directions[index : index + 1], self.nside)[0])
-            rgba = views.rgba[index]
-            view = InputView(rgba[..., :3], rgba[..., 3], views.depth[index], views.c2w[index], views.intrinsics)
-            synthesized = self.synthesizer(view, truth.c2w)
-            values = self.metrics(torch.from_numpy(np.ascontiguousarray(synthesized)), torch.from_numpy(truth.image))
-            maps.append(values[self.metric])
+            maps.append(self.labeler(views[index], truth)[self.metric])
         return torch.stack(maps)
 
 

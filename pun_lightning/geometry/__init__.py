@@ -1,4 +1,5 @@
-"""The one home of viewpoint geometry: directions, HEALPix anchors, cameras, samplers, camera files.
+"""The one home of viewpoint geometry: directions, HEALPix anchors, cameras, samplers, camera files,
+and point splatting (``splatting``: the rasteriser of the NUM labels and the fused-point backbone).
 
 Frames, units and conventions are documented in ``cameras`` (poses, pixels, depth) and ``sphere``
 (spherical coordinates); every other module imports them from here.
@@ -43,6 +44,7 @@ from pun_lightning.geometry.sphere import (
     normalize,
     spherical_to_cartesian,
 )
+from pun_lightning.geometry.splatting import depth_neighbourhood, fill_silhouette_depth, splat
 from pun_lightning.geometry.transforms_json import (
     CameraSet,
     eval_c2w,
@@ -62,8 +64,10 @@ __all__ = [
     "canonical_anchors",
     "cartesian_to_spherical",
     "check_nside",
+    "depth_neighbourhood",
     "eval_c2w",
     "fibonacci_sphere",
+    "fill_silhouette_depth",
     "focal_length_px",
     "healpix_directions",
     "intrinsics",
@@ -82,6 +86,7 @@ __all__ = [
     "sample_directions",
     "sample_polar_uniform",
     "spherical_to_cartesian",
+    "splat",
     "unproject",
     "unproject_torch",
     "view_anchors",

@@ -25,7 +25,6 @@ def tiny_data_config(tmp_path_factory):
 @pytest.fixture(scope="session")
 def tiny_banks(tiny_data_config, tmp_path_factory):
     """Two test-object banks: 96 Fibonacci views and the 40 evaluation views at 64 px."""
-    pytest.importorskip("bpy", reason="needs bpy: pip install -e '.[blender]' on Python 3.11")
     from data_gen.bank import BankConfig, make_banks
 
     out = tmp_path_factory.mktemp("banks")

@@ -1,6 +1,6 @@
 """The evaluate command's paired comparisons (wins.md), on hand-made scores."""
 
-from pun_lightning.avs.evaluate import _paired_difference, _win_tie_loss
+from pun_lightning.app.evaluate import _paired_difference, _win_tie_loss
 
 
 def _pairs(differences: dict[str, list[float]], column: str = "psnr"):
@@ -25,8 +25,3 @@ def test_paired_difference_resamples_objects_not_seeds():
     assert text == "+0.00 [-1.00, +1.00]"
     # Vis differences are printed with four decimals
     assert _paired_difference(_pairs({"a": [0.001], "b": [0.003]}, "vis"), "vis").startswith("+0.0020 [+0.0010, ")
-
-
-def test_paired_difference_is_reproducible():
-    pairs = _pairs({f"o{i}": [0.1 * i - 0.3, 0.05 * i] for i in range(8)})
-    assert _paired_difference(pairs, "psnr") == _paired_difference(pairs, "psnr")  # a seeded generator

@@ -72,7 +72,7 @@ def test_surface_metrics_are_zero_distance_for_the_surface_itself_and_grow_with_
 @pytest.mark.blender
 def test_fused_reconstruction_from_all_eval_views_beats_two_views(tiny_banks):
     from pun_lightning.avs.environment import BankEnvironment
-    from pun_lightning.avs.views import find_banks
+    from pun_lightning.formats.banks import find_banks
 
     for path in find_banks(tiny_banks):
         env = BankEnvironment(path)
@@ -94,11 +94,11 @@ def test_carving_punches_no_holes_inside_the_silhouettes_of_the_eval_views(tiny_
 
     from pun_lightning.avs.environment import BankEnvironment
     from pun_lightning.avs.scoring import FusedPoints
-    from pun_lightning.avs.views import find_banks
+    from pun_lightning.formats.banks import find_banks
 
     def holes(image, truth):  # white where the truth is dark, inside the (eroded) silhouette
         inside = np.stack([binary_erosion(a >= 0.999, iterations=2) for a in truth.rgba[..., 3]])
-        return ((image.min(axis=-1) > 0.98) & (truth.image.min(axis=-1) < 0.9))[inside].mean()
+        return ((image.min(axis=-1) > 0.98) & (truth.on_white.min(axis=-1) < 0.9))[inside].mean()
 
     added = []
     for path in find_banks(tiny_banks):

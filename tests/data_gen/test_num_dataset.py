@@ -15,13 +15,14 @@ import pytest
 import webdataset as wds
 import yaml
 
-from data_gen import schema
-from data_gen.generate import config_from_dict, generate, plan_chunks
+from data_gen.config import config_from_dict
+from data_gen.generate import generate
 from data_gen.import_num import import_num
+from data_gen.plan import plan_chunks
 from data_gen.verify import VerificationError, verify
+from pun_lightning.formats import shards as schema
 
 pytestmark = pytest.mark.blender
-pytest.importorskip("bpy", reason="needs bpy: pip install -e '.[blender]' on Python 3.11")
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "num_official"
 TINY = {
@@ -88,7 +89,7 @@ def test_generate_verify_and_read_back(dataset):
 def test_synthesis_reproduces_the_input_render_at_anchor_0(tmp_path):
     from data_gen.objects.sources import procedural_objects
     from data_gen.render import BlenderRenderer, RenderSettings
-    from data_gen.synthesize import DepthSplatSynthesizer, InputView
+    from data_gen.synthesize import DepthSplatSynthesizer
     from pun_lightning.geometry import canonical_anchors, look_at_directions, view_anchors
 
     with BlenderRenderer(RenderSettings(resolution_px=64, samples=8)) as renderer:
@@ -96,16 +97,14 @@ def test_synthesis_reproduces_the_input_render_at_anchor_0(tmp_path):
             renderer.load(ref)
             poses = look_at_directions(view_anchors(canonical_anchors(2)[9], 2))
             batch = renderer.render(poses)
-            view = InputView(
-                batch.rgba[0, ..., :3], batch.rgba[0, ..., 3], batch.depth[0], batch.c2w[0], batch.intrinsics
-            )
-            synthesized = DepthSplatSynthesizer()(view, poses)
-            mse = ((synthesized - batch.rgb_white) ** 2).mean(axis=(1, 2, 3))
+            synthesized = DepthSplatSynthesizer()(batch[0], poses)
+            mse = ((synthesized - batch.on_white) ** 2).mean(axis=(1, 2, 3))
             psnr = -10 * np.log10(np.maximum(mse, 1e-10))
             assert psnr[0] >= 35.0, f"{ref.name}: anchor 0 at {psnr[0]:.1f} dB"
             assert np.median(psnr[1:]) < 30.0  # other anchors show what the view does not see
 
 
+@pytest.mark.slow
 def test_kill_and_resume_gives_the_samples_of_an_uninterrupted_run(tmp_path, dataset):
     reference_dir, _ = dataset
     out_dir = tmp_path / "resumed"
@@ -130,6 +129,7 @@ def test_kill_and_resume_gives_the_samples_of_an_uninterrupted_run(tmp_path, dat
             assert resumed[key][member] == members[member], f"{key} {member} differs after resuming"
 
 
+@pytest.mark.slow
 def test_parts_of_a_job_array_combine_into_one_dataset(tmp_path, dataset):
     reference_dir, reference_manifest = dataset
     out_dir = tmp_path / "parts"

@@ -5,13 +5,13 @@ import warnings
 import numpy as np
 import pytest
 
+from data_gen import render  # needs bpy (tests/conftest.py fails the run without it)
 from data_gen.objects.mesh import write_ply
 from data_gen.objects.procedural import CATEGORIES
 from data_gen.objects.sources import ObjectRef, mesh_folder_objects, procedural_objects, shapenet_objects
 from pun_lightning.geometry import DEFAULT_RADIUS_M, canonical_anchors, look_at_directions, project, unproject
 
 pytestmark = pytest.mark.blender
-render = pytest.importorskip("data_gen.render", reason="needs bpy: pip install -e '.[blender]' on Python 3.11")
 
 SIZE = 64
 
@@ -54,6 +54,7 @@ def _check_frame(mask, where):
     assert np.all(np.abs(centroid - SIZE / 2) < SIZE * 0.2), f"{where}: off-centre ({centroid})"
 
 
+@pytest.mark.slow  # 16 categories × 48 views
 def test_every_category_renders_centred_and_inside_the_frame_from_all_48_input_views(renderer):
     poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
     for ref in procedural_objects(list(CATEGORIES), instances_per_category=1, seed=0):
@@ -63,8 +64,8 @@ def test_every_category_renders_centred_and_inside_the_frame_from_all_48_input_v
         for view, mask in enumerate(batch.mask):
             _check_frame(mask, f"{ref.name} view {view}")
         # White background, coloured object.
-        np.testing.assert_allclose(batch.rgb_white[~batch.mask & (batch.rgba[..., 3] == 0)], 1.0)
-        assert batch.rgb_white[batch.mask].std() > 0.01
+        np.testing.assert_allclose(batch.on_white[~batch.mask & (batch.rgba[..., 3] == 0)], 1.0)
+        assert batch.on_white[batch.mask].std() > 0.01
 
 
 def _surface_samples(vertices, faces, count, rng):

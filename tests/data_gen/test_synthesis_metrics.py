@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from data_gen.synthesize import DepthSplatSynthesizer, InputView
+from data_gen.synthesize import DepthSplatSynthesizer
 from pun_lightning.geometry import intrinsics, look_at_directions
 from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics, check_metric, load_lpips_vgg, uncertainty_sign
+from pun_lightning.views import Views
 
 
 def _square_view(size=32):
@@ -18,20 +19,26 @@ def _square_view(size=32):
     alpha = np.zeros((size, size), np.float32)
     alpha[8:24, 8:24] = 1.0
     depth = np.where(alpha > 0, 2.732, np.inf).astype(np.float32)
-    return InputView(rgb, alpha, depth, pose, intrinsics(30.0, size))
+    return _view(rgb, alpha, depth, pose, intrinsics(30.0, size))
+
+
+def _view(rgb, alpha, depth, pose, k) -> Views:
+    """One view from its colour, alpha, depth, pose and intrinsics."""
+    rgba = np.concatenate([rgb, alpha[..., None]], axis=-1).astype(np.float32)
+    return Views(pose[None], rgba[None], depth[None].astype(np.float32), k)
 
 
 def test_splatting_at_the_input_pose_reproduces_the_input():
     view = _square_view()
-    image = DepthSplatSynthesizer()(view, view.c2w[None])[0]
-    expected = view.rgb * view.alpha[..., None] + (1 - view.alpha[..., None])
+    image = DepthSplatSynthesizer()(view, view.c2w)[0]
+    expected = view.on_white[0]
     np.testing.assert_allclose(image, expected, atol=1e-6)
 
 
 def test_splatting_from_behind_sees_nothing_new_and_holes_are_white():
     view = _square_view()
     behind = look_at_directions(np.array([[-1.0, 0.0, 0.0]]))[0]
-    image = DepthSplatSynthesizer()(view, np.stack([view.c2w, behind]))
+    image = DepthSplatSynthesizer()(view, np.stack([view.c2w[0], behind]))
     assert image.shape == (2, 32, 32, 3)
     # The square seen from behind is a mirror image, still covering the centre, white elsewhere.
     assert np.all(image[1][:8] == 1.0) and not np.all(image[1][12:20, 12:20] == 1.0)
@@ -40,13 +47,11 @@ def test_splatting_from_behind_sees_nothing_new_and_holes_are_white():
 
 def test_nearer_surface_wins():
     view = _square_view()
-    depth = view.depth.copy()
+    rgb, alpha, depth = view.rgba[0, ..., :3], view.rgba[0, ..., 3], view.depth[0].copy()
     depth[8:24, 8:16] = 2.5  # the left half is nearer; seen from the side it must occlude the right half
-    near = InputView(view.rgb, view.alpha, depth, view.c2w, view.intrinsics)
+    near = _view(rgb, alpha, depth, view.c2w[0], view.intrinsics)
     side = look_at_directions(np.array([[1.0, -0.6, 0.0]]))[0]
-    left_only = InputView(
-        view.rgb, np.where(np.arange(32)[None, :] < 16, view.alpha, 0), depth, view.c2w, view.intrinsics
-    )
+    left_only = _view(rgb, np.where(np.arange(32)[None, :] < 16, alpha, 0), depth, view.c2w[0], view.intrinsics)
     full, reference = DepthSplatSynthesizer()(near, side[None])[0], DepthSplatSynthesizer()(left_only, side[None])[0]
     covered = (reference < 1).any(axis=-1)
     np.testing.assert_allclose(full[covered], reference[covered], atol=1e-6)

@@ -1,8 +1,7 @@
-"""Observations and view banks: what an environment returns, and the pre-rendered form of it.
+"""The view-bank format: the pre-rendered environment of one object, read without bpy.
 
-``Views`` is a batch of rendered observations of one object (poses, straight RGBA, depth, shared
-intrinsics). A *view bank* is the pre-rendered environment of one object, written by
-``python -m data_gen bank`` and read here without bpy. One folder per object:
+Written by ``python -m data_gen bank``; read by selection (``pun_lightning.avs.BankEnvironment``).
+One folder per object:
 
 ================  ==============================================================================
 file              content
@@ -18,8 +17,7 @@ file              content
 ================  ==============================================================================
 
 Colour is in the space the model was trained on (the data config's ``render.color_space``, sRGB by
-default), and the white composite ``rgb·α + (1 − α)`` is what UPNet reads (``input.png`` of a NUM
-sample). The folder is written under a temporary name and renamed when complete.
+default). The folder is written under a temporary name and renamed when complete.
 """
 
 from __future__ import annotations
@@ -32,6 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from pun_lightning.geometry import intrinsics
+from pun_lightning.views import Views, to_uint8
+
 BANK_JSON, BANK_NPZ = "bank.json", "bank.npz"
 BANK_FORMAT_VERSION = 1
 _BANK_ARRAYS = ("c2w", "rgba", "depth", "eval_c2w", "eval_rgba", "eval_depth", "vertices", "faces")
@@ -41,55 +42,9 @@ class BankError(ValueError):
     """A view bank folder that is missing, incomplete or inconsistent (the message names the file)."""
 
 
-@dataclasses.dataclass(frozen=True)
-class Views:
-    """Rendered views of one object.
-
-    Attributes:
-        c2w: (N, 4, 4) camera-to-world poses (OpenGL convention, ``pun_lightning.geometry.cameras``).
-        rgba: (N, H, W, 4) float32 straight colour and alpha in [0, 1].
-        depth: (N, H, W) float32 depth along −Z, ``inf`` on the background.
-        intrinsics: (3, 3) pinhole ``K`` in pixels, shared by all views.
-    """
-
-    c2w: np.ndarray
-    rgba: np.ndarray
-    depth: np.ndarray
-    intrinsics: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.c2w)
-
-    @property
-    def directions(self) -> np.ndarray:
-        """(N, 3) unit directions from the object centre to the cameras."""
-        centres = self.c2w[:, :3, 3]
-        return centres / np.linalg.norm(centres, axis=-1, keepdims=True)
-
-    @property
-    def image(self) -> np.ndarray:
-        """(N, H, W, 3) float32 colour composited on white (what UPNet reads)."""
-        alpha = self.rgba[..., 3:4]
-        return (self.rgba[..., :3] * alpha + (1.0 - alpha)).astype(np.float32)
-
-    @property
-    def resolution_px(self) -> int:
-        return int(self.rgba.shape[2])
-
-    def __getitem__(self, index) -> Views:
-        index = np.atleast_1d(np.asarray(index))
-        return Views(self.c2w[index], self.rgba[index], self.depth[index], self.intrinsics)
-
-    @staticmethod
-    def concatenate(parts: list[Views]) -> Views:
-        if not parts:
-            raise ValueError("no views to concatenate")
-        return Views(
-            np.concatenate([p.c2w for p in parts]),
-            np.concatenate([p.rgba for p in parts]),
-            np.concatenate([p.depth for p in parts]),
-            parts[0].intrinsics,
-        )
+def bank_folder_name(category: str, instance_id: str) -> str:
+    """The folder of an object's bank: ``<category>__<instance_id>`` (slashes become dashes)."""
+    return f"{category}__{instance_id.replace('/', '-')}"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,11 +61,6 @@ class ViewBank:
     @property
     def name(self) -> str:
         return self.meta["object"]["name"]
-
-
-def to_uint8(values: np.ndarray) -> np.ndarray:
-    """[0, 1] floats → 8-bit values (round to nearest), as banks, PNG exports and UPNet's input use."""
-    return np.clip(np.rint(np.asarray(values) * 255.0), 0, 255).astype(np.uint8)
 
 
 def save_bank(
@@ -147,8 +97,6 @@ def is_bank(path: str | Path) -> bool:
 
 def load_bank(path: str | Path) -> ViewBank:
     """Read a bank folder; raises ``BankError`` naming the file for anything missing or inconsistent."""
-    from pun_lightning.geometry import intrinsics
-
     path = Path(path)
     if not is_bank(path):
         raise BankError(f"{path}: not a view bank (needs {BANK_JSON} and {BANK_NPZ}; make one with "

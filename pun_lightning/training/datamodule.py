@@ -1,10 +1,10 @@
 """``NUMDataModule``: WebDataset shards of (image, UMap) pairs, streamed into UPNet.
 
-Shard lists come from the dataset's ``manifest.json`` (``data_gen``): ``train``, ``val``, ``test``
-and ``heldout`` (novel categories). One target: a metric (psnr, ssim, mse, lpips) at one anchor
-count (nside). Images go through the transform of the backbone's timm data config (for the paper's
-ViT-S/16: bicubic resize to 248, centre crop 224, mean = std = 0.5), or an explicit ``image_size``
-for small CPU models.
+Shard lists come from the dataset's ``manifest.json`` (format: ``pun_lightning.formats.shards``):
+``train``, ``val``, ``test`` and ``heldout`` (novel categories). One target: a metric (psnr, ssim,
+mse, lpips) at one anchor count (nside). Images go through the transform of the backbone's timm
+data config (for the paper's ViT-S/16: bicubic resize to 248, centre crop 224, mean = std = 0.5),
+or an explicit ``image_size`` for small CPU models.
 
 Distributed: for training each rank reads a disjoint set of shards (``split_by_node``) and each
 loader worker a disjoint part of those (``split_by_worker``); the streams repeat with a seeded
@@ -29,26 +29,20 @@ import webdataset as wds
 from PIL import Image
 from timm.data import create_transform, resolve_data_config
 
-from data_gen.schema import IMAGE_KEY, META_KEY, POSE_KEY, decode_npy, umap_key  # the one home of shard keys
+from pun_lightning.formats.shards import (
+    IMAGE_KEY,
+    MANIFEST_FILE,
+    META_KEY,
+    POSE_KEY,
+    DatasetError,
+    decode_npy,
+    read_manifest,
+    umap_key,
+)
 from pun_lightning.geometry import num_anchors
 from pun_lightning.metrics import check_metric
 
 EVAL_SPLITS = ("val", "test", "heldout")
-
-
-class DatasetError(ValueError):
-    """The dataset cannot serve the requested configuration; the message says what to change."""
-
-
-def read_manifest(root: str | Path) -> dict[str, Any]:
-    """The dataset's manifest, or a ``DatasetError`` naming the missing file and how to make it."""
-    path = Path(root) / "manifest.json"
-    if not path.is_file():
-        raise DatasetError(
-            f"{path}: no manifest; generate the dataset (python -m data_gen generate --config ...) "
-            "or point data.root at a folder made by data_gen"
-        )
-    return json.loads(path.read_text())
 
 
 def _decode(sample: dict[str, bytes], target_key: str, transform) -> dict[str, Any]:
@@ -114,9 +108,6 @@ class NUMDataModule(pl.LightningDataModule):
         num_workers: loader processes per rank.
         shuffle_buffer: samples in the training shuffle buffer.
         seed: seeds shard order and shuffling (together with the epoch).
-        generate_config: a data_gen config that ``prepare_data`` runs when ``root`` has no manifest
-            (so the quickstart works from a fresh clone); None: never generate.
-        generate_workers: processes for that generation.
         predict_source: what ``predict`` reads: a split name (``test``, ``heldout``, ...) or a folder of
             images (PNG/JPEG; any size, RGB composited on white).
     """
@@ -134,8 +125,6 @@ class NUMDataModule(pl.LightningDataModule):
         num_workers: int = 2,
         shuffle_buffer: int = 1000,
         seed: int = 0,
-        generate_config: str | None = None,
-        generate_workers: int = 2,
         predict_source: str = "test",
     ):
         super().__init__()
@@ -144,22 +133,6 @@ class NUMDataModule(pl.LightningDataModule):
         self.num_anchors = num_anchors(nside)
         self.root = Path(root)
         self._manifest: dict[str, Any] | None = None
-
-    # -- data preparation ------------------------------------------------------------------------
-
-    def prepare_data(self) -> None:
-        if (self.root / "manifest.json").is_file() or self.hparams.generate_config is None:
-            return
-        import yaml
-
-        from data_gen.generate import config_from_dict, generate
-
-        path = Path(self.hparams.generate_config)
-        if not path.is_file():
-            raise DatasetError(f"data.generate_config: {path} does not exist")
-        config = config_from_dict({**yaml.safe_load(path.read_text()), "out_dir": str(self.root)})
-        print(f"{self.root}: no dataset yet; generating it from {path} (python -m data_gen generate)")
-        generate(config, workers=self.hparams.generate_workers)
 
     @property
     def manifest(self) -> dict[str, Any]:
@@ -170,7 +143,7 @@ class NUMDataModule(pl.LightningDataModule):
 
     def _check(self, manifest: dict[str, Any]) -> None:
         metric, nside = self.hparams.metric, self.hparams.nside
-        where = self.root / "manifest.json"
+        where = self.root / MANIFEST_FILE
         if metric not in manifest["metrics"]:
             reason = (
                 f" ({manifest['lpips_unavailable_reason']})"

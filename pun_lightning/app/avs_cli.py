@@ -21,7 +21,16 @@ from pathlib import Path
 
 from jsonargparse import ActionConfigFile, ArgumentParser
 
-from pun_lightning.avs.evaluate import EvaluateConfig, evaluate, resolve_checkpoint
+from data_gen.settings import RenderSettings
+from pun_lightning.app.environments import open_environment
+from pun_lightning.app.evaluate import EvaluateConfig, evaluate, resolve_checkpoint
+from pun_lightning.app.sources import load_model_umaps, make_oracle, read_checkpoint
+from pun_lightning.avs.export import export_nerf_dataset
+from pun_lightning.avs.rollout import log_name, rollout
+from pun_lightning.avs.scoring import Scorer
+from pun_lightning.avs.selectors import make_selector, parse_method
+from pun_lightning.formats.banks import is_bank
+from pun_lightning.formats.shards import MANIFEST_FILE
 
 
 def _parser() -> ArgumentParser:
@@ -52,64 +61,51 @@ def _parser() -> ArgumentParser:
 
 def _render_settings(data_hparams: dict, overrides: dict):
     """Render settings of the model's dataset (its manifest, when found), updated with ``overrides``."""
-    from data_gen.settings import RenderSettings
-
     settings = {}
-    manifest = Path(data_hparams.get("root", "")) / "manifest.json"
+    manifest = Path(data_hparams.get("root", "")) / MANIFEST_FILE
     if data_hparams and manifest.is_file():
         settings = json.loads(manifest.read_text()).get("config", {}).get("render", {})
     return RenderSettings(**{**settings, **overrides})
 
 
 def select_command(options) -> int:
-    from pun_lightning.avs.environment import BankEnvironment, BlenderEnvironment
-    from pun_lightning.avs.export import export_nerf_dataset
-    from pun_lightning.avs.rollout import log_name, rollout
-    from pun_lightning.avs.scoring import Scorer
-    from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps, make_selector, parse_method
-    from pun_lightning.avs.views import is_bank
-
     method, _ = parse_method(options.method)
     checkpoint = resolve_checkpoint(options.ckpt) if options.ckpt else None
     if method == "pun" and checkpoint is None:
         raise SystemExit("select: --method pun needs --ckpt")
-    model = None
-    if checkpoint and method == "pun":
-        model = ModelUMaps.from_checkpoint(checkpoint, fuse_cpu=options.fuse_cpu)
+    model = load_model_umaps(checkpoint, fuse_cpu=options.fuse_cpu) if checkpoint and method == "pun" else None
     target = Path(options.object)
+    if not is_bank(target) and not target.is_file():
+        raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
     if is_bank(target):
-        env = BankEnvironment(target)
-    elif target.is_file():
+        env = open_environment(target)
+    else:
         if model is not None:
             data_hparams = model.data_hparams
         elif checkpoint is not None:
-            import torch
-
-            data_hparams = torch.load(checkpoint, map_location="cpu", weights_only=False).get(
-                "datamodule_hyper_parameters", {})  # fmt: skip
+            data_hparams = read_checkpoint(checkpoint).get("datamodule_hyper_parameters", {})
         else:
             data_hparams = {}
-        env = BlenderEnvironment(target, _render_settings(data_hparams, options.render))
-    else:
-        raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
-    oracle = None
-    if method == "pun-oracle":
-        oracle = OracleUMaps(model.metric if model else "psnr")
-    selector = make_selector(options.method, model, oracle)
-    log, views = rollout(env, selector, options.num_views, options.seed, options.num_candidates)
-    log.checkpoint = checkpoint
-    folder = Path(options.export) if options.export else Path("runs/select")
-    path = log.save(options.log or folder / log_name(env.name, options.method, options.seed))
-    print(f"{env.name}: {len(views)} views with {options.method} in {log.timings['total_s']:.2f} s "
-          f"(select {log.timings['select_s']:.3f} s, render {log.timings['render_s']:.3f} s, inference "
-          f"{log.timings['inference_s']:.3f} s; {log.fallbacks} filter fallbacks) → {path}")  # fmt: skip
-    if options.export:
-        extra = {"method": options.method, "seed": options.seed, "object": env.name}
-        transforms = export_nerf_dataset(options.export, views, env.eval_views(), extra)
-        print(f"NeRF dataset: {transforms}")
-    if options.score:
-        scores = Scorer(env.eval_views(), *env.mesh()).score(views, [len(views)])[len(views)]
-        print("scores: " + ", ".join(f"{name} {value:.4g}" for name, value in scores.items()))
+        env = open_environment(target, render=_render_settings(data_hparams, options.render))
+    try:
+        oracle = make_oracle(model.metric if model else "psnr") if method == "pun-oracle" else None
+        selector = make_selector(options.method, model, oracle)
+        log, views = rollout(env, selector, options.num_views, options.seed, options.num_candidates)
+        log.checkpoint = checkpoint
+        folder = Path(options.export) if options.export else Path("runs/select")
+        path = log.save(options.log or folder / log_name(env.name, options.method, options.seed))
+        print(f"{env.name}: {len(views)} views with {options.method} in {log.timings['total_s']:.2f} s "
+              f"(select {log.timings['select_s']:.3f} s, render {log.timings['render_s']:.3f} s, inference "
+              f"{log.timings['inference_s']:.3f} s; {log.fallbacks} filter fallbacks) → {path}")  # fmt: skip
+        if options.export:
+            extra = {"method": options.method, "seed": options.seed, "object": env.name}
+            transforms = export_nerf_dataset(options.export, views, env.eval_views(), extra)
+            print(f"NeRF dataset: {transforms}")
+        if options.score:
+            scores = Scorer(env.eval_views(), *env.mesh()).score(views, [len(views)])[len(views)]
+            print("scores: " + ", ".join(f"{name} {value:.4g}" for name, value in scores.items()))
+    finally:
+        env.close()
     return 0
 
 

@@ -1,5 +1,7 @@
-"""The NUM shard format: sample keys, defined once for the writers (``generate``, ``import-num``) and
-every reader (``verify``, the training DataModule).
+"""The NUM dataset format on disk: shard members, shard and sidecar names, the manifest.
+
+Defined once for the writers (``data_gen``: ``generate``, ``import-num``, ``merge``) and every reader
+(``data_gen verify``, the training DataModule).
 
 One WebDataset sample per (object, input view). Members of a sample, by key (the part after the
 sample's base name; WebDataset decodes by the last extension):
@@ -18,14 +20,21 @@ key                    content
 
 ``frame`` says which world axis is the object's up: ``z_up`` (this project's renders) or ``y_up``
 (the official NUM release, which kept ShapeNet's raw frame). Shards are named
-``<split>-<chunk:06d>.tar`` with a sidecar ``<split>-<chunk:06d>.json``.
+``<split>-<chunk:06d>.tar`` with a sidecar ``<split>-<chunk:06d>.json`` (objects, sample count,
+failures, SHA-256 of the tar). A dataset folder also holds ``generation.json`` (the config it was made
+with) and, once every shard is done, ``manifest.json``: the header (config, frame, image size,
+nsides, views per object, metrics), per split its objects, sample count and shards, per shard its
+split, sample count, objects and SHA-256, and the failures.
 """
 
 from __future__ import annotations
 
 import hashlib
 import io
+import json
 import re
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from PIL import Image
@@ -37,6 +46,8 @@ META_KEY = "meta.json"
 FRAMES = ("z_up", "y_up")
 SPLITS = ("train", "val", "test", "heldout")
 SCHEMA_VERSION = 1
+GENERATION_FILE = "generation.json"
+MANIFEST_FILE = "manifest.json"
 
 _UMAP_KEY = re.compile(r"^umap\.(?P<metric>[a-z]+)\.n(?P<nside>\d+)\.npy$")
 
@@ -65,6 +76,26 @@ def shard_name(split: str, chunk: int) -> str:
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
     return f"{split}-{chunk:06d}.tar"
+
+
+def sidecar_name(shard: str) -> str:
+    """The sidecar of a shard: ``<split>-<chunk:06d>.json``."""
+    return shard.removesuffix(".tar") + ".json"
+
+
+class DatasetError(ValueError):
+    """A dataset that cannot serve what is asked of it; the message names the file and what to change."""
+
+
+def read_manifest(root: str | Path) -> dict[str, Any]:
+    """The dataset's manifest, or a ``DatasetError`` naming the missing file and how to make it."""
+    path = Path(root) / MANIFEST_FILE
+    if not path.is_file():
+        raise DatasetError(
+            f"{path}: no manifest; generate the dataset (python -m data_gen generate --config ...) "
+            "or point data.root at a folder made by data_gen"
+        )
+    return json.loads(path.read_text())
 
 
 def encode_png(image: np.ndarray) -> bytes:

@@ -30,13 +30,18 @@ from typing import Any
 
 import numpy as np
 
-from pun_lightning.avs.environment import BankEnvironment, BlenderEnvironment
+from data_gen.bank import bank_config_from_yaml, make_banks
+from data_gen.settings import RenderSettings
+from pun_lightning.app.environments import BlenderEnvironment
+from pun_lightning.app.sources import load_model_umaps, make_oracle
+from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
 from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS, FusedPoints, Scorer
-from pun_lightning.avs.selectors import METHODS, ModelUMaps, OracleUMaps, make_selector, parse_method
-from pun_lightning.avs.views import find_banks
+from pun_lightning.avs.selectors import METHODS, make_selector, parse_method
+from pun_lightning.formats.banks import find_banks
 from pun_lightning.geometry import nside_for_num_anchors
 from pun_lightning.metrics import ImageMetrics
+from pun_lightning.plots import new_figure, save_figure
 
 DEFAULT_METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
 
@@ -113,16 +118,12 @@ def _environments(config: EvaluateConfig):
     if config.banks is not None:
         root = Path(config.banks)
         if config.bank_config is not None and not root.exists():
-            from data_gen.bank import bank_config_from_yaml, make_banks
-
             print(f"{root}: no view banks yet; making them from {config.bank_config} (python -m data_gen bank)")
             make_banks(bank_config_from_yaml(config.bank_config, out_dir=str(root)))
         paths = find_banks(root)[: config.max_objects]
         for path in paths:
             yield BankEnvironment(path)
     else:
-        from data_gen.settings import RenderSettings
-
         for path in config.objects[: config.max_objects]:
             env = BlenderEnvironment(path, RenderSettings(**config.render))
             try:
@@ -139,10 +140,10 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     checkpoint = None
     if config.logs is None and any(parse_method(spec)[0] == "pun" for spec in config.methods):
         checkpoint = resolve_checkpoint(config.ckpt)
-        model = ModelUMaps.from_checkpoint(checkpoint, fuse_cpu=config.fuse_cpu)
+        model = load_model_umaps(checkpoint, fuse_cpu=config.fuse_cpu)
     metric = model.metric if model is not None else config.policy.get("metric", "psnr")
     nside = config.oracle_nside or (nside_for_num_anchors(model.num_anchors) if model is not None else 2)
-    oracle = OracleUMaps(metric, nside, lpips_weights=config.lpips_weights)
+    oracle = make_oracle(metric, nside, lpips_weights=config.lpips_weights)
     image_metrics = ImageMetrics(config.lpips_weights)
     rows: list[dict[str, Any]] = []
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
@@ -295,12 +296,8 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
 def plot_metric_vs_views(rows: list[dict[str, Any]], methods: list[str], path: Path,
                          metrics: tuple[str, ...] = ("psnr", "vis")) -> Path:  # fmt: skip
     """Mean metric against the number of views, one line per method (``all-eval`` as a dashed level)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6))
+    figure = new_figure(figsize=(5 * len(metrics), 3.6))
+    axes = figure.subplots(1, len(metrics))
     for axis, metric in zip(np.atleast_1d(axes), metrics, strict=True):
         for method in methods:
             chosen = [row for row in rows if row["method"] == method and metric in row]
@@ -317,9 +314,7 @@ def plot_metric_vs_views(rows: list[dict[str, Any]], methods: list[str], path: P
         axis.grid(alpha=0.3)
     np.atleast_1d(axes)[0].legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path, dpi=120)
 
 
 __all__ = ["DEFAULT_METHODS", "METHODS", "EvaluateConfig", "evaluate", "resolve_checkpoint", "write_reports"]

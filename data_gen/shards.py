@@ -1,0 +1,192 @@
+"""Writing NUM shards (format: ``pun_lightning.formats.shards``): shards, sidecars, the manifest.
+
+One writer for every producer of shards (``generate``, ``import-num``, the tests' tiny datasets).
+A shard is written to ``<name>.tmp``; ``ShardWriter.finish`` checksums it, writes its sidecar
+``<name>.json`` (objects, sample count, failures, SHA-256, package versions) and then renames the
+shard into place, so a shard that exists is complete and a chunk whose shard and sidecar exist is
+done. ``write_manifest`` combines the sidecars into ``manifest.json``; ``merge`` does so for a
+generated folder once every chunk of its plan is done.
+
+The shards are written with ``webdataset.TarWriter`` (what ``ShardWriter`` of webdataset uses
+underneath) because shard boundaries follow chunks of objects, not sample counts, and each goes
+through a temporary name.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import webdataset
+
+from data_gen.config import GenerateConfig, config_from_dict
+from data_gen.plan import Chunk, plan_chunks
+from pun_lightning.formats import shards
+
+
+class ShardWriter:
+    """One shard of ``split`` with chunk index ``index`` in ``out_dir``, written through a temporary name.
+
+    ``write`` samples, ``add_object`` / ``add_failure`` as objects finish, then ``finish(**fields)``
+    (extra sidecar fields: ``metrics``, ``lpips_unavailable_reason``). A writer that is never
+    finished leaves only ``<name>.tmp``, which the next run overwrites.
+    """
+
+    def __init__(self, out_dir: str | Path, split: str, index: int):
+        self.out_dir = Path(out_dir)
+        self.split, self.index = split, index
+        self.name = shards.shard_name(split, index)
+        self.temporary = self.out_dir / (self.name + ".tmp")
+        self.objects: list[str] = []
+        self.failures: list[dict[str, str]] = []
+        self.samples = 0
+        self._tar = webdataset.TarWriter(str(self.temporary))
+
+    def write(self, sample: dict[str, Any]) -> None:
+        self._tar.write(sample)
+        self.samples += 1
+
+    def add_object(self, name: str) -> None:
+        self.objects.append(name)
+
+    def add_failure(self, name: str, reason: str) -> None:
+        self.failures.append({"object": name, "reason": reason})
+
+    def finish(self, **fields: Any) -> dict[str, Any]:
+        """Close the tar, write the sidecar, rename the shard into place; returns the sidecar."""
+        self._tar.close()
+        sidecar = {"shard": self.name, "split": self.split, "chunk": self.index, "sha256": sha256(self.temporary),
+                   "versions": package_versions(), "objects": self.objects, "samples": self.samples,
+                   "failures": self.failures, **fields}  # fmt: skip
+        write_json(self.out_dir / shards.sidecar_name(self.name), sidecar)
+        self.temporary.replace(self.out_dir / self.name)
+        return sidecar
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON through a temporary name (a reader never sees half a file)."""
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(json.dumps(data, indent=2, sort_keys=True))
+    temporary.replace(path)
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of what shaped the data (bpy only when it is already imported)."""
+    import healpy
+    import torchmetrics
+
+    import pun_lightning
+
+    versions = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "torchmetrics": torchmetrics.__version__,
+        "webdataset": getattr(webdataset, "__version__", "unknown"),
+        "healpy": healpy.__version__,
+        "pun_lightning": pun_lightning.__version__,
+    }
+    if "bpy" in sys.modules:
+        versions["bpy"] = sys.modules["bpy"].app.version_string
+    return versions
+
+
+def chunk_done(chunk: Chunk, out_dir: Path) -> bool:
+    """A chunk is done when its shard and sidecar both exist (the shard is renamed last)."""
+    return (out_dir / chunk.name).is_file() and (out_dir / shards.sidecar_name(chunk.name)).is_file()
+
+
+def write_manifest(out_dir: Path, header: dict[str, Any], sidecars: list[dict[str, Any]]) -> dict[str, Any]:
+    """``manifest.json`` from a header (config, frame, image size, nsides) and the shards' sidecars."""
+    splits: dict[str, dict[str, Any]] = {}
+    for sidecar in sidecars:
+        entry = splits.setdefault(sidecar["split"], {"objects": [], "samples": 0, "shards": []})
+        entry["objects"] += sidecar["objects"]
+        entry["samples"] += sidecar["samples"]
+        entry["shards"].append(sidecar["shard"])
+    for entry in splits.values():
+        entry["objects"].sort()
+    manifest = {
+        "schema_version": shards.SCHEMA_VERSION,
+        "format": "pun-lightning NUM shards",
+        **header,
+        "num_anchors": {str(nside): 12 * nside * nside for nside in header["nsides"]},
+        "metrics": sidecars[0]["metrics"] if sidecars else [],
+        "lpips_unavailable_reason": sidecars[0]["lpips_unavailable_reason"] if sidecars else None,
+        "versions": sidecars[0]["versions"] if sidecars else package_versions(),
+        "splits": splits,
+        "shards": {
+            sidecar["shard"]: {key: sidecar[key] for key in ("split", "samples", "objects", "sha256")}
+            for sidecar in sidecars
+        },
+        "failures": [failure for sidecar in sidecars for failure in sidecar["failures"]],
+    }
+    write_json(out_dir / shards.MANIFEST_FILE, manifest)
+    return manifest
+
+
+def check_generation_file(config: GenerateConfig, out_dir: Path) -> None:
+    """Record the config in ``generation.json``, or refuse to mix it with a different one already there."""
+    path = out_dir / shards.GENERATION_FILE
+    current = {"schema_version": shards.SCHEMA_VERSION, "config": config.to_dict()}
+    current["config"].pop("out_dir")
+    if path.is_file():
+        recorded = json.loads(path.read_text())
+        if recorded != current:
+            differing = sorted(
+                key
+                for key in set(recorded.get("config", {})) | set(current["config"])
+                if recorded.get("config", {}).get(key) != current["config"].get(key)
+            )
+            raise ValueError(
+                f"{path}: this folder holds a dataset made with a different config (keys {differing} differ); "
+                "use another out_dir, or the same config to resume"
+            )
+    else:
+        write_json(path, current)
+
+
+def merge(out_dir: str | Path) -> dict[str, Any]:
+    """Write ``manifest.json`` from the generation config and every chunk's sidecar.
+
+    Raises:
+        FileNotFoundError: the folder has no ``generation.json``, or a planned chunk is missing
+            (the message names it and the part that makes it).
+    """
+    out_dir = Path(out_dir)
+    generation_path = out_dir / shards.GENERATION_FILE
+    if not generation_path.is_file():
+        raise FileNotFoundError(
+            f"{generation_path}: missing; is {out_dir} a folder made by `python -m data_gen generate`?"
+        )
+    recorded = json.loads(generation_path.read_text())
+    config = config_from_dict({**recorded["config"], "out_dir": str(out_dir)})
+    chunks = plan_chunks(config)
+    missing = [chunk.name for chunk in chunks if not chunk_done(chunk, out_dir)]
+    if missing:
+        raise FileNotFoundError(
+            f"{out_dir}: {len(missing)} of {len(chunks)} shards are not done yet, e.g. {missing[:3]}"
+        )
+    sidecars = [json.loads((out_dir / shards.sidecar_name(chunk.name)).read_text()) for chunk in chunks]
+    header = {
+        "config": recorded["config"],
+        "frame": "z_up",
+        "image_size_px": config.render.resolution_px,
+        "nsides": list(config.nsides),
+        "views_per_object": len(config.view_indices),
+    }
+    return write_manifest(out_dir, header, sidecars)

@@ -1,0 +1,22 @@
+"""``python -m pun_lightning``: ``fit|validate|test|predict`` (UPNet training, ``pun_lightning.app.train``)
+and ``select|evaluate`` (active view selection, ``pun_lightning.app.avs_cli``)."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+AVS_COMMANDS = ("select", "evaluate")
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Dispatch on the first argument; returns the exit status."""
+    first = (sys.argv[1:] if args is None else list(args))[:1]
+    if first and first[0] in AVS_COMMANDS:
+        from pun_lightning.app.avs_cli import main as avs_main  # the selection stack, loaded only when used
+
+        return avs_main(args)
+    from pun_lightning.app.train import main as train_main
+
+    train_main(args)  # None: LightningCLI reads sys.argv itself
+    return 0

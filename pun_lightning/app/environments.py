@@ -1,0 +1,88 @@
+"""``BlenderEnvironment``: selection's ``Environment`` rendered on demand with ``data_gen``'s Blender renderer.
+
+Here, in the top layer, because it joins the two sides: the protocol of ``pun_lightning.avs`` and
+the renderer of ``data_gen.render`` (the only module that imports bpy; it is imported when a
+``BlenderEnvironment`` is made).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from data_gen.objects.sources import ObjectRef, mesh_file_object
+from data_gen.settings import RenderSettings
+from pun_lightning.avs.environment import BankEnvironment, Environment, EnvironmentBase
+from pun_lightning.formats.banks import is_bank
+from pun_lightning.geometry import DEFAULT_RADIUS_M, eval_c2w, look_at_directions, normalize
+from pun_lightning.geometry.samplers import SamplerName, sample_directions
+from pun_lightning.timing import Stopwatch
+from pun_lightning.views import Views
+
+
+class BlenderEnvironment(EnvironmentBase):
+    """Renders one object on demand with Blender at exactly the requested poses.
+
+    Args:
+        ref: the object (``data_gen.objects.sources.ObjectRef``), or a path to a mesh file.
+        render: the Blender settings (those of the model's training data).
+        radius_m: camera distance.
+        sampler: candidate sampler (``area_uniform``, or the reference's ``polar_uniform``).
+        seed: Cycles seed of the observations.
+    """
+
+    def __init__(self, ref: ObjectRef | str | Path, render: RenderSettings | None = None,
+                 radius_m: float = DEFAULT_RADIUS_M, sampler: SamplerName = "area_uniform", seed: int = 0):  # fmt: skip
+        from data_gen.render import BlenderRenderer  # bpy loads here, not when selection is imported
+
+        self.ref = ref if isinstance(ref, ObjectRef) else mesh_file_object(ref)
+        self.settings = render or RenderSettings()
+        self.renderer = BlenderRenderer(self.settings)
+        self.renderer.load(self.ref)
+        self.name = self.ref.name
+        self.radius_m = radius_m
+        self.sampler = sampler
+        self.seed = seed
+        self._stopwatch = Stopwatch("render")
+        self._eval: Views | None = None
+
+    @property
+    def render_s(self) -> float:
+        return self._stopwatch["render"]
+
+    def observe_poses(self, c2w: np.ndarray) -> Views:
+        """Renders at exactly the poses given."""
+        with self._stopwatch("render"):
+            return self.renderer.render(c2w, seed=self.seed)
+
+    def observe(self, directions: np.ndarray) -> Views:
+        directions = normalize(np.asarray(directions, np.float64).reshape(-1, 3))
+        return self.observe_poses(look_at_directions(directions, self.radius_m))
+
+    def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        return sample_directions(self.sampler, count, rng)
+
+    def eval_views(self) -> Views:
+        if self._eval is None:
+            self._eval = self.observe_poses(eval_c2w(self.radius_m))
+        return self._eval
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.renderer.mesh_arrays()
+
+    def describe(self) -> dict:
+        return {"kind": "blender", "object": str(self.ref.path or self.ref.name), "render": vars(self.settings)}
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def open_environment(target: str | Path, **blender_options) -> Environment:
+    """A bank folder → ``BankEnvironment``; a mesh file → ``BlenderEnvironment``."""
+    path = Path(target)
+    if is_bank(path):
+        return BankEnvironment(path)
+    if path.is_file():
+        return BlenderEnvironment(path, **blender_options)
+    raise FileNotFoundError(f"--object {target}: neither a view bank folder nor a mesh file")

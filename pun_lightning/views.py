@@ -1,0 +1,84 @@
+"""``Views``: the one container for rendered views of an object, used by every layer.
+
+A Blender render (``data_gen.render``), a view bank (``pun_lightning.formats.banks``), the input of
+single-view synthesis (``data_gen.synthesize``), what an environment returns to a selector
+(``pun_lightning.avs``) and what a reconstruction backbone is fitted on are all ``Views``.
+
+Frames and units are those of ``pun_lightning.geometry.cameras``: OpenGL/Blender camera-to-world
+poses (the camera looks down its −Z, +Y up), pinhole intrinsics in pixels, depth in scene units
+along the camera's −Z. Colour is straight (not premultiplied by alpha), in the colour space of the
+render (sRGB by default: ``RenderSettings.color_space``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Views:
+    """Rendered views of one object.
+
+    Attributes:
+        c2w: (N, 4, 4) float64 camera-to-world poses.
+        rgba: (N, H, W, 4) float32 straight colour and alpha in [0, 1].
+        depth: (N, H, W) float32 depth along the camera's −Z, ``inf`` on the background.
+        intrinsics: (3, 3) float64 pinhole ``K`` in pixels, shared by all views.
+    """
+
+    c2w: np.ndarray
+    rgba: np.ndarray
+    depth: np.ndarray
+    intrinsics: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.c2w)
+
+    @property
+    def directions(self) -> np.ndarray:
+        """(N, 3) unit directions from the object centre to the cameras."""
+        centres = self.c2w[:, :3, 3]
+        return centres / np.linalg.norm(centres, axis=-1, keepdims=True)
+
+    @property
+    def on_white(self) -> np.ndarray:
+        """(N, H, W, 3) float32 colour composited on white, ``rgb·α + (1 − α)`` (``composite_on_white``)."""
+        return composite_on_white(self.rgba)
+
+    @property
+    def mask(self) -> np.ndarray:
+        """(N, H, W) bool object mask, ``α ≥ 0.5``."""
+        return self.rgba[..., 3] >= 0.5
+
+    @property
+    def resolution_px(self) -> int:
+        return int(self.rgba.shape[2])
+
+    def __getitem__(self, index) -> Views:
+        """The views at ``index`` (an int, a slice or an index array), always as a batch."""
+        index = np.atleast_1d(np.arange(len(self))[index])
+        return Views(self.c2w[index], self.rgba[index], self.depth[index], self.intrinsics)
+
+    @staticmethod
+    def concatenate(parts: list[Views]) -> Views:
+        if not parts:
+            raise ValueError("no views to concatenate")
+        return Views(
+            np.concatenate([p.c2w for p in parts]),
+            np.concatenate([p.rgba for p in parts]),
+            np.concatenate([p.depth for p in parts]),
+            parts[0].intrinsics,
+        )
+
+
+def composite_on_white(rgba: np.ndarray) -> np.ndarray:
+    """(..., 4) straight RGBA → (..., 3) float32 ``rgb·α + (1 − α)``: the object on the white background."""
+    alpha = rgba[..., 3:4]
+    return (rgba[..., :3] * alpha + (1.0 - alpha)).astype(np.float32)
+
+
+def to_uint8(values: np.ndarray) -> np.ndarray:
+    """[0, 1] floats → 8-bit values (round to nearest), as banks, PNG exports and UPNet's input use."""
+    return np.clip(np.rint(np.asarray(values) * 255.0), 0, 255).astype(np.uint8)
