@@ -17,7 +17,6 @@ from pun_lightning.avs.environment import BankEnvironment, Environment, Environm
 from pun_lightning.formats.banks import is_bank
 from pun_lightning.geometry import DEFAULT_RADIUS_M, eval_c2w, look_at_directions, normalize
 from pun_lightning.geometry.samplers import SamplerName, sample_directions
-from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
 
@@ -37,23 +36,17 @@ class BlenderEnvironment(EnvironmentBase):
         from data_gen.render import BlenderRenderer  # bpy loads here, not when selection is imported
 
         self.ref = ref if isinstance(ref, ObjectRef) else mesh_file_object(ref)
+        super().__init__(self.ref.name, radius_m)
         self.settings = render or RenderSettings()
         self.renderer = BlenderRenderer(self.settings)
         self.renderer.load(self.ref)
-        self.name = self.ref.name
-        self.radius_m = radius_m
         self.sampler = sampler
         self.seed = seed
-        self._stopwatch = Stopwatch("render")
         self._eval: Views | None = None
-
-    @property
-    def render_s(self) -> float:
-        return self._stopwatch["render"]
 
     def observe_poses(self, c2w: np.ndarray) -> Views:
         """Renders at exactly the poses given."""
-        with self._stopwatch("render"):
+        with self.stopwatch("render"):
             return self.renderer.render(c2w, seed=self.seed)
 
     def observe(self, directions: np.ndarray) -> Views:

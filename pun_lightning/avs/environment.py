@@ -15,7 +15,6 @@ Cameras always look at the origin from ``radius_m`` (``pun_lightning.geometry.lo
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Protocol
 
@@ -23,6 +22,7 @@ import numpy as np
 
 from pun_lightning.formats.banks import ViewBank, load_bank
 from pun_lightning.geometry import normalize
+from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
 
@@ -69,11 +69,16 @@ class Environment(Protocol):
 
 
 class EnvironmentBase:
-    """Defaults of the ``Environment`` protocol: replay by direction, nothing to close."""
+    """Defaults of the ``Environment`` protocol: replay by direction, nothing to close; ``stopwatch``
+    adds up the ``render`` seconds (``render_s``)."""
 
-    name: str
-    radius_m: float
-    render_s: float = 0.0
+    def __init__(self, name: str, radius_m: float):
+        self.name, self.radius_m = name, radius_m
+        self.stopwatch = Stopwatch("render")
+
+    @property
+    def render_s(self) -> float:
+        return self.stopwatch["render"]
 
     def observe(self, directions: np.ndarray) -> Views:
         raise NotImplementedError
@@ -92,9 +97,7 @@ class BankEnvironment(EnvironmentBase):
 
     def __init__(self, bank: ViewBank | str | Path):
         self.bank = bank if isinstance(bank, ViewBank) else load_bank(bank)
-        self.name = self.bank.name
-        self.radius_m = float(self.bank.meta["radius_m"])
-        self.render_s = 0.0
+        super().__init__(self.bank.name, float(self.bank.meta["radius_m"]))
         self._directions = self.bank.views.directions
 
     def nearest(self, directions: np.ndarray) -> np.ndarray:
@@ -103,10 +106,8 @@ class BankEnvironment(EnvironmentBase):
         return np.argmax(directions @ self._directions.T, axis=1)
 
     def observe(self, directions: np.ndarray) -> Views:
-        clock = time.perf_counter()
-        views = self.bank.views[self.nearest(directions)]
-        self.render_s += time.perf_counter() - clock
-        return views
+        with self.stopwatch("render"):
+            return self.bank.views[self.nearest(directions)]
 
     def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
         if count > len(self._directions):

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import time
 from typing import Protocol
 
 import numpy as np
@@ -36,6 +35,7 @@ from pun_lightning.geometry import (
     unproject_torch,
 )
 from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics
+from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
 #: Direction of every score (True: higher is better); image metrics take theirs from ``pun_lightning.metrics``.
@@ -338,7 +338,7 @@ class Scorer:
         rounded = np.round(eval_views.c2w.reshape(len(eval_views), -1), 6)  # a micron at the camera
         _, first, self._pose_of_view = np.unique(rounded, axis=0, return_index=True, return_inverse=True)
         self._distinct_c2w = eval_views.c2w[first]
-        self.fit_s = self.score_s = 0.0
+        self.stopwatch = Stopwatch("fit", "score")  # seconds fitting the backbone and scoring its renders
         self._seen: dict[bytes, np.ndarray] = {}  # faces seen per pose: methods and seeds share bank views
 
     def visible_faces(self, c2w: np.ndarray, intrinsics: np.ndarray, width: int) -> np.ndarray:
@@ -362,17 +362,20 @@ class Scorer:
             seen_by.append(seen.copy())
         results = {}
         for k in prefixes:
-            clock = time.perf_counter()
-            reconstruction = self.backbone.fit(views[np.arange(k)])
-            self.fit_s += time.perf_counter() - clock
-            clock = time.perf_counter()
-            eval_height, eval_width = self.eval_views.rgba.shape[1:3]
-            distinct = reconstruction.render(self._distinct_c2w, self.eval_views.intrinsics, eval_height, eval_width)
-            images = distinct[self._pose_of_view.reshape(-1)]
-            values = {name: float(value.mean()) for name, value in self.metrics(torch.from_numpy(images),
-                                                                                 self.truth).items()}  # fmt: skip
-            values.update(surface_metrics(reconstruction.points(), self.surface, self.cr_threshold))
-            values.update(self.coverage.scores(seen_by[k - 1]))
-            self.score_s += time.perf_counter() - clock
-            results[k] = values
+            with self.stopwatch("fit"):
+                reconstruction = self.backbone.fit(views[np.arange(k)])
+            with self.stopwatch("score"):
+                results[k] = self._score(reconstruction, seen_by[k - 1])
         return results
+
+    def _score(self, reconstruction: Reconstruction, seen: np.ndarray) -> dict[str, float]:
+        """Image metrics at the evaluation views, mesh metrics, and coverage of the faces ``seen``."""
+        eval_height, eval_width = self.eval_views.rgba.shape[1:3]
+        distinct = reconstruction.render(self._distinct_c2w, self.eval_views.intrinsics, eval_height, eval_width)
+        images = distinct[self._pose_of_view.reshape(-1)]
+        values = {
+            name: float(value.mean()) for name, value in self.metrics(torch.from_numpy(images), self.truth).items()
+        }
+        values.update(surface_metrics(reconstruction.points(), self.surface, self.cr_threshold))
+        values.update(self.coverage.scores(seen))
+        return values

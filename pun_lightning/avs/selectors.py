@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -46,6 +45,7 @@ from pun_lightning.geometry import (
     view_anchors,
 )
 from pun_lightning.metrics import check_metric
+from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views, to_uint8
 
 METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
@@ -90,13 +90,20 @@ class SelectorBase:
 
     def __init__(self, name: str):
         self.name = name
-        self.inference_s = 0.0
-        self.select_s = 0.0
+        self.stopwatch = Stopwatch("inference", "select")
         self.directions: list[np.ndarray] = []
+
+    @property
+    def inference_s(self) -> float:
+        return self.stopwatch["inference"]
+
+    @property
+    def select_s(self) -> float:
+        return self.stopwatch["select"]
 
     def reset(self, env: Environment, num_views: int) -> None:
         self.env, self.num_views = env, num_views
-        self.inference_s = self.select_s = 0.0
+        self.stopwatch.reset()
         self.directions = []
 
     def fixed_views(self, env: Environment) -> Views | None:
@@ -129,10 +136,9 @@ class FarthestSelector(SelectorBase):
         super().__init__("farthest")
 
     def choose(self, candidates: np.ndarray) -> Choice:
-        clock = time.perf_counter()
-        nearest = angular_distance(candidates, np.stack(self.directions)).min(axis=1)
-        index = int(nearest.argmax())
-        self.select_s += time.perf_counter() - clock
+        with self.stopwatch("select"):
+            nearest = angular_distance(candidates, np.stack(self.directions)).min(axis=1)
+            index = int(nearest.argmax())
         return Choice(candidates[index], {"min_angle_deg": float(np.degrees(nearest[index]))})
 
 
@@ -220,18 +226,16 @@ class PUNSelector(SelectorBase):
             return
         views = Views.concatenate(self.pending)
         self.pending = []
-        clock = time.perf_counter()
-        umaps = self.source(views, self.env)
-        self.inference_s += time.perf_counter() - clock
+        with self.stopwatch("inference"):
+            umaps = self.source(views, self.env)
         self.umaps += list(umaps.detach().to("cpu", torch.float64))
         self.anchors += list(view_anchors(views.directions, nside_for_num_anchors(umaps.shape[1])))
 
     def choose(self, candidates: np.ndarray) -> Choice:
         self._map_pending()
-        clock = time.perf_counter()
-        past = np.stack(self.directions)
-        step = select(past, torch.stack(self.umaps), candidates, self.policy, past_anchors=np.stack(self.anchors))
-        self.select_s += time.perf_counter() - clock
+        with self.stopwatch("select"):
+            past = np.stack(self.directions)
+            step = select(past, torch.stack(self.umaps), candidates, self.policy, past_anchors=np.stack(self.anchors))
         last = self.umaps[-1]
         info = {"kept": step.kept, "fallback": step.fallback, "score": step.score,
                 "umap": {"min": float(last.min()), "max": float(last.max()), "mean": float(last.mean())}}  # fmt: skip
