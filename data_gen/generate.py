@@ -107,7 +107,7 @@ class ObjectProcessor:
         with self.stopwatch("writing"):
             return {
                 "__key__": shards.sample_key(ref.category, ref.instance_id, view_index),
-                shards.IMAGE_KEY: shards.encode_png(view.on_white[0]),
+                shards.IMAGE_KEY: shards.encode_png(view.image[0]),  # upnet_image of the render
                 shards.POSE_KEY: shards.encode_npy(view.c2w[0]),
                 shards.INTRINSICS_KEY: shards.encode_npy(view.intrinsics),
                 shards.META_KEY: json.dumps(meta).encode(),

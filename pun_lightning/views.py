@@ -8,13 +8,21 @@ Frames and units are those of ``pun_lightning.geometry.cameras``: OpenGL/Blender
 poses (the camera looks down its −Z, +Y up), pinhole intrinsics in pixels, depth in scene units
 along the camera's −Z. Colour is straight (not premultiplied by alpha), in the colour space of the
 render (sRGB by default: ``RenderSettings.color_space``).
+
+UPNet's input is made here, once, for training and selection alike: ``upnet_image`` turns a
+render's float RGBA into the 8-bit composite on white (the pixels of a NUM sample's ``input.png``),
+a ``Views`` carries it as ``image`` from the moment it is rendered (a view bank stores it), and
+``upnet_input`` applies the model's transform to it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
+import torch
+from PIL import Image
 
 
 @dataclasses.dataclass(frozen=True)
@@ -26,12 +34,22 @@ class Views:
         rgba: (N, H, W, 4) float32 straight colour and alpha in [0, 1].
         depth: (N, H, W) float32 depth along the camera's −Z, ``inf`` on the background.
         intrinsics: (3, 3) float64 pinhole ``K`` in pixels, shared by all views.
+        image: (N, H, W, 3) uint8 UPNet's input, ``upnet_image(rgba)`` of the render (made from
+            ``rgba`` when not given; a view bank, whose ``rgba`` is 8-bit, gives the one it stored).
     """
 
     c2w: np.ndarray
     rgba: np.ndarray
     depth: np.ndarray
     intrinsics: np.ndarray
+    image: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.image is None:
+            object.__setattr__(self, "image", upnet_image(self.rgba))
+        elif self.image.shape != (*self.rgba.shape[:-1], 3) or self.image.dtype != np.uint8:
+            raise ValueError(f"Views: image must be uint8 {(*self.rgba.shape[:-1], 3)}, got {self.image.dtype} "
+                             f"{self.image.shape}")  # fmt: skip
 
     def __len__(self) -> int:
         return len(self.c2w)
@@ -59,7 +77,7 @@ class Views:
     def __getitem__(self, index) -> Views:
         """The views at ``index`` (an int, a slice or an index array), always as a batch."""
         index = np.atleast_1d(np.arange(len(self))[index])
-        return Views(self.c2w[index], self.rgba[index], self.depth[index], self.intrinsics)
+        return Views(self.c2w[index], self.rgba[index], self.depth[index], self.intrinsics, self.image[index])
 
     @staticmethod
     def concatenate(parts: list[Views]) -> Views:
@@ -70,6 +88,7 @@ class Views:
             np.concatenate([p.rgba for p in parts]),
             np.concatenate([p.depth for p in parts]),
             parts[0].intrinsics,
+            np.concatenate([p.image for p in parts]),
         )
 
 
@@ -82,3 +101,17 @@ def composite_on_white(rgba: np.ndarray) -> np.ndarray:
 def to_uint8(values: np.ndarray) -> np.ndarray:
     """[0, 1] floats → 8-bit values (round to nearest), as banks, PNG exports and UPNet's input use."""
     return np.clip(np.rint(np.asarray(values) * 255.0), 0, 255).astype(np.uint8)
+
+
+def upnet_image(rgba: np.ndarray) -> np.ndarray:
+    """(..., 4) float straight RGBA → (..., 3) uint8: UPNet's input, the 8-bit composite on white.
+
+    Made from the render's float colour and alpha: compositing an already 8-bit RGBA and rounding
+    again can move edge pixels by a level.
+    """
+    return to_uint8(composite_on_white(np.asarray(rgba, np.float32)))
+
+
+def upnet_input(image: np.ndarray, transform: Callable[[Image.Image], torch.Tensor]) -> torch.Tensor:
+    """(H, W, 3) uint8 UPNet image → the model's (3, h, w) input tensor (``transform``: the backbone's)."""
+    return transform(Image.fromarray(np.ascontiguousarray(image), "RGB"))

@@ -33,7 +33,6 @@ from typing import Any, Protocol
 
 import numpy as np
 import torch
-from PIL import Image
 
 from pun_lightning.avs.environment import Environment
 from pun_lightning.avs.policy import PolicyConfig, select
@@ -46,7 +45,7 @@ from pun_lightning.geometry import (
 )
 from pun_lightning.metrics import check_metric
 from pun_lightning.timing import Stopwatch
-from pun_lightning.views import Views, to_uint8
+from pun_lightning.views import Views, upnet_input
 
 METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
 _SPEC = re.compile(
@@ -269,10 +268,13 @@ class ModelUMaps:
         self.fuse_cpu = fuse_cpu
         self._fused: dict[tuple[int, ...], Callable[[torch.Tensor], torch.Tensor]] = {}
 
+    def inputs(self, views: Views) -> torch.Tensor:
+        """(N, 3, h, w): the views' UPNet images (``Views.image``, what ``input.png`` holds) transformed."""
+        return torch.stack([upnet_input(image, self.transform) for image in views.image])
+
     @torch.no_grad()
     def __call__(self, views: Views, env: Environment) -> torch.Tensor:
-        images = to_uint8(views.on_white)  # what input.png holds
-        batch = torch.stack([self.transform(Image.fromarray(image)) for image in images])
+        batch = self.inputs(views)
         was_training = self.model.training
         self.model.eval()
         try:

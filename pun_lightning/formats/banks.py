@@ -10,14 +10,18 @@ file              content
                   ``resolution_px``, ``render`` (the Blender settings), ``num_views``,
                   ``sampler`` (how the dense directions were made), ``format_version``
 ``bank.npz``      ``c2w`` (N, 4, 4) float64, ``rgba`` (N, H, W, 4) uint8 (straight sRGB colour and
-                  alpha), ``depth`` (N, H, W) float32 (``inf`` = background): the dense views;
-                  ``eval_c2w``, ``eval_rgba``, ``eval_depth``: the 40 evaluation views
+                  alpha), ``image`` (N, H, W, 3) uint8 (UPNet's input, ``upnet_image`` of the float
+                  render: the pixels a NUM sample's ``input.png`` holds), ``depth`` (N, H, W)
+                  float32 (``inf`` = background): the dense views; ``eval_c2w``, ``eval_rgba``,
+                  ``eval_image``, ``eval_depth``: the 40 evaluation views
                   (``pun_lightning.geometry.load_eval_poses``) at the bank's resolution;
                   ``vertices`` (V, 3) float64 and ``faces`` (F, 3) int64: the normalised mesh
 ================  ==============================================================================
 
 Colour is in the space the model was trained on (the data config's ``render.color_space``, sRGB by
-default). The folder is written under a temporary name and renamed when complete.
+default). The folder is written under a temporary name and renamed when complete. Format version 1
+had no ``image``: UPNet's input was re-made from the 8-bit RGBA, a level off at edge pixels, so
+version-1 banks are refused with the command that rebuilds them.
 """
 
 from __future__ import annotations
@@ -34,8 +38,9 @@ from pun_lightning.geometry import intrinsics
 from pun_lightning.views import Views, to_uint8
 
 BANK_JSON, BANK_NPZ = "bank.json", "bank.npz"
-BANK_FORMAT_VERSION = 1
-_BANK_ARRAYS = ("c2w", "rgba", "depth", "eval_c2w", "eval_rgba", "eval_depth", "vertices", "faces")
+BANK_FORMAT_VERSION = 2
+_BANK_ARRAYS = ("c2w", "rgba", "image", "depth", "eval_c2w", "eval_rgba", "eval_image", "eval_depth", "vertices",
+                "faces")  # fmt: skip
 
 
 class BankError(ValueError):
@@ -74,9 +79,11 @@ def save_bank(
         temporary / BANK_NPZ,
         c2w=views.c2w,
         rgba=to_uint8(views.rgba),
+        image=views.image,
         depth=views.depth.astype(np.float32),
         eval_c2w=eval_views.c2w,
         eval_rgba=to_uint8(eval_views.rgba),
+        eval_image=eval_views.image,
         eval_depth=eval_views.depth.astype(np.float32),
         vertices=np.asarray(vertices, np.float64),
         faces=np.asarray(faces, np.int64),
@@ -107,7 +114,8 @@ def load_bank(path: str | Path) -> ViewBank:
         raise BankError(f"{path / BANK_JSON}: not valid JSON ({error})") from error
     if meta.get("format_version") != BANK_FORMAT_VERSION:
         raise BankError(f"{path / BANK_JSON}: format_version {meta.get('format_version')!r}, expected "
-                        f"{BANK_FORMAT_VERSION}")  # fmt: skip
+                        f"{BANK_FORMAT_VERSION}; remove the folder and rebuild it with `python -m data_gen "
+                        "bank --config ...` (evaluate rebuilds a missing banks folder)")  # fmt: skip
     try:
         with np.load(path / BANK_NPZ) as data:
             missing = [key for key in _BANK_ARRAYS if key not in data.files]
@@ -121,11 +129,12 @@ def load_bank(path: str | Path) -> ViewBank:
     k = intrinsics(meta["fov_deg"], meta["resolution_px"])
 
     def views(prefix: str) -> Views:
-        c2w, rgba, depth = (arrays[prefix + name] for name in ("c2w", "rgba", "depth"))
-        if not (len(c2w) == len(rgba) == len(depth)) or rgba.shape[1:3] != depth.shape[1:]:
+        c2w, rgba, image, depth = (arrays[prefix + name] for name in ("c2w", "rgba", "image", "depth"))
+        if (not (len(c2w) == len(rgba) == len(image) == len(depth)) or rgba.shape[1:3] != depth.shape[1:]
+                or image.shape != (*rgba.shape[:-1], 3) or image.dtype != np.uint8):  # fmt: skip
             raise BankError(f"{path / BANK_NPZ}: {prefix or 'dense '}views have inconsistent shapes "
-                            f"{c2w.shape}, {rgba.shape}, {depth.shape}")  # fmt: skip
-        return Views(c2w.astype(np.float64), rgba.astype(np.float32) / 255.0, depth.astype(np.float32), k)
+                            f"{c2w.shape}, {rgba.shape}, {image.shape} {image.dtype}, {depth.shape}")  # fmt: skip
+        return Views(c2w.astype(np.float64), rgba.astype(np.float32) / 255.0, depth.astype(np.float32), k, image)
 
     bank = ViewBank(path, meta, views(""), views("eval_"), arrays["vertices"], arrays["faces"])
     if len(bank.views) != meta.get("num_views"):

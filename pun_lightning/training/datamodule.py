@@ -41,15 +41,20 @@ from pun_lightning.formats.shards import (
 )
 from pun_lightning.geometry import num_anchors
 from pun_lightning.metrics import check_metric
+from pun_lightning.views import upnet_image, upnet_input
 
 EVAL_SPLITS = ("val", "test", "heldout")
 
 
+def decode_image(data: bytes) -> np.ndarray:
+    """The bytes of an ``input.png`` member → (H, W, 3) uint8, UPNet's image (``pun_lightning.views``)."""
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+
+
 def _decode(sample: dict[str, bytes], target_key: str, transform) -> dict[str, Any]:
-    image = Image.open(io.BytesIO(sample[IMAGE_KEY])).convert("RGB")
     target = decode_npy(sample[target_key])
     return {
-        "image": transform(image),
+        "image": upnet_input(decode_image(sample[IMAGE_KEY]), transform),
         "target": torch.from_numpy(target.astype(np.float32)),
         "pose": torch.from_numpy(decode_npy(sample[POSE_KEY])),
         "key": sample["__key__"],
@@ -72,7 +77,7 @@ class _Decoder:
 
 
 class _ImageFolder(torch.utils.data.Dataset):
-    """Images for prediction; transparent pixels are composited on white (as in the training data)."""
+    """Images for prediction; an image with alpha is composited on white as renders are (``upnet_image``)."""
 
     def __init__(self, paths: list[Path], transform):
         self.paths, self.transform = paths, transform
@@ -83,10 +88,10 @@ class _ImageFolder(torch.utils.data.Dataset):
     def __getitem__(self, index: int) -> dict[str, Any]:
         image = Image.open(self.paths[index])
         if image.mode in ("RGBA", "LA", "P"):
-            image = image.convert("RGBA")
-            white = Image.new("RGBA", image.size, (255, 255, 255, 255))
-            image = Image.alpha_composite(white, image)
-        return {"image": self.transform(image.convert("RGB")), "key": self.paths[index].stem}
+            pixels = upnet_image(np.asarray(image.convert("RGBA"), np.float32) / 255.0)
+        else:
+            pixels = np.asarray(image.convert("RGB"))
+        return {"image": upnet_input(pixels, self.transform), "key": self.paths[index].stem}
 
 
 def _every_shard(urls):

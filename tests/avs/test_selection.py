@@ -106,6 +106,12 @@ def test_method_names_and_bank_errors(tiny_banks, tmp_path):
     (broken / "bank.npz").write_bytes((source / "bank.npz").read_bytes()[:1000])
     with pytest.raises(BankError, match=r"bank\.npz"):
         load_bank(broken)
+    old = tmp_path / "version1"  # a bank from before banks stored UPNet's image: refused with the fix
+    old.mkdir()
+    (old / "bank.json").write_text(json.dumps({**json.loads((source / "bank.json").read_text()), "format_version": 1}))
+    (old / "bank.npz").write_bytes((source / "bank.npz").read_bytes())
+    with pytest.raises(BankError, match=r"format_version 1, expected 2; remove the folder and rebuild"):
+        load_bank(old)
     with pytest.raises(BankError, match="no view banks"):
         find_banks(tmp_path / "nothing")
 
