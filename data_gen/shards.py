@@ -9,7 +9,9 @@ generated folder once every chunk of its plan is done.
 
 The shards are written with ``webdataset.TarWriter`` (what ``ShardWriter`` of webdataset uses
 underneath) because shard boundaries follow chunks of objects, not sample counts, and each goes
-through a temporary name.
+through a temporary name. Every member carries the same modification time (``MEMBER_MTIME``;
+webdataset's default is the time of writing), so a shard's bytes, and its SHA-256, depend on its
+samples alone: the same config gives byte-identical shards on every run and machine.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ from data_gen.config import GenerateConfig, config_from_dict
 from data_gen.plan import Chunk, plan_chunks
 from pun_lightning.formats import shards
 
+MEMBER_MTIME = 946_684_800.0  # 2000-01-01T00:00:00Z: the modification time of every tar member
+
 
 class ShardWriter:
     """One shard of ``split`` with chunk index ``index`` in ``out_dir``, written through a temporary name.
@@ -46,7 +50,7 @@ class ShardWriter:
         self.objects: list[str] = []
         self.failures: list[dict[str, str]] = []
         self.samples = 0
-        self._tar = webdataset.TarWriter(str(self.temporary))
+        self._tar = webdataset.TarWriter(str(self.temporary), mtime=MEMBER_MTIME)
 
     def write(self, sample: dict[str, Any]) -> None:
         self._tar.write(sample)

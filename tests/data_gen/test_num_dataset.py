@@ -137,6 +137,7 @@ def test_parts_of_a_job_array_combine_into_one_dataset(tmp_path, dataset):
     assert generate(config, shard_index=1, num_shards=2, progress=False) is None  # not complete yet
     manifest = generate(config, workers=2, shard_index=0, num_shards=2, progress=False)
     assert manifest is not None and manifest["splits"] == reference_manifest["splits"]
+    assert manifest["shards"] == reference_manifest["shards"]  # byte-identical shards: the same SHA-256
     assert sorted(_all_samples(out_dir)) == sorted(_all_samples(reference_dir))
     with pytest.raises(ValueError, match=r"different config \(keys \['render'\] differ\)"):
         generate(_tiny(out_dir, render={"resolution_px": 32, "samples": 2}), progress=False)
