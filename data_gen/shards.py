@@ -16,7 +16,6 @@ samples alone: the same config gives byte-identical shards on every run and mach
 
 from __future__ import annotations
 
-import hashlib
 import json
 import platform
 import sys
@@ -65,20 +64,13 @@ class ShardWriter:
     def finish(self, **fields: Any) -> dict[str, Any]:
         """Close the tar, write the sidecar, rename the shard into place; returns the sidecar."""
         self._tar.close()
-        sidecar = {"shard": self.name, "split": self.split, "chunk": self.index, "sha256": sha256(self.temporary),
+        sidecar = {"shard": self.name, "split": self.split, "chunk": self.index,
+                   "sha256": shards.file_sha256(self.temporary), "bytes": self.temporary.stat().st_size,
                    "versions": package_versions(), "objects": self.objects, "samples": self.samples,
                    "failures": self.failures, **fields}  # fmt: skip
         write_json(self.out_dir / shards.sidecar_name(self.name), sidecar)
         self.temporary.replace(self.out_dir / self.name)
         return sidecar
-
-
-def sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def write_json(path: Path, data: Any) -> None:
@@ -134,7 +126,9 @@ def write_manifest(out_dir: Path, header: dict[str, Any], sidecars: list[dict[st
         "versions": sidecars[0]["versions"] if sidecars else package_versions(),
         "splits": splits,
         "shards": {
-            sidecar["shard"]: {key: sidecar[key] for key in ("split", "samples", "objects", "sha256")}
+            sidecar["shard"]: {
+                key: sidecar[key] for key in ("split", "samples", "objects", "sha256", "bytes") if key in sidecar
+            }  # sidecars before sizes were recorded have no "bytes"
             for sidecar in sidecars
         },
         "failures": [failure for sidecar in sidecars for failure in sidecar["failures"]],

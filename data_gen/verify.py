@@ -9,7 +9,6 @@ The first problem raises ``VerificationError`` naming the shard, the sample and 
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import tarfile
@@ -68,7 +67,9 @@ def verify(out_dir: str | Path) -> str:
         path = out_dir / shard
         if not path.is_file():
             raise VerificationError(f"{path}: listed in the manifest but missing")
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        if "bytes" in entry and path.stat().st_size != entry["bytes"]:
+            raise VerificationError(f"{path}: {path.stat().st_size} bytes, the manifest says {entry['bytes']}")
+        digest = shards.file_sha256(path)
         if digest != entry["sha256"]:
             raise VerificationError(
                 f"{path}: SHA-256 {digest[:12]}… differs from the manifest's {entry['sha256'][:12]}…"

@@ -14,9 +14,12 @@ from pun_lightning.geometry import canonical_anchors, intrinsics, look_at_direct
 
 
 def write_tiny_dataset(
-    root: Path, objects_per_split=None, views: int = 4, size: int = 32, nsides=(2,), seed: int = 0
+    root: Path, objects_per_split=None, views: int = 4, size: int = 32, nsides=(2,), seed: int = 0, edit=None
 ) -> Path:
     """Shards whose UMaps are a learnable function of the image (a brightness pattern), per split.
+
+    ``edit(sample)``, when given, may change each sample before it is written (a damaged dataset whose
+    shards and manifest still agree).
 
     Each object has a colour; each of its views shows a square whose position follows the view; the
     PSNR map is 15 + 5·brightness + 2·cos(anchor angle) so a small network can fit it.
@@ -62,6 +65,8 @@ def write_tiny_dataset(
                         sample[schema.umap_key("mse", nside)] = schema.encode_npy(
                             (10 ** (-psnr / 10)).astype(np.float32)
                         )
+                    if edit is not None:
+                        edit(sample)
                     writer.write(sample)
                 writer.add_object(f"{category}/{name}")
             sidecars.append(writer.finish(metrics=["psnr", "mse"], lpips_unavailable_reason="test data"))
@@ -89,6 +94,12 @@ def pytest_collection_modifyitems(config, items):
             'python3.11 -m venv .venv && . .venv/bin/activate && pip install -e ".[blender,dev]" '
             "(deselect them with -m 'not blender' to run without Blender)"
         ) from error
+
+
+@pytest.fixture
+def make_tiny_dataset():
+    """``write_tiny_dataset`` itself, for tests that write a dataset of their own."""
+    return write_tiny_dataset
 
 
 @pytest.fixture(scope="session")

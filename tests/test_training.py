@@ -1,9 +1,12 @@
 """UPNet training through the real LightningCLI on tiny shards written by the tests (no Blender)."""
 
+import io
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tarfile
 from pathlib import Path
 
 import lightning.pytorch as pl
@@ -13,6 +16,7 @@ import timm
 import torch
 
 from pun_lightning.app.train import main
+from pun_lightning.formats import shards as schema
 from pun_lightning.formats.shards import DatasetError
 from pun_lightning.training import NUMDataModule, UPNet
 
@@ -163,6 +167,49 @@ def test_ddp_ranks_see_distinct_samples_and_equal_batch_counts(tiny_dataset, tmp
         ranks = [json.loads((tmp_path / "log" / f"rank{r}-epoch{epoch}.json").read_text()) for r in (0, 1)]
         assert ranks[0]["batches"] == ranks[1]["batches"] > 0
         assert not set(ranks[0]["keys"]) & set(ranks[1]["keys"]), "ranks must read disjoint shards"
+
+
+def test_a_non_finite_target_stops_training_naming_the_shard_sample_and_key(make_tiny_dataset, tmp_path):
+    def poison(sample):
+        if sample["__key__"] == schema.sample_key("mug", "train01", 2):
+            sample[schema.umap_key("psnr", 2)] = schema.encode_npy(np.full(48, np.nan, np.float32))
+
+    root = make_tiny_dataset(tmp_path / "nan", edit=poison)
+    data = NUMDataModule(str(root), image_size=32, batch_size=4, num_workers=0)
+    with pytest.raises(DatasetError, match=r"train-000000\.tar sample mug__train01__v002: key 'umap\.psnr\.n2\.npy' "
+                                           r"has 48 non-finite values"):  # fmt: skip
+        data.target_statistics()
+    with pytest.raises(DatasetError, match="mug__train01__v002"):
+        main(["fit", "--config", TINY, "--data.root", str(root), "--trainer.max_epochs=1",
+              f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
+
+
+def _rewrite_without_last_member(shard: Path) -> None:
+    """Cut a tar at a member boundary: a shard that still reads, with one sample fewer."""
+    with tarfile.open(shard) as archive:
+        members = [(member, archive.extractfile(member).read()) for member in archive]
+    keep = [m for m in members if not m[0].name.startswith(members[-1][0].name.split(".")[0])]
+    with tarfile.open(shard, "w") as archive:
+        for member, data in keep:
+            archive.addfile(member, io.BytesIO(data))
+
+
+@pytest.mark.parametrize("check", ["full", "size"])
+def test_a_shard_cut_at_a_member_boundary_is_refused_before_it_is_read(tiny_dataset, tmp_path, check):
+    root = tmp_path / "cut"
+    shutil.copytree(tiny_dataset, root)
+    _rewrite_without_last_member(root / "test-000000.tar")
+    data = NUMDataModule(str(root), image_size=32, batch_size=4, num_workers=0, check=check)
+    data.val_dataloader()  # the val shards are intact
+    with pytest.raises(DatasetError, match=r"test-000000\.tar: .*(bytes|SHA-256).*verify"):
+        data.test_dataloader()
+    manifest = json.loads((root / "manifest.json").read_text())  # a manifest from before shard sizes
+    for entry in manifest["shards"].values():
+        del entry["bytes"]
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    data = NUMDataModule(str(root), image_size=32, batch_size=4, num_workers=0, check=check)
+    with pytest.raises(DatasetError, match="SHA-256" if check == "full" else "use data.check=full"):
+        data.test_dataloader()
 
 
 def test_pretrained_path_loads_a_local_backbone_file(tmp_path):

@@ -98,6 +98,15 @@ def read_manifest(root: str | Path) -> dict[str, Any]:
     return json.loads(path.read_text())
 
 
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file, read in 1 MiB blocks (what sidecars and the manifest record per shard)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def encode_png(image: np.ndarray) -> bytes:
     """(H, W, 3) float in [0, 1] (or uint8) → the bytes of an 8-bit RGB PNG member."""
     if image.dtype != np.uint8:

@@ -19,7 +19,7 @@ import io
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import lightning.pytorch as pl
 import numpy as np
@@ -36,6 +36,7 @@ from pun_lightning.formats.shards import (
     POSE_KEY,
     DatasetError,
     decode_npy,
+    file_sha256,
     read_manifest,
     umap_key,
 )
@@ -51,10 +52,27 @@ def decode_image(data: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
 
 
+def _where(sample: dict[str, Any]) -> str:
+    return f"{sample.get('__url__', '<unknown shard>')} sample {sample.get('__key__')}"
+
+
+def finite_target(values: np.ndarray, sample: dict[str, Any], key: str) -> np.ndarray:
+    """``values`` if every one is finite, else a ``DatasetError`` naming the shard, sample and key."""
+    bad = int(np.sum(~np.isfinite(values)))
+    if bad:
+        raise DatasetError(f"{_where(sample)}: key {key!r} has {bad} non-finite values; the dataset is damaged "
+                           "(python -m data_gen verify names every bad sample)")  # fmt: skip
+    return values
+
+
 def _decode(sample: dict[str, bytes], target_key: str, transform) -> dict[str, Any]:
-    target = decode_npy(sample[target_key])
+    target = finite_target(decode_npy(sample[target_key]), sample, target_key)
+    try:
+        pixels = decode_image(sample[IMAGE_KEY])
+    except (OSError, ValueError, KeyError) as error:
+        raise DatasetError(f"{_where(sample)}: key {IMAGE_KEY!r} is not a readable PNG ({error!r})") from error
     return {
-        "image": upnet_input(decode_image(sample[IMAGE_KEY]), transform),
+        "image": upnet_input(pixels, transform),
         "target": torch.from_numpy(target.astype(np.float32)),
         "pose": torch.from_numpy(decode_npy(sample[POSE_KEY])),
         "key": sample["__key__"],
@@ -70,9 +88,7 @@ class _Decoder:
 
     def __call__(self, sample):
         if self.target_key not in sample:
-            raise DatasetError(
-                f"sample {sample['__key__']} from {sample.get('__url__')}: key {self.target_key!r} missing"
-            )
+            raise DatasetError(f"{_where(sample)}: key {self.target_key!r} missing")
         return _decode(sample, self.target_key, self.transform)
 
 
@@ -115,6 +131,8 @@ class NUMDataModule(pl.LightningDataModule):
         seed: seeds shard order and shuffling (together with the epoch).
         predict_source: what ``predict`` reads: a split name (``test``, ``heldout``, ...) or a folder of
             images (PNG/JPEG; any size, RGB composited on white).
+        check: how a shard is checked against the manifest the first time this process reads it:
+            ``full`` (its size and SHA-256; about 1 s per GB) or ``size`` (its byte count only).
     """
 
     def __init__(
@@ -131,13 +149,17 @@ class NUMDataModule(pl.LightningDataModule):
         shuffle_buffer: int = 1000,
         seed: int = 0,
         predict_source: str = "test",
+        check: Literal["full", "size"] = "full",
     ):
         super().__init__()
         self.save_hyperparameters()
         check_metric(metric)
         self.num_anchors = num_anchors(nside)
+        if check not in ("full", "size"):
+            raise ValueError(f"data.check: {check!r}; expected 'full' (size and SHA-256) or 'size'")
         self.root = Path(root)
         self._manifest: dict[str, Any] | None = None
+        self._verified: set[tuple[str, int, int]] = set()  # (shard, size, mtime) checked in this process
 
     @property
     def manifest(self) -> dict[str, Any]:
@@ -168,9 +190,36 @@ class NUMDataModule(pl.LightningDataModule):
             raise DatasetError(f"{where}: the train split is empty")
 
     def split_urls(self, split: str) -> list[str]:
-        """Shard paths of a split (empty for a split the dataset does not have)."""
+        """Shard paths of a split (empty for a split the dataset does not have), each checked against the
+        manifest the first time this process reads it (``check``)."""
         shards = self.manifest["splits"].get(split, {}).get("shards", [])
-        return [str(self.root / shard) for shard in shards]
+        return [self._checked(shard) for shard in shards]
+
+    def _checked(self, shard: str) -> str:
+        """The path of ``shard`` once its size (and, with ``check: full``, SHA-256) match the manifest."""
+        path, where = self.root / shard, self.root / MANIFEST_FILE
+        entry = self.manifest.get("shards", {}).get(shard)
+        if entry is None:
+            raise DatasetError(f"{where}: a split lists {shard} but 'shards' has no entry for it")
+        if not path.is_file():
+            raise DatasetError(f"{path}: listed in {where} but missing")
+        stat = path.stat()
+        key = (shard, stat.st_size, stat.st_mtime_ns)
+        if key in self._verified:
+            return str(path)
+        fix = "the shard was cut or replaced after it was written; python -m data_gen verify checks the whole dataset"
+        if "bytes" in entry and stat.st_size != entry["bytes"]:
+            raise DatasetError(f"{path}: {stat.st_size} bytes, {where} says {entry['bytes']}: {fix}")
+        if self.hparams.check == "full":
+            digest = file_sha256(path)
+            if digest != entry["sha256"]:
+                raise DatasetError(f"{path}: SHA-256 {digest[:12]}… differs from {where}'s {entry['sha256'][:12]}…: "
+                                   f"{fix}")  # fmt: skip
+        elif "bytes" not in entry:
+            raise DatasetError(f"{where}: no shard sizes (a dataset written before they were recorded), so "
+                               "data.check=size cannot check it; use data.check=full")  # fmt: skip
+        self._verified.add(key)
+        return str(path)
 
     def split_size(self, split: str) -> int:
         return self.manifest["splits"].get(split, {}).get("samples", 0)
@@ -272,7 +321,7 @@ class NUMDataModule(pl.LightningDataModule):
         # Every rank reads the same shards here, so that all ranks standardise alike.
         for sample in wds.WebDataset(self.split_urls("train"), shardshuffle=False, nodesplitter=_every_shard,
                                      workersplitter=_every_shard, empty_check=False):  # fmt: skip
-            values.append(decode_npy(sample[key]))
+            values.append(finite_target(decode_npy(sample[key]), sample, key))
             if len(values) >= max_samples:
                 break
         stacked = torch.from_numpy(np.stack(values).astype(np.float32))

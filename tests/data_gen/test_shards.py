@@ -5,7 +5,7 @@ import tarfile
 
 import numpy as np
 
-from data_gen.shards import MEMBER_MTIME, ShardWriter, sha256
+from data_gen.shards import MEMBER_MTIME, ShardWriter
 from pun_lightning.formats import shards
 
 
@@ -24,7 +24,8 @@ def test_the_same_samples_give_byte_identical_shards_and_a_sidecar_that_says_so(
                 shards.umap_key("psnr", 1): shards.encode_npy(np.full(12, 20.0 + view, np.float32))}
                for view in range(3)]  # fmt: skip
     first, second = _write(tmp_path / "one", samples), _write(tmp_path / "two", samples)
-    assert first["sha256"] == second["sha256"] == sha256(tmp_path / "one" / "train-000003.tar")
+    assert first["sha256"] == second["sha256"] == shards.file_sha256(tmp_path / "one" / "train-000003.tar")
+    assert first["bytes"] == (tmp_path / "one" / "train-000003.tar").stat().st_size
     assert first["samples"] == 3 and first["objects"] == ["mug/a"] and first["shard"] == "train-000003.tar"
     assert json.loads((tmp_path / "one" / "train-000003.json").read_text())["sha256"] == first["sha256"]
     assert not list((tmp_path / "one").glob("*.tmp"))
