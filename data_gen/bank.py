@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,8 @@ import yaml
 
 from data_gen.config import config_from_dict as dataset_config_from_dict
 from data_gen.plan import plan_chunks
-from pun_lightning.formats.banks import bank_folder_name, is_bank, save_bank
+from data_gen.shards import FolderInUseError
+from pun_lightning.formats.banks import BANK_JSON, bank_folder_name, is_bank, save_bank
 from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
 
@@ -63,8 +65,26 @@ def read_data_config(path: str | Path):
     return dataset_config_from_dict(yaml.safe_load(path.read_text()))
 
 
-def make_banks(config: BankConfig, progress: bool = True) -> dict[str, Any]:
-    """Render the banks (skipping complete ones); returns the index written to ``banks.json``."""
+def _check_reusable(path: Path, expected: dict[str, Any], overwrite: bool) -> bool:
+    """Whether the complete bank at ``path`` was made with ``expected`` settings (then it is kept).
+
+    A bank made otherwise raises ``FolderInUseError`` naming the keys that differ, or, with
+    ``overwrite``, is removed (and returns False, to be rendered again).
+    """
+    meta = json.loads((path / BANK_JSON).read_text())
+    differing = sorted(key for key, value in expected.items() if json.loads(json.dumps(meta.get(key))) != value)
+    if not differing:
+        return True
+    if not overwrite:
+        raise FolderInUseError(f"{path}: a bank made with other settings (keys {differing} differ); remove it, "
+                               "use another out_dir, or --overwrite to render it again")  # fmt: skip
+    shutil.rmtree(path)
+    return False
+
+
+def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = False) -> dict[str, Any]:
+    """Render the banks (keeping complete ones made with the same settings); returns the index written to
+    ``banks.json``. ``overwrite`` renders again the banks made with other settings."""
     from data_gen.render import BlenderRenderer, ObjectLoadError
 
     data = read_data_config(config.data_config)
@@ -86,7 +106,17 @@ def make_banks(config: BankConfig, progress: bool = True) -> dict[str, Any]:
     try:
         for ref in iterator:
             path = out / bank_folder_name(ref.category, ref.instance_id)
-            if is_bank(path):
+            settings = {
+                "object": {"name": ref.name, "category": ref.category, "instance_id": ref.instance_id,
+                           "source": ref.source},
+                "radius_m": data.radius_m,
+                "fov_deg": data.render.fov_deg,
+                "resolution_px": data.render.resolution_px,
+                "render": dataclasses.asdict(data.render),
+                "sampler": {"name": "fibonacci", "count": config.num_views},
+                "seed": config.seed,
+            }  # fmt: skip
+            if is_bank(path) and _check_reusable(path, json.loads(json.dumps(settings)), overwrite):
                 banks.append(path.name)
                 continue
             renderer = renderer or BlenderRenderer(data.render)
@@ -99,18 +129,8 @@ def make_banks(config: BankConfig, progress: bool = True) -> dict[str, Any]:
             views = renderer.render(dense, seed=config.seed)
             eval_views = renderer.render(eval_poses, seed=config.seed)
             vertices, faces = renderer.mesh_arrays()
-            meta = {
-                "object": {"name": ref.name, "category": ref.category, "instance_id": ref.instance_id,
-                           "source": ref.source},
-                "radius_m": data.radius_m,
-                "fov_deg": data.render.fov_deg,
-                "resolution_px": data.render.resolution_px,
-                "render": dataclasses.asdict(data.render),
-                "sampler": {"name": "fibonacci", "count": config.num_views},
-                "seed": config.seed,
-                "data_config": str(config.data_config),
-                "render_s": round(time.perf_counter() - clock, 3),
-            }  # fmt: skip
+            meta = {**settings, "data_config": str(config.data_config),
+                    "render_s": round(time.perf_counter() - clock, 3)}  # fmt: skip
             save_bank(path, meta, views, eval_views, vertices, faces)
             banks.append(path.name)
     finally:

@@ -42,6 +42,8 @@ def _parser() -> ArgumentParser:
     make.add_argument("--num-shards", "--num_shards", dest="num_shards", type=int, default=1,
                       help="number of parts the plan is split into")  # fmt: skip
     make.add_argument("--progress", type=bool, default=True, help="show a progress bar")
+    make.add_argument("--overwrite", type=bool, default=False,
+                      help="remove a dataset already in out_dir (another config's or producer's) first")  # fmt: skip
     subcommands.add_subcommand("generate", make, help="render and score objects into shards")
 
     combine = ArgumentParser(description="Write manifest.json from the sidecars of every part.")
@@ -60,12 +62,16 @@ def _parser() -> ArgumentParser:
     official.add_argument("--objects_per_shard", type=int, default=8)
     official.add_argument("--heldout_categories", type=list[str], default=["car", "chair"])
     official.add_argument("--split_seed", type=int, default=0)
+    official.add_argument("--overwrite", type=bool, default=False,
+                          help="remove a dataset already in --out first (the only way to replace one)")  # fmt: skip
     subcommands.add_subcommand("import-num", official, help="import the official NUM folder layout")
 
     bank = ArgumentParser(description="Render view banks (dense views, evaluation views, mesh) of one split.")
     bank.add_argument("--config", action=ActionConfigFile, help="a bank config YAML (configs/bank/*.yaml)")
     bank.add_class_arguments(BankConfig, as_positional=False)
     bank.add_argument("--progress", type=bool, default=True, help="show a progress bar")
+    bank.add_argument("--overwrite", type=bool, default=False,
+                      help="render again the banks in out_dir that were made with other settings")  # fmt: skip
     subcommands.add_subcommand("bank", bank, help="render view banks for active view selection")
     return parser
 
@@ -83,7 +89,8 @@ def main(args: Sequence[str] | None = None) -> int:
     options = namespace[command]
     if command == "generate":
         config = _dataset_config(options)
-        manifest = generate(config, options.workers, options.shard_index, options.num_shards, options.progress)
+        manifest = generate(config, options.workers, options.shard_index, options.num_shards, options.progress,
+                            options.overwrite)  # fmt: skip
         if manifest is None:
             print(f"part {options.shard_index + 1}/{options.num_shards} done; run `python -m data_gen merge "
                   f"{config.out_dir}` when every part has finished")  # fmt: skip
@@ -105,14 +112,14 @@ def main(args: Sequence[str] | None = None) -> int:
         return 0
     if command == "import-num":
         splits = SplitConfig(heldout_categories=tuple(options.heldout_categories), seed=options.split_seed)
-        manifest = import_num(options.src, options.out, splits, options.objects_per_shard)
+        manifest = import_num(options.src, options.out, splits, options.objects_per_shard, options.overwrite)
         print(f"{options.out}: imported {sum(s['samples'] for s in manifest['splits'].values())} samples, "
               f"{len(manifest['failures'])} problems")  # fmt: skip
         return 0 if not manifest["failures"] else 1
     if command == "bank":
         data = options.as_dict()
         config = BankConfig(**{field.name: data[field.name] for field in dataclasses.fields(BankConfig)})
-        index = make_banks(config, options.progress)
+        index = make_banks(config, options.progress, options.overwrite)
         print(f"{config.out_dir}: {len(index['banks'])} banks, {len(index['failures'])} failures")
         return 0 if not index["failures"] else 1
     raise AssertionError(command)

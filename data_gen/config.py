@@ -91,6 +91,13 @@ class GenerateConfig:
         bad = [i for i in self.input_views or () if not 0 <= i < NUM_INPUT_VIEWS]
         if bad:
             raise ValueError(f"input_views: indices {bad} are outside 0..{NUM_INPUT_VIEWS - 1}")
+        if self.input_views is not None and not self.input_views:
+            raise ValueError("input_views: an empty list gives no samples; list indices of the 48 canonical "
+                             "views, or null for all 48")  # fmt: skip
+        repeated = sorted({i for i in self.input_views or () if list(self.input_views).count(i) > 1})
+        if repeated:
+            raise ValueError(f"input_views: {repeated} listed more than once (each view is one sample; a repeat "
+                             "would give two samples with one key)")  # fmt: skip
         if self.objects_per_shard < 1:
             raise ValueError(f"objects_per_shard must be at least 1, got {self.objects_per_shard}")
 

@@ -34,7 +34,7 @@ from data_gen.config import GenerateConfig, load_class
 from data_gen.labels import UMapLabeler
 from data_gen.objects.sources import ObjectRef
 from data_gen.plan import Chunk, plan_chunks
-from data_gen.shards import ShardWriter, check_generation_file, chunk_done, merge
+from data_gen.shards import ShardWriter, chunk_done, claim_folder, generation_record, merge, record_folder
 from pun_lightning.formats import shards
 from pun_lightning.geometry import canonical_anchors, look_at_directions, view_anchors
 from pun_lightning.metrics import ImageMetrics
@@ -197,9 +197,19 @@ def _spawn_environment() -> Iterator[None]:
 
 
 def generate(
-    config: GenerateConfig, workers: int = 1, shard_index: int = 0, num_shards: int = 1, progress: bool = True
+    config: GenerateConfig,
+    workers: int = 1,
+    shard_index: int = 0,
+    num_shards: int = 1,
+    progress: bool = True,
+    overwrite: bool = False,
 ) -> dict[str, Any] | None:
     """Generate (or resume) this part of the dataset; returns the manifest once every chunk is done.
+
+    The folder must be empty or hold this config's data (``data_gen.shards.claim_folder``; with
+    ``overwrite`` its dataset files are removed first). The config is recorded in ``generation.json``
+    once the first object is done, so a run that fails to start (a missing GPU, a synthesizer that
+    does not import, an empty object source) leaves the folder as it was.
 
     Args:
         workers: local processes, each with its own Blender.
@@ -210,11 +220,12 @@ def generate(
     if workers < 1:
         raise ValueError(f"--workers must be at least 1, got {workers}")
     out_dir = Path(config.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    check_generation_file(config, out_dir)
+    record = claim_folder(out_dir, "generate", generation_record(config), overwrite)
+    load_class(config.synthesizer)  # a synthesizer that does not import fails here, before anything is written
     chunks = plan_chunks(config)
     if not chunks:
         raise ValueError("the object source lists no objects")
+    out_dir.mkdir(parents=True, exist_ok=True)
     mine = [chunk for position, chunk in enumerate(chunks) if position % num_shards == shard_index]
     todo = [chunk for chunk in mine if not chunk_done(chunk, out_dir)]
     total_objects = sum(len(chunk.refs) for chunk in todo)
@@ -226,6 +237,7 @@ def generate(
 
     def on_object(object_failed: bool) -> None:
         nonlocal failed
+        record_folder(out_dir, record)  # an object is done: renderer, synthesizer and metrics work
         failed += object_failed
         bar.update(1)
         bar.set_postfix(failed=failed, refresh=False)
@@ -252,6 +264,8 @@ def generate(
                     continue
             pending.get()  # re-raise a worker's exception
     bar.close()
+    if not todo:
+        record_folder(out_dir, record)
     if all(chunk_done(chunk, out_dir) for chunk in chunks):
         return merge(out_dir)
     return None

@@ -19,7 +19,7 @@ import numpy as np
 from PIL import Image
 
 from data_gen.objects.sources import SHAPENET_SYNSETS
-from data_gen.shards import ShardWriter, write_manifest
+from data_gen.shards import ShardWriter, claim_folder, record_folder, write_manifest
 from data_gen.splits import SplitConfig, assign_split, unit_hash
 from pun_lightning.formats import shards
 from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, canonical_anchors, intrinsics, look_at_directions
@@ -73,9 +73,17 @@ def _official_sample(instance_dir: Path, category: str, view: int, poses: np.nda
 
 
 def import_num(
-    src: str | Path, out: str | Path, splits: SplitConfig | None = None, objects_per_shard: int = 8
+    src: str | Path,
+    out: str | Path,
+    splits: SplitConfig | None = None,
+    objects_per_shard: int = 8,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
-    """Convert an official NUM folder; returns the manifest (its ``failures`` list what was skipped)."""
+    """Convert an official NUM folder; returns the manifest (its ``failures`` list what was skipped).
+
+    ``out`` must be empty or hold this same import (``data_gen.shards.claim_folder``); ``overwrite``
+    removes what is there first.
+    """
     src, out = Path(src), Path(out)
     splits = splits or SplitConfig()
     if not src.is_dir():
@@ -83,7 +91,11 @@ def import_num(
     instances = sorted(p for p in src.glob("*/*") if p.is_dir() and (p / "uncertainties").is_dir())
     if not instances:
         raise FileNotFoundError(f"import-num: {src} has no <synset>/<instance>/uncertainties folders")
+    settings = {"src": str(src), "splits": json.loads(json.dumps(splits.__dict__, default=list)),
+                "objects_per_shard": objects_per_shard}  # fmt: skip
+    record = claim_folder(out, "import-num", settings, overwrite)
     out.mkdir(parents=True, exist_ok=True)
+    record_folder(out, record)
     poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
     by_split: dict[str, list[tuple[str, Path]]] = {split: [] for split in shards.SPLITS}
     for instance_dir in instances:
@@ -106,7 +118,7 @@ def import_num(
                     writer.add_object(f"{category}/{instance_dir.name}")
             sidecars.append(writer.finish(metrics=list(OFFICIAL_METRICS), lpips_unavailable_reason=None))
     header = {
-        "config": {"import_num": {"src": str(src), "splits": json.loads(json.dumps(splits.__dict__, default=list))}},
+        "config": {"import_num": settings},
         "frame": "y_up",
         "image_size_px": OFFICIAL_SIZE_PX,
         "nsides": [2],

@@ -137,25 +137,64 @@ def write_manifest(out_dir: Path, header: dict[str, Any], sidecars: list[dict[st
     return manifest
 
 
-def check_generation_file(config: GenerateConfig, out_dir: Path) -> None:
-    """Record the config in ``generation.json``, or refuse to mix it with a different one already there."""
+class FolderInUseError(ValueError):
+    """An output folder holds another producer's or another config's data (the message says what)."""
+
+
+def _dataset_files(out_dir: Path) -> list[Path]:
+    """What a dataset folder's producers write: shards, sidecars, temporary files, the records."""
+    return sorted(path for pattern in ("*.tar", "*.tar.tmp", "*.json", "*.json.tmp") for path in out_dir.glob(pattern))
+
+
+def claim_folder(out_dir: Path, producer: str, config: dict[str, Any], overwrite: bool = False) -> dict[str, Any]:
+    """Check that ``out_dir`` is empty or holds ``producer``'s data made with ``config``; return the record.
+
+    The record (``generation.json``: schema version, producer, config) is written by ``record_folder``
+    once the inputs have been validated, so a run that fails to start leaves the folder as it was.
+    With ``overwrite``, the dataset files already there are removed first (the only way to replace data).
+
+    Raises:
+        FolderInUseError: the folder holds data of another producer, another config, or of no known
+            producer (shards without a record), naming what is there.
+    """
+    record = {"schema_version": shards.SCHEMA_VERSION, "producer": producer, "config": config}
     path = out_dir / shards.GENERATION_FILE
-    current = {"schema_version": shards.SCHEMA_VERSION, "config": config.to_dict()}
-    current["config"].pop("out_dir")
+    existing = _dataset_files(out_dir) if out_dir.is_dir() else []
+    if overwrite:
+        for file in existing:
+            file.unlink()
+        return record
     if path.is_file():
         recorded = json.loads(path.read_text())
-        if recorded != current:
-            differing = sorted(
-                key
-                for key in set(recorded.get("config", {})) | set(current["config"])
-                if recorded.get("config", {}).get(key) != current["config"].get(key)
-            )
-            raise ValueError(
+        recorded.setdefault("producer", "generate")  # records from before producers were named
+        if recorded["producer"] != producer:
+            raise FolderInUseError(f"{path}: this folder holds a dataset made by `{recorded['producer']}`, not "
+                                   f"`{producer}`; use another folder, or --overwrite to replace it")  # fmt: skip
+        if recorded != record:
+            old, new = recorded.get("config", {}), record["config"]
+            differing = sorted(key for key in set(old) | set(new) if old.get(key) != new.get(key))
+            raise FolderInUseError(
                 f"{path}: this folder holds a dataset made with a different config (keys {differing} differ); "
-                "use another out_dir, or the same config to resume"
+                "use another out_dir, the same config to resume, or --overwrite to replace it"
             )
-    else:
-        write_json(path, current)
+    elif existing:
+        names = ", ".join(file.name for file in existing[:3]) + (" ..." if len(existing) > 3 else "")
+        raise FolderInUseError(f"{out_dir}: holds files of no recorded dataset ({names}); use an empty folder, or "
+                               "--overwrite to replace them")  # fmt: skip
+    return record
+
+
+def record_folder(out_dir: Path, record: dict[str, Any]) -> None:
+    """Write the record ``claim_folder`` returned, if it is not there yet (after the inputs are validated)."""
+    if not (out_dir / shards.GENERATION_FILE).is_file():
+        write_json(out_dir / shards.GENERATION_FILE, record)
+
+
+def generation_record(config: GenerateConfig) -> dict[str, Any]:
+    """The config a generated folder records (``out_dir`` left out: the folder may move)."""
+    data = config.to_dict()
+    data.pop("out_dir")
+    return data
 
 
 def merge(out_dir: str | Path) -> dict[str, Any]:
@@ -172,6 +211,9 @@ def merge(out_dir: str | Path) -> dict[str, Any]:
             f"{generation_path}: missing; is {out_dir} a folder made by `python -m data_gen generate`?"
         )
     recorded = json.loads(generation_path.read_text())
+    if recorded.get("producer", "generate") != "generate":
+        raise FolderInUseError(f"{generation_path}: made by `{recorded['producer']}`, whose manifest is written "
+                               "when it finishes; merge combines the parts of `generate`")  # fmt: skip
     config = config_from_dict({**recorded["config"], "out_dir": str(out_dir)})
     chunks = plan_chunks(config)
     missing = [chunk.name for chunk in chunks if not chunk_done(chunk, out_dir)]

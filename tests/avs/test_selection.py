@@ -92,6 +92,16 @@ def test_uniform_prefixes_are_spread_and_farthest_maximises_the_minimum_angle(en
     assert angular_distance(far.directions[1:2], far.directions[:1])[0, 0] == pytest.approx(best, abs=1e-9)
 
 
+def test_banks_made_with_other_settings_are_not_reused(tiny_data_config, tiny_banks):
+    from data_gen.bank import BankConfig, make_banks
+    from data_gen.shards import FolderInUseError
+
+    other = BankConfig(str(tiny_banks), str(tiny_data_config), "test", max_objects=2, num_views=48)
+    with pytest.raises(FolderInUseError, match=r"a bank made with other settings \(keys \['sampler'\] differ\)"):
+        make_banks(other, progress=False)
+    assert len(find_banks(tiny_banks)) == 2  # nothing was removed
+
+
 def test_method_names_and_bank_errors(tiny_banks, tmp_path):
     assert parse_method("pun:small+all@0.2") == ("pun", {"filter": "small", "aggregation": "all", "threshold": 0.2})
     for bad in ("pun:unknown", "best", "random:small+all"):

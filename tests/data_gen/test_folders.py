@@ -1,0 +1,59 @@
+"""A dataset folder belongs to one producer and one config; a failed start leaves it usable (no Blender)."""
+
+from pathlib import Path
+
+import pytest
+
+from data_gen.config import config_from_dict
+from data_gen.generate import generate
+from data_gen.import_num import import_num
+from data_gen.shards import FolderInUseError, claim_folder, generation_record, merge
+from data_gen.verify import verify
+from pun_lightning.formats import shards
+
+FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "num_official"
+TINY = {"objects": {"categories": ["mug"], "instances_per_category": 1}, "render": {"resolution_px": 16},
+        "input_views": [0], "nsides": [1]}  # fmt: skip
+
+
+def test_import_num_refuses_a_folder_with_other_data_and_overwrite_replaces_it(tmp_path):
+    out = tmp_path / "official"
+    first = import_num(FIXTURE, out)
+    again = import_num(FIXTURE, out)  # the same import into its own folder is fine
+    assert again["shards"] == first["shards"]
+    with pytest.raises(FolderInUseError, match=r"different config \(keys \['objects_per_shard'\] differ\)"):
+        import_num(FIXTURE, out, objects_per_shard=4)
+    with pytest.raises(FolderInUseError, match="made by `import-num`, not `generate`"):
+        generate(config_from_dict({**TINY, "out_dir": str(out)}), progress=False)
+    with pytest.raises(FolderInUseError, match="merge combines the parts of `generate`"):
+        merge(out)
+    verify(out)  # nothing was lost
+    replaced = import_num(FIXTURE, out, objects_per_shard=4, overwrite=True)
+    assert replaced["config"]["import_num"]["objects_per_shard"] == 4
+    verify(out)
+
+
+def test_files_of_no_recorded_dataset_are_not_written_over(tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "train-000000.tar").write_bytes(b"someone's shard")
+    with pytest.raises(FolderInUseError, match=r"holds files of no recorded dataset \(train-000000\.tar\)"):
+        import_num(FIXTURE, out)
+    assert (out / "train-000000.tar").read_bytes() == b"someone's shard"
+
+
+def test_a_failed_start_records_nothing_so_the_corrected_command_runs(tmp_path):
+    out = tmp_path / "data"
+    broken = config_from_dict({**TINY, "out_dir": str(out), "synthesizer": "no_such_module.Synthesizer"})
+    with pytest.raises(ValueError, match=r"synthesizer: cannot import 'no_such_module\.Synthesizer'"):
+        generate(broken, progress=False)
+    assert not (out / shards.GENERATION_FILE).exists()
+    good = config_from_dict({**TINY, "out_dir": str(out)})
+    claim_folder(out, "generate", generation_record(good))  # the corrected config is accepted
+
+
+@pytest.mark.parametrize(("views", "message"), [([0, 17, 0], r"\[0\] listed more than once"),
+                                                 ([], "an empty list gives no samples")])  # fmt: skip
+def test_input_views_that_would_give_a_bad_dataset_are_refused(views, message):
+    with pytest.raises(ValueError, match=message):
+        config_from_dict({**TINY, "out_dir": "unused", "input_views": views})
