@@ -250,3 +250,42 @@ def test_predict_writes_umaps_for_a_shard_split_and_an_image_folder(tiny_dataset
     main([*base, f"--trainer.callbacks.output_dir={tmp_path / 'folder'}", f"--data.predict_source={images}"])
     written = np.load(tmp_path / "folder" / "umaps.npz")
     assert list(written["keys"]) == ["photo0", "photo1", "photo2"] and np.isfinite(written["umaps"]).all()
+
+
+def test_predict_on_images_needs_no_dataset(tmp_path):
+    from PIL import Image
+
+    images = tmp_path / "photos"
+    images.mkdir()
+    Image.fromarray(np.full((24, 24, 3), 90, np.uint8)).save(images / "shot.png")
+    # no dataset at data.root, and a generation config that does not exist: neither is needed
+    writer = ["--trainer.callbacks+=callbacks.UMapWriter", f"--trainer.callbacks.output_dir={tmp_path / 'out'}"]
+    main(["predict", "--config", TINY, "--data.root", str(tmp_path / "absent"), "--data.generate_config",
+          str(tmp_path / "absent.yaml"), f"--data.predict_source={images}", f"--trainer.default_root_dir={tmp_path}",
+          *writer])  # fmt: skip
+    assert list(np.load(tmp_path / "out" / "umaps.npz")["keys"]) == ["shot"]
+    assert not (tmp_path / "absent").exists()
+
+
+def test_images_are_read_with_their_mode_and_bit_depth_and_a_shared_stem_is_an_error(tmp_path):
+    from PIL import Image
+
+    from pun_lightning.training.datamodule import image_paths, read_image
+
+    Image.fromarray(np.full((4, 4), 32768, np.uint16)).save(tmp_path / "grey16.png")  # mid-grey, 16-bit
+    assert Image.open(tmp_path / "grey16.png").mode.startswith("I")
+    np.testing.assert_array_equal(read_image(tmp_path / "grey16.png"), np.full((4, 4, 3), 128, np.uint8))
+    Image.new("CMYK", (4, 4), (0, 255, 255, 0)).save(tmp_path / "cmyk.jpg")  # red in CMYK
+    red = read_image(tmp_path / "cmyk.jpg")
+    assert red.shape == (4, 4, 3) and red[..., 0].min() > 200 and red[..., 1:].max() < 60
+    rgba = np.zeros((2, 2, 4), np.uint8)
+    rgba[0, 0] = (0, 0, 0, 255)  # one opaque black pixel, the rest transparent
+    Image.fromarray(rgba).save(tmp_path / "cut_out.png")
+    pixels = read_image(tmp_path / "cut_out.png")
+    assert tuple(pixels[0, 0]) == (0, 0, 0) and tuple(pixels[1, 1]) == (255, 255, 255)
+    (tmp_path / "broken.png").write_bytes(b"not a png")
+    with pytest.raises(DatasetError, match=r"broken\.png: not a readable image"):
+        read_image(tmp_path / "broken.png")
+    Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(tmp_path / "grey16.jpg")
+    with pytest.raises(DatasetError, match=r"share a name.*\['grey16.jpg', 'grey16.png'\]"):
+        image_paths(tmp_path)

@@ -41,6 +41,8 @@ class GeneratingNUMDataModule(NUMDataModule):
     def prepare_data(self) -> None:
         if (self.root / MANIFEST_FILE).is_file() or self.hparams.generate_config is None:
             return
+        if self.trainer is not None and self.trainer.state.fn == "predict" and self.predicts_from_images():
+            return  # predicting a folder of images needs no dataset
         path = Path(self.hparams.generate_config)
         if not path.is_file():
             raise DatasetError(f"data.generate_config: {path} does not exist")

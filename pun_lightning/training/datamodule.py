@@ -92,8 +92,49 @@ class _Decoder:
         return _decode(sample, self.target_key, self.transform)
 
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """An image file → (H, W, 3) uint8 RGB as UPNet reads it, whatever its mode and bit depth.
+
+    Alpha (RGBA, LA, PA, P with transparency) is composited on white as renders are (``upnet_image``);
+    16- and 32-bit greyscale are scaled by their full range (not clipped to white); CMYK and the rest
+    go through PIL's conversion to RGB. An unreadable file is a ``DatasetError`` naming it.
+    """
+    try:
+        image = Image.open(path)
+        image.load()
+    except (OSError, ValueError) as error:
+        raise DatasetError(f"{path}: not a readable image ({error})") from error
+    if image.mode in ("I;16", "I;16B", "I;16L", "I", "F"):
+        values = np.asarray(image, np.float64)
+        top = 65535.0 if image.mode.startswith("I;16") else max(float(values.max()), 1.0)
+        grey = np.clip(np.rint(values / top * 255.0), 0, 255).astype(np.uint8)
+        return np.repeat(grey[..., None], 3, axis=-1)
+    if image.mode in ("RGBA", "LA", "PA") or (image.mode == "P" and "transparency" in image.info):
+        return upnet_image(np.asarray(image.convert("RGBA"), np.float32) / 255.0)
+    return np.asarray(image.convert("RGB"))
+
+
+def image_paths(folder: Path) -> list[Path]:
+    """The PNG/JPEG files of a folder, sorted; a ``DatasetError`` when two share a stem (their rows would
+    share a key) or there are none."""
+    paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
+    if not paths:
+        raise DatasetError(f"data.predict_source: {folder} has no .png/.jpg images")
+    stems: dict[str, list[str]] = {}
+    for path in paths:
+        stems.setdefault(path.stem, []).append(path.name)
+    repeated = [names for names in stems.values() if len(names) > 1]
+    if repeated:
+        raise DatasetError(f"data.predict_source: {folder} has images that share a name, so their predictions "
+                           f"would share a key: {repeated}; rename or remove one of each")  # fmt: skip
+    return paths
+
+
 class _ImageFolder(torch.utils.data.Dataset):
-    """Images for prediction; an image with alpha is composited on white as renders are (``upnet_image``)."""
+    """Images for prediction (``read_image``), keyed by file stem."""
 
     def __init__(self, paths: list[Path], transform):
         self.paths, self.transform = paths, transform
@@ -102,12 +143,7 @@ class _ImageFolder(torch.utils.data.Dataset):
         return len(self.paths)
 
     def __getitem__(self, index: int) -> dict[str, Any]:
-        image = Image.open(self.paths[index])
-        if image.mode in ("RGBA", "LA", "P"):
-            pixels = upnet_image(np.asarray(image.convert("RGBA"), np.float32) / 255.0)
-        else:
-            pixels = np.asarray(image.convert("RGB"))
-        return {"image": upnet_input(pixels, self.transform), "key": self.paths[index].stem}
+        return {"image": upnet_input(read_image(self.paths[index]), self.transform), "key": self.paths[index].stem}
 
 
 def _every_shard(urls):
@@ -298,18 +334,19 @@ class NUMDataModule(pl.LightningDataModule):
             loaders.append(self._eval_loader("heldout"))
         return loaders
 
+    def predicts_from_images(self) -> bool:
+        """Whether ``predict`` reads a folder of images (then it needs no dataset)."""
+        return self.hparams.predict_source not in ("train", *EVAL_SPLITS)
+
     def predict_dataloader(self):
         source = self.hparams.predict_source
-        if source in ("train", *EVAL_SPLITS):
+        if not self.predicts_from_images():
             return self._eval_loader(source)
         folder = Path(source)
         if not folder.is_dir():
             raise DatasetError(f"data.predict_source: {source!r} is neither a split name nor a folder of images")
-        paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
-        if not paths:
-            raise DatasetError(f"data.predict_source: {folder} has no .png/.jpg images")
         return torch.utils.data.DataLoader(
-            _ImageFolder(paths, self.transform()),
+            _ImageFolder(image_paths(folder), self.transform()),
             batch_size=self.hparams.batch_size,
             num_workers=self.hparams.num_workers,
         )
