@@ -90,7 +90,8 @@ def select_command(options) -> int:
     try:
         oracle = make_oracle(model.metric if model else "psnr") if method == "pun-oracle" else None
         selector = make_selector(options.method, model, oracle)
-        log, views = rollout(env, selector, options.num_views, options.seed, options.num_candidates)
+        log, views = rollout(env, selector, options.num_views, options.seed, options.num_candidates,
+                         progress=not is_bank(target))  # fmt: skip
         log.checkpoint = checkpoint
         folder = Path(options.export) if options.export else Path("runs/select")
         path = log.save(options.log or folder / log_name(env.name, options.method, options.seed))
@@ -114,7 +115,10 @@ def main(args: Sequence[str] | None = None) -> int:
     namespace = parser.parse_args(list(args) if args is not None else None)
     options = namespace[namespace.command]
     if namespace.command == "select":
-        return select_command(options)
+        try:
+            return select_command(options)
+        except (ValueError, FileNotFoundError) as error:  # bad input: the message names it; no traceback
+            raise SystemExit(f"select: {error}") from error
     data = options.as_dict()
     config = EvaluateConfig(**{field.name: data[field.name] for field in dataclasses.fields(EvaluateConfig)})
     result = evaluate(config)

@@ -19,6 +19,9 @@ from pun_lightning.geometry import DEFAULT_RADIUS_M, eval_c2w, look_at_direction
 from pun_lightning.geometry.samplers import SamplerName, sample_directions
 from pun_lightning.views import Views
 
+#: The most views one selection renders on demand (about 20 ms a frame at 128 px on a CPU, plus UPNet).
+MAX_RENDERED_VIEWS = 1000
+
 
 class BlenderEnvironment(EnvironmentBase):
     """Renders one object on demand with Blender at exactly the requested poses.
@@ -55,6 +58,9 @@ class BlenderEnvironment(EnvironmentBase):
 
     def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
         return sample_directions(self.sampler, count, rng)
+
+    def max_views(self) -> int:
+        return MAX_RENDERED_VIEWS
 
     def eval_views(self) -> Views:
         if self._eval is None:

@@ -47,6 +47,10 @@ class Environment(Protocol):
         """Observations at (N, 4, 4) logged poses (``rollout.replay``): the same views a selection got."""
         ...
 
+    def max_views(self) -> int:
+        """The most views one selection may ask for (a bank: its distinct views)."""
+        ...
+
     def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
         """(count, 3) candidate directions drawn with ``rng``."""
         ...
@@ -88,6 +92,9 @@ class EnvironmentBase:
         centres = np.asarray(c2w, np.float64).reshape(-1, 4, 4)[:, :3, 3]
         return self.observe(centres / np.linalg.norm(centres, axis=-1, keepdims=True))
 
+    def max_views(self) -> int:
+        raise NotImplementedError
+
     def close(self) -> None:
         return None
 
@@ -104,6 +111,10 @@ class BankEnvironment(EnvironmentBase):
         """Indices of the bank views nearest to (N, 3) directions."""
         directions = normalize(np.asarray(directions, np.float64).reshape(-1, 3))
         return np.argmax(directions @ self._directions.T, axis=1)
+
+    def max_views(self) -> int:
+        """The bank's distinct views: asking for more could only repeat them."""
+        return len(self._directions)
 
     def observe(self, directions: np.ndarray) -> Views:
         with self.stopwatch("render"):

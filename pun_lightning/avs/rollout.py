@@ -112,10 +112,17 @@ def peak_rss_mb() -> float:
 
 
 def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, seed: int = 0,
-            num_candidates: int = NUM_CANDIDATES) -> tuple[SelectionLog, Views]:  # fmt: skip
-    """Select ``num_views`` views of ``env`` with ``selector``; returns the log and the observed views."""
-    if num_views < 1:
-        raise ValueError(f"num_views must be at least 1, got {num_views}")
+            num_candidates: int = NUM_CANDIDATES, progress: bool = False) -> tuple[SelectionLog, Views]:  # fmt: skip
+    """Select ``num_views`` views of ``env`` with ``selector``; returns the log and the observed views.
+
+    ``num_views`` is at most ``env.max_views()`` (a bank's distinct views) and ``num_candidates`` at
+    least 1; ``progress`` shows a bar over the steps.
+    """
+    if not 1 <= num_views <= env.max_views():
+        raise ValueError(f"{env.name}: num_views must be in 1..{env.max_views()} (this environment's distinct "
+                         f"views), got {num_views}")  # fmt: skip
+    if num_candidates < 1:
+        raise ValueError(f"num_candidates must be at least 1, got {num_candidates}")
     if torch.cuda.is_available():
         torch.cuda.reset_peak_memory_stats()
     start, render_start = time.perf_counter(), env.render_s
@@ -130,7 +137,12 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
     else:
         first = candidate_set(env, seed, 0, num_candidates)[0]
         parts = [_observe(env, selector, first, None, steps, 0, {}, 0.0, 0.0)]
-        for step in range(1, num_views):
+        steps_left = range(1, num_views)
+        if progress:
+            from tqdm import tqdm
+
+            steps_left = tqdm(steps_left, desc=f"{env.name} {selector.name}", unit="view", initial=1, total=num_views)
+        for step in steps_left:
             candidates = candidate_set(env, seed, step, num_candidates)
             select_before, inference_before = selector.select_s, selector.inference_s
             choice = selector.choose(candidates)
