@@ -60,10 +60,16 @@ def _official_sample(instance_dir: Path, category: str, view: int, poses: np.nda
         shards.INTRINSICS_KEY: shards.encode_npy(intrinsics(DEFAULT_FOV_DEG, OFFICIAL_SIZE_PX)),
         shards.META_KEY: json.dumps(meta).encode(),
     }
+    if not isinstance(values, dict):
+        raise ValueError(f"{umap_path}: expected an object with keys {list(OFFICIAL_METRICS.values())}, got "
+                         f"{type(values).__name__}")  # fmt: skip
     for metric, official in OFFICIAL_METRICS.items():
         if official not in values:
             raise ValueError(f"{umap_path}: key {official!r} is missing (keys: {sorted(values)})")
-        umap = np.asarray(values[official], dtype=np.float32)
+        try:
+            umap = np.asarray(values[official], dtype=np.float32)
+        except (TypeError, ValueError) as error:  # nested lists, strings, null
+            raise ValueError(f"{umap_path}: key {official!r} must be {OFFICIAL_VIEWS} numbers ({error})") from error
         if umap.shape != (OFFICIAL_VIEWS,) or not np.all(np.isfinite(umap)):
             raise ValueError(
                 f"{umap_path}: key {official!r} must be {OFFICIAL_VIEWS} finite numbers, got shape {umap.shape}"
@@ -106,16 +112,20 @@ def import_num(
         members.sort(key=lambda item: unit_hash(splits.seed, "order", f"{item[0]}/{item[1].name}"))
         for start in range(0, len(members), objects_per_shard):
             writer = ShardWriter(out, split, start // objects_per_shard)
-            for category, instance_dir in members[start : start + objects_per_shard]:
-                written = 0
-                for view in range(OFFICIAL_VIEWS):
-                    try:
-                        writer.write(_official_sample(instance_dir, category, view, poses))
-                        written += 1
-                    except (OSError, ValueError) as error:
-                        writer.add_failure(f"{category}/{instance_dir.name}", str(error))
-                if written:
-                    writer.add_object(f"{category}/{instance_dir.name}")
+            try:
+                for category, instance_dir in members[start : start + objects_per_shard]:
+                    written = 0
+                    for view in range(OFFICIAL_VIEWS):
+                        try:
+                            writer.write(_official_sample(instance_dir, category, view, poses))
+                            written += 1
+                        except (OSError, ValueError, TypeError) as error:
+                            writer.add_failure(f"{category}/{instance_dir.name}", str(error))
+                    if written:
+                        writer.add_object(f"{category}/{instance_dir.name}")
+            except BaseException:
+                writer.abort()
+                raise
             sidecars.append(writer.finish(metrics=list(OFFICIAL_METRICS), lpips_unavailable_reason=None))
     header = {
         "config": {"import_num": settings},

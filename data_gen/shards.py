@@ -61,6 +61,11 @@ class ShardWriter:
     def add_failure(self, name: str, reason: str) -> None:
         self.failures.append({"object": name, "reason": reason})
 
+    def abort(self) -> None:
+        """Close and remove the temporary shard (an error stopped the writing; nothing is left behind)."""
+        self._tar.close()
+        self.temporary.unlink(missing_ok=True)
+
     def finish(self, **fields: Any) -> dict[str, Any]:
         """Close the tar, write the sidecar, rename the shard into place; returns the sidecar."""
         self._tar.close()

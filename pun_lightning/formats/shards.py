@@ -95,7 +95,16 @@ def read_manifest(root: str | Path) -> dict[str, Any]:
             f"{path}: no manifest; generate the dataset (python -m data_gen generate --config ...) "
             "or point data.root at a folder made by data_gen"
         )
-    return json.loads(path.read_text())
+    try:
+        manifest = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise DatasetError(f"{path}: not valid JSON ({error}); rewrite it with python -m data_gen merge "
+                           f"{path.parent}") from error  # fmt: skip
+    missing = [key for key in ("metrics", "nsides", "splits", "shards") if key not in manifest]
+    if not isinstance(manifest, dict) or missing:
+        raise DatasetError(f"{path}: not a NUM manifest (missing {missing or 'everything'}); rewrite it with "
+                           f"python -m data_gen merge {path.parent}")  # fmt: skip
+    return manifest
 
 
 def file_sha256(path: str | Path) -> str:

@@ -92,7 +92,7 @@ def test_uniform_prefixes_are_spread_and_farthest_maximises_the_minimum_angle(en
     assert angular_distance(far.directions[1:2], far.directions[:1])[0, 0] == pytest.approx(best, abs=1e-9)
 
 
-def test_view_and_candidate_counts_are_bounded(env, tiny_banks, capsys):
+def test_view_and_candidate_counts_are_bounded(env, tiny_banks, tmp_path):
     from pun_lightning.app.avs_cli import main
 
     with pytest.raises(ValueError, match=r"num_views must be in 1\.\.96 .*got 97"):
@@ -102,6 +102,10 @@ def test_view_and_candidate_counts_are_bounded(env, tiny_banks, capsys):
     with pytest.raises(SystemExit, match=r"select: .*num_views must be in 1\.\.96"):
         main(["select", "--object", str(find_banks(tiny_banks)[0]), "--method", "random", "--num-views", "200",
               "--score", "false"])  # fmt: skip
+    garbage = tmp_path / "garbage.ckpt"
+    garbage.write_bytes(b"not a checkpoint")
+    with pytest.raises(SystemExit, match=r"garbage\.ckpt: not a readable checkpoint"):
+        main(["select", "--ckpt", str(garbage), "--object", str(find_banks(tiny_banks)[0])])
 
 
 def test_banks_made_with_other_settings_are_not_reused(tiny_data_config, tiny_banks):

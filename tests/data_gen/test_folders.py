@@ -57,3 +57,31 @@ def test_a_failed_start_records_nothing_so_the_corrected_command_runs(tmp_path):
 def test_input_views_that_would_give_a_bad_dataset_are_refused(views, message):
     with pytest.raises(ValueError, match=message):
         config_from_dict({**TINY, "out_dir": "unused", "input_views": views})
+
+
+def test_a_nested_value_in_an_official_file_is_reported_and_leaves_no_temporary_shard(tmp_path):
+    import json
+    import shutil
+
+    source = tmp_path / "official"
+    shutil.copytree(FIXTURE, source)
+    path = next(source.glob("*/*")) / "uncertainties" / "viewpoint_3_offset_phi_0.json"
+    values = json.loads(path.read_text())
+    values["PSNR"][5] = [1.0, 2.0]  # a nested value
+    path.write_text(json.dumps(values))
+    manifest = import_num(source, tmp_path / "out")
+    (failure,) = manifest["failures"]
+    assert failure["reason"].startswith(f"{path}: key 'PSNR' must be 48 numbers")
+    assert not list((tmp_path / "out").glob("*.tmp"))
+    verify(tmp_path / "out")
+
+
+def test_a_manifest_that_is_not_json_is_named(tmp_path):
+    from pun_lightning.formats.shards import DatasetError, read_manifest
+
+    (tmp_path / "manifest.json").write_text("{not json")
+    with pytest.raises(DatasetError, match=r"manifest\.json: not valid JSON .*python -m data_gen merge"):
+        read_manifest(tmp_path)
+    (tmp_path / "manifest.json").write_text("{}")
+    with pytest.raises(DatasetError, match=r"not a NUM manifest \(missing \['metrics'"):
+        read_manifest(tmp_path)
