@@ -22,6 +22,7 @@ from typing import Any
 import yaml
 
 from data_gen.config import config_from_dict as dataset_config_from_dict
+from data_gen.objects.sources import ObjectLoadError
 from data_gen.plan import plan_chunks
 from data_gen.shards import FolderInUseError
 from pun_lightning.formats.banks import BANK_JSON, bank_folder_name, is_bank, save_bank
@@ -85,7 +86,7 @@ def _check_reusable(path: Path, expected: dict[str, Any], overwrite: bool) -> bo
 def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = False) -> dict[str, Any]:
     """Render the banks (keeping complete ones made with the same settings); returns the index written to
     ``banks.json``. ``overwrite`` renders again the banks made with other settings."""
-    from data_gen.render import BlenderRenderer, ObjectLoadError
+    from data_gen.render import BlenderRenderer  # bpy only where rendering happens
 
     data = read_data_config(config.data_config)
     refs = [ref for chunk in plan_chunks(data) if chunk.split == config.split for ref in chunk.refs]

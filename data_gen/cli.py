@@ -97,6 +97,8 @@ def main(args: Sequence[str] | None = None) -> int:
         else:
             counts = ", ".join(f"{split} {entry['samples']}" for split, entry in manifest["splits"].items())
             print(f"{config.out_dir}: manifest written ({counts} samples, {len(manifest['failures'])} failures)")
+            if manifest["failures"]:  # recorded in the manifest; the run went on, and says so in its status
+                return 1
         return 0
     if command == "merge":
         manifest = merge(options.out_dir)

@@ -32,7 +32,7 @@ import torch
 
 from data_gen.config import GenerateConfig, load_class
 from data_gen.labels import UMapLabeler
-from data_gen.objects.sources import ObjectRef
+from data_gen.objects.sources import ObjectLoadError, ObjectRef
 from data_gen.plan import Chunk, plan_chunks
 from data_gen.shards import ShardWriter, chunk_done, claim_folder, generation_record, merge, record_folder
 from pun_lightning.formats import shards
@@ -124,8 +124,6 @@ class ObjectProcessor:
         """Write one shard (``data_gen.shards.ShardWriter``); returns its sidecar.
 
         ``on_object(failed: bool)`` is called after each object (progress reporting)."""
-        from data_gen.render import ObjectLoadError
-
         writer = ShardWriter(out_dir, chunk.split, chunk.index)
         for ref in chunk.refs:
             try:

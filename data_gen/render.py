@@ -40,7 +40,7 @@ from mathutils import Matrix
 
 from data_gen.objects.mesh import Material, ObjectMesh, normalization, write_ply
 from data_gen.objects.procedural import make_object
-from data_gen.objects.sources import ObjectRef
+from data_gen.objects.sources import ObjectLoadError, ObjectRef
 from data_gen.objects.validate import missing_obj_textures, non_finite_vertex_count
 from data_gen.settings import RenderSettings
 from pun_lightning.geometry import intrinsics, look_at
@@ -48,16 +48,6 @@ from pun_lightning.views import Views
 
 _BACKGROUND_DEPTH = 1e9  # Cycles writes ~1e10 where a ray hits nothing
 _OBJECT_COLLECTION = "pun_object"
-
-
-class ObjectLoadError(RuntimeError):
-    """An object could not be loaded; the message names the object, its file and the reason."""
-
-    def __init__(self, ref: ObjectRef, reason: str):
-        where = f"{ref.name}" + (f" ({ref.path})" if ref.path is not None else "")
-        super().__init__(f"{where}: {reason}")
-        self.ref = ref
-        self.reason = reason
 
 
 @dataclasses.dataclass(frozen=True)

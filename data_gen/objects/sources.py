@@ -71,6 +71,16 @@ class ObjectRef:
         return f"{self.category}/{self.instance_id}"
 
 
+class ObjectLoadError(RuntimeError):
+    """An object could not be loaded; the message names the object, its file and the reason."""
+
+    def __init__(self, ref: ObjectRef, reason: str):
+        where = f"{ref.name}" + (f" ({ref.path})" if ref.path is not None else "")
+        super().__init__(f"{where}: {reason}")
+        self.ref = ref
+        self.reason = reason
+
+
 def _check_categories(categories: list[str] | None, known: list[str], where: str) -> list[str]:
     if categories is None:
         return sorted(known)

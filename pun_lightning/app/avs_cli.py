@@ -124,7 +124,10 @@ def main(args: Sequence[str] | None = None) -> int:
     result = evaluate(config)
     print((Path(config.out_dir) / "table.md").read_text())
     print(f"written: {config.out_dir}/{{scores.csv,table.csv,table.md,wins.md,timing.md,metric_vs_views.png,logs/}}")
-    return 0 if result["rows"] else 1
+    if result["failures"]:
+        print(f"evaluate: {len(result['failures'])} objects failed (failures.json); the table has the others",
+              file=sys.stderr)  # fmt: skip
+    return 0 if result["rows"] and not result["failures"] else 1
 
 
 if __name__ == "__main__":

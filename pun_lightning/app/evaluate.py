@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from data_gen.bank import bank_config_from_yaml, make_banks
+from data_gen.objects.sources import ObjectLoadError
 from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import BlenderEnvironment
 from pun_lightning.app.sources import load_model_umaps, make_oracle
@@ -38,7 +39,7 @@ from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
 from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS, FusedPoints, Scorer
 from pun_lightning.avs.selectors import METHODS, make_selector, parse_method
-from pun_lightning.formats.banks import find_banks
+from pun_lightning.formats.banks import BankError, find_banks
 from pun_lightning.geometry import nside_for_num_anchors
 from pun_lightning.metrics import ImageMetrics
 from pun_lightning.plots import new_figure, save_figure
@@ -114,22 +115,29 @@ def resolve_checkpoint(pattern: str) -> str:
     return max(matches, key=os.path.getmtime)
 
 
-def _environments(config: EvaluateConfig):
+def _environments(config: EvaluateConfig, failures: list[dict[str, str]]):
+    """The objects' environments; one that cannot be opened (a broken bank or mesh) is appended to
+    ``failures`` with the reason, and the run goes on with the next."""
     if config.banks is not None:
         root = Path(config.banks)
         if config.bank_config is not None and not root.exists():
             print(f"{root}: no view banks yet; making them from {config.bank_config} (python -m data_gen bank)")
             make_banks(bank_config_from_yaml(config.bank_config, out_dir=str(root)))
-        paths = find_banks(root)[: config.max_objects]
-        for path in paths:
-            yield BankEnvironment(path)
+        targets = find_banks(root)[: config.max_objects]
     else:
-        for path in config.objects[: config.max_objects]:
-            env = BlenderEnvironment(path, RenderSettings(**config.render))
-            try:
-                yield env
-            finally:
-                env.close()
+        targets = [Path(path) for path in config.objects[: config.max_objects]]
+    for path in targets:
+        try:
+            env = BankEnvironment(path) if config.banks is not None else BlenderEnvironment(
+                path, RenderSettings(**config.render))  # fmt: skip
+        except (BankError, ObjectLoadError, FileNotFoundError) as error:
+            print(f"{path}: skipped ({error})", flush=True)
+            failures.append({"object": str(path), "reason": str(error)})
+            continue
+        try:
+            yield env
+        finally:
+            env.close()
 
 
 def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
@@ -147,8 +155,9 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     image_metrics = ImageMetrics(config.lpips_weights)
     rows: list[dict[str, Any]] = []
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
+    failures: list[dict[str, str]] = []
     started = time.perf_counter()
-    for env in _environments(config):
+    for env in _environments(config, failures):
         scorer = Scorer(env.eval_views(), *env.mesh(), backbone=FusedPoints(), metrics=image_metrics,
                         surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
                         coverage_px=config.coverage_px)  # fmt: skip
@@ -176,7 +185,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                     print(f"{env.name} seed {seed} {spec:>24}: {max(scores)} views  PSNR {at['psnr']:.2f}  "
                           f"Vis {at['vis']:.3f}  select {log.timings['total_s']:.2f}s  score {score_s:.2f}s "
                           f"[{time.perf_counter() - started:.0f}s]", flush=True)  # fmt: skip
-    return write_reports(out, rows, timing, config)
+    return write_reports(out, rows, timing, config, failures)
 
 
 def _mean_std_over_seeds(rows: list[dict[str, Any]], column: str) -> tuple[float, float]:
@@ -217,8 +226,10 @@ def _paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: i
 
 
 def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[dict[str, float]]],
-                  config: EvaluateConfig) -> dict[str, Any]:  # fmt: skip
-    """Write scores.csv, table.{csv,md}, wins.md, timing.md and metric_vs_views.png."""
+                  config: EvaluateConfig, failures: list[dict[str, str]] | None = None) -> dict[str, Any]:  # fmt: skip
+    """Write scores.csv, table.{csv,md}, wins.md, timing.md, metric_vs_views.png and, when objects could
+    not be opened, failures.json (table.md names them)."""
+    failures = failures or []
     columns = [column for column in TABLE_COLUMNS if any(column in row for row in rows)]
     with open(out / "scores.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, ["object", "method", "seed", "views", *columns])
@@ -247,6 +258,10 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
     note = (f"\n{objects} objects × {len(config.seeds)} seeds; mean ± std over seeds of the per-seed mean "
             f"over objects; reconstruction: fused points (pun_lightning.avs.scoring).\n")  # fmt: skip
+    if failures:
+        names = ", ".join(failure["object"] for failure in failures)
+        note += f"\n**{len(failures)} objects failed and are not in the table**: {names} (failures.json).\n"
+        (out / "failures.json").write_text(json.dumps(failures, indent=2))
     (out / "table.md").write_text("\n".join(lines) + "\n" + note)
 
     compared = ("psnr", "vis")
@@ -288,9 +303,9 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
         "(mean); peak RAM is the process's peak so far (methods run in one process).\n"
     )
     plot_metric_vs_views(rows, config.methods, out / "metric_vs_views.png")
-    summary = {"table": table, "objects": objects, "seeds": list(config.seeds)}
+    summary = {"table": table, "objects": objects, "seeds": list(config.seeds), "failures": failures}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    return {"table": table, "rows": rows, "timing": dict(timing)}
+    return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures}
 
 
 def plot_metric_vs_views(rows: list[dict[str, Any]], methods: list[str], path: Path,

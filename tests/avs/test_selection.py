@@ -241,3 +241,24 @@ def test_select_on_a_mesh_file_renders_exact_poses_on_demand(tmp_path):
     for step in log.steps:  # on demand, the observed pose is the requested direction exactly
         position = np.asarray(step["c2w"])[:3, 3]
         np.testing.assert_allclose(position / np.linalg.norm(position), step["requested"], atol=1e-9)
+
+
+def test_evaluate_records_a_broken_mesh_goes_on_and_exits_non_zero(tmp_path):
+    from data_gen.objects.mesh import write_ply
+    from data_gen.objects.procedural import make_object
+    from pun_lightning.app.avs_cli import main
+
+    vertices, faces, _ = make_object("bottle", 0).merged()
+    good = write_ply(tmp_path / "bottle" / "b0.ply", vertices, faces)
+    broken = tmp_path / "bottle" / "broken.ply"
+    broken.write_bytes(b"ply\nformat nonsense\n")
+    out = tmp_path / "eval"
+    status = main(["evaluate", "--objects", json.dumps([str(broken), str(good)]), "--methods", '["random"]',
+                   "--seeds", "[0]", "--num_views", "3", "--num_candidates", "8", "--score_at", "[3]",
+                   "--render", '{"resolution_px": 24, "samples": 2}', "--coverage_px", "64",
+                   "--surface_samples", "500", "--out_dir", str(out)])  # fmt: skip
+    assert status == 1
+    failures = json.loads((out / "failures.json").read_text())
+    assert [failure["object"] for failure in failures] == [str(broken)] and "broken.ply" in failures[0]["reason"]
+    assert "1 objects failed and are not in the table" in (out / "table.md").read_text()
+    assert "b0" in (out / "scores.csv").read_text()  # the good mesh was scored
