@@ -114,12 +114,15 @@ def test_the_layer_rules_catch_each_kind_of_edge(tmp_path, monkeypatch):
     assert reported == set(cases)
 
 
-#: Modules whose import once changed process state (an environment variable, matplotlib's backend).
-WATCHED = ("data_gen", "data_gen.generate", "pun_lightning.plots", "callbacks", "pun_lightning.app.evaluate")
+#: Modules whose import once changed process state (an environment variable, matplotlib's backend), and the
+#: entry points, which must import without bpy (only a Blender environment or renderer loads it).
+WATCHED = ("data_gen", "data_gen.generate", "pun_lightning.plots", "callbacks", "pun_lightning.app.evaluate",
+           "pun_lightning.app.cli", "pun_lightning.app.train", "data_gen.cli")  # fmt: skip
 
 
-def test_importing_changes_no_process_state(tmp_path):
-    """No environment variable set, no matplotlib backend chosen, no pyplot loaded by an import.
+def test_importing_changes_no_process_state_and_loads_no_blender(tmp_path):
+    """No environment variable set, no matplotlib backend chosen, no pyplot or bpy loaded by an import, from
+    a folder outside the repository (the packages are installed; resources come from the package).
 
     The third-party stack is imported first, so that what it does on import (torch sets
     ``TORCHINDUCTOR_CACHE_DIR``) is not charged to the project; then each module in turn."""
@@ -132,8 +135,13 @@ def test_importing_changes_no_process_state(tmp_path):
         "    assert dict(os.environ) == before, (module, sorted(set(os.environ.items()) ^ set(before.items())))\n"
         "    assert ('matplotlib.pyplot' in sys.modules) == pyplot, (module, 'imported pyplot')\n"
         "    assert matplotlib.rcParams._get_backend_or_none() == backend, (module, matplotlib.rcParams['backend'])\n"
+        "    assert 'bpy' not in sys.modules, (module, 'imported bpy')\n"
+        "import pun_lightning.geometry\n"
+        "print(pun_lightning.geometry.load_eval_poses().c2w.shape)\n"
     )
-    env = {key: value for key, value in os.environ.items() if key not in ("OMP_WAIT_POLICY", "MPLBACKEND")}
+    unset = ("OMP_WAIT_POLICY", "MPLBACKEND", "PYTHONPATH")
+    env = {key: value for key, value in os.environ.items() if key not in unset}
     result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
                             timeout=120)  # fmt: skip
     assert result.returncode == 0, result.stderr[-2000:]
+    assert "(40, 4, 4)" in result.stdout

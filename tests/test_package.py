@@ -1,6 +1,5 @@
-"""The installed layout: importable packages, no bpy in the core, the CLI entry point, README ↔ CI."""
+"""The installed layout: the CLI entry point, README ↔ CI (no bpy in the core: tests/test_layers.py)."""
 
-import os
 import re
 import subprocess
 import sys
@@ -11,22 +10,6 @@ import pytest
 from pun_lightning.app import train as cli
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def _run_python(code: str, cwd: Path) -> subprocess.CompletedProcess:
-    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
-    return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
-
-
-def test_core_imports_without_bpy_from_any_directory(tmp_path):
-    result = _run_python(
-        "import sys, pun_lightning, pun_lightning.geometry, pun_lightning.app.cli, data_gen, callbacks; "
-        "assert 'bpy' not in sys.modules, 'the core imported bpy'; "
-        "print(pun_lightning.geometry.load_eval_poses().c2w.shape)",
-        cwd=tmp_path,
-    )
-    assert result.returncode == 0, result.stderr
-    assert "(40, 4, 4)" in result.stdout
 
 
 def test_module_entry_point_lists_the_lightning_subcommands(tmp_path):

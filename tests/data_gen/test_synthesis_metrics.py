@@ -76,6 +76,7 @@ def test_image_metrics_hand_values():
     assert "left out, not zeroed" in ImageMetrics().lpips_unavailable_reason
 
 
+@pytest.mark.slow  # builds VGG-16 twice (about 20 s)
 def test_lpips_from_a_local_weights_file(tmp_path):
     from torchmetrics.functional.image.lpips import _LPIPS
 
