@@ -15,6 +15,7 @@ Cameras always look at the origin from ``radius_m`` (``pun_lightning.geometry.lo
 
 from __future__ import annotations
 
+import abc
 from pathlib import Path
 from typing import Protocol
 
@@ -72,7 +73,7 @@ class Environment(Protocol):
         ...
 
 
-class EnvironmentBase:
+class EnvironmentBase(abc.ABC):
     """Defaults of the ``Environment`` protocol: replay by direction, nothing to close; ``stopwatch``
     adds up the ``render`` seconds (``render_s``)."""
 
@@ -84,16 +85,18 @@ class EnvironmentBase:
     def render_s(self) -> float:
         return self.stopwatch["render"]
 
+    @abc.abstractmethod
     def observe(self, directions: np.ndarray) -> Views:
-        raise NotImplementedError
+        """Observations at (N, 3) directions (see ``Environment``)."""
 
     def observe_poses(self, c2w: np.ndarray) -> Views:
         """The observations at the directions of (N, 4, 4) poses (every pose looks at the origin)."""
         centres = np.asarray(c2w, np.float64).reshape(-1, 4, 4)[:, :3, 3]
         return self.observe(centres / np.linalg.norm(centres, axis=-1, keepdims=True))
 
+    @abc.abstractmethod
     def max_views(self) -> int:
-        raise NotImplementedError
+        """The most views one selection may ask for (see ``Environment``)."""
 
     def close(self) -> None:
         return None

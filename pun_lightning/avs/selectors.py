@@ -26,6 +26,7 @@ Methods, by name (``make_selector``):
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 import re
 from collections.abc import Callable
@@ -84,7 +85,7 @@ class Selector(Protocol):
         ...
 
 
-class SelectorBase:
+class SelectorBase(abc.ABC):
     """Defaults of the ``Selector`` protocol: keeps the observed directions; no fixed set, no policy."""
 
     def __init__(self, name: str):
@@ -111,8 +112,9 @@ class SelectorBase:
     def observe(self, views: Views) -> None:
         self.directions += list(views.directions)
 
+    @abc.abstractmethod
     def choose(self, candidates: np.ndarray) -> Choice:
-        raise NotImplementedError
+        """The next view among (C, 3) candidate directions (see ``Selector``)."""
 
     def policy_config(self) -> dict[str, Any] | None:
         return None
