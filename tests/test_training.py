@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 import tarfile
+import time
 from pathlib import Path
 
 import lightning.pytorch as pl
@@ -106,6 +107,51 @@ def test_resume_from_last_checkpoint_continues_the_epoch_count(tiny_dataset, tmp
     assert second.trainer.current_epoch == 2 and second.trainer.global_step == 2 * steps
     checkpoint = torch.load(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
     assert bool(checkpoint["state_dict"]["statistics_set"]) and checkpoint["state_dict"]["target_std"].min() > 0
+
+
+@pytest.mark.slow  # two fit subprocesses, the first killed
+def test_a_killed_fit_resumes_with_ckpt_path_last_in_the_same_wandb_run(tiny_dataset, tmp_path):
+    """``fit --ckpt_path last`` after SIGKILL: the same W&B run id, its checkpoint folder, and the epoch,
+    step and optimizer state of its last checkpoint (pun_lightning.app.resume)."""
+    env = {**os.environ, "WANDB_SILENT": "true", "WANDB_MODE": "offline"}
+    command = [sys.executable, "-m", "pun_lightning", "fit", "--config", TINY, "--data.root", str(tiny_dataset),
+               f"--trainer.default_root_dir={tmp_path}", "--trainer.logger=lightning.pytorch.loggers.WandbLogger",
+               "--trainer.logger.offline=true", f"--trainer.logger.save_dir={tmp_path}",
+               "--trainer.logger.project=resume", "--trainer.max_epochs=40", "--trainer.limit_val_batches=1",
+               "--trainer.callbacks+=lightning.pytorch.callbacks.ModelCheckpoint",
+               "--trainer.callbacks.save_last=true", "--ckpt_path", "last"]  # fmt: skip
+    first = subprocess.Popen(command, env=env, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and first.poll() is None:
+            lasts = list(tmp_path.glob("resume/*/checkpoints/last.ckpt"))
+            if lasts and torch.load(lasts[0], map_location="cpu", weights_only=False)["epoch"] >= 2:
+                break
+            time.sleep(0.2)
+        assert first.poll() is None, "the first fit ended before it could be killed"
+    finally:
+        first.kill()
+        first.wait()
+    (run_folder,) = (path.parent.parent for path in tmp_path.glob("resume/*/checkpoints/last.ckpt"))
+    killed = torch.load(run_folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    killed_epoch, steps_per_epoch = killed["epoch"], killed["global_step"] // (killed["epoch"] + 1)
+    second = subprocess.run([*command[:-2], "--trainer.max_epochs", str(killed_epoch + 3), "--ckpt_path", "last"],
+                            env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert f"resuming {run_folder / 'checkpoints' / 'last.ckpt'} (after epoch {killed_epoch})" in second.stdout
+    assert [path.name for path in (tmp_path / "resume").iterdir()] == [run_folder.name]  # the same run, one folder
+    runs = sorted((tmp_path / "wandb").glob("offline-run-*"))
+    assert len(runs) == 2 and all(path.name.endswith(run_folder.name) for path in runs)
+    resumed = torch.load(run_folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    assert resumed["epoch"] == killed_epoch + 2 and resumed["global_step"] == (killed_epoch + 3) * steps_per_epoch
+    assert resumed["optimizer_states"][0]["state"][0]["step"] == resumed["global_step"]  # Adam went on counting
+
+
+def test_ckpt_path_last_without_a_checkpoint_starts_a_new_run_and_says_so(tiny_dataset, tmp_path, capsys):
+    cli = main(["fit", "--config", TINY, "--data.root", str(tiny_dataset), f"--trainer.default_root_dir={tmp_path}",
+                "--trainer.max_steps=1", "--trainer.limit_val_batches=1", "--ckpt_path", "last"])  # fmt: skip
+    assert cli.trainer.state.finished
+    assert f"--ckpt_path last: no last.ckpt under {tmp_path}; starting a new run" in capsys.readouterr().out
 
 
 def test_anchor_count_mismatch_and_missing_metric_are_clear_errors(tiny_dataset, tmp_path):

@@ -20,6 +20,7 @@ from lightning.pytorch.cli import LightningCLI
 
 from data_gen.config import config_from_dict
 from data_gen.generate import generate
+from pun_lightning.app.resume import resolve_last
 from pun_lightning.formats.shards import MANIFEST_FILE, DatasetError
 from pun_lightning.training import NUMDataModule, UPNet
 
@@ -55,6 +56,11 @@ class PUNCLI(LightningCLI):
     def add_arguments_to_parser(self, parser) -> None:
         parser.link_arguments("model.backbone", "data.backbone")
         parser.link_arguments("data.metric", "model.metric")
+
+    def before_instantiate_classes(self) -> None:
+        """``fit --ckpt_path last`` continues the latest run of this root (``pun_lightning.app.resume``)."""
+        if self.subcommand == "fit" and self.config.fit.ckpt_path == "last":
+            print(resolve_last(self.config.fit))
 
 
 def main(args: Sequence[str] | None = None, run: bool = True) -> PUNCLI:

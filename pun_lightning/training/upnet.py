@@ -22,6 +22,9 @@ from torchmetrics.functional import pearson_corrcoef, spearman_corrcoef
 
 from pun_lightning.metrics import check_metric
 
+#: The checkpoint entry that names the logger run (W&B id, CSV version) that wrote the checkpoint.
+LOGGER_VERSION_KEY = "logger_version"
+
 
 class PerMapCorrelation(MeanMetric):
     """Mean over samples of the correlation between a predicted and a true map (Pearson or Spearman)."""
@@ -179,6 +182,12 @@ class UPNet(pl.LightningModule):
 
     def on_train_epoch_end(self) -> None:
         self._log_epoch("train")
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        """Record the logger run (W&B id, CSV version) that wrote it, so ``fit --ckpt_path last``
+        continues that run (``pun_lightning.app.resume``)."""
+        logger = self.trainer.logger if self._trainer is not None else None
+        checkpoint[LOGGER_VERSION_KEY] = None if logger is None else logger.version
 
     def on_validation_epoch_end(self) -> None:
         self._log_epoch("val")
