@@ -34,7 +34,16 @@ from data_gen.config import GenerateConfig, load_class
 from data_gen.labels import UMapLabeler
 from data_gen.objects.sources import ObjectLoadError, ObjectRef
 from data_gen.plan import Chunk, plan_chunks
-from data_gen.shards import ShardWriter, chunk_done, claim_folder, generation_record, merge, record_folder
+from data_gen.shards import (
+    ShardWriter,
+    chunk_done,
+    claim_folder,
+    generation_record,
+    merge,
+    record_folder,
+    stale_shard,
+)
+from data_gen.verify import VerificationError, verify
 from pun_lightning.formats import shards
 from pun_lightning.geometry import canonical_anchors, look_at_directions, view_anchors
 from pun_lightning.metrics import ImageMetrics
@@ -204,6 +213,11 @@ def generate(
 ) -> dict[str, Any] | None:
     """Generate (or resume) this part of the dataset; returns the manifest once every chunk is done.
 
+    On a rerun, every finished shard of this part is compared with its sidecar (size, SHA-256) and
+    written again if it changed. Once the manifest is written, the whole dataset goes through
+    ``data_gen.verify`` (decode, ranges, duplicate keys), which raises ``VerificationError`` rather than
+    reporting success.
+
     The folder must be empty or hold this config's data (``data_gen.shards.claim_folder``; with
     ``overwrite`` its dataset files are removed first). The config is recorded in ``generation.json``
     once the first object is done, so a run that fails to start (a missing GPU, a synthesizer that
@@ -225,6 +239,7 @@ def generate(
         raise ValueError("the object source lists no objects")
     out_dir.mkdir(parents=True, exist_ok=True)
     mine = [chunk for position, chunk in enumerate(chunks) if position % num_shards == shard_index]
+    _redo_stale_shards([chunk for chunk in mine if chunk_done(chunk, out_dir)], out_dir)
     todo = [chunk for chunk in mine if not chunk_done(chunk, out_dir)]
     total_objects = sum(len(chunk.refs) for chunk in todo)
 
@@ -264,6 +279,25 @@ def generate(
     bar.close()
     if not todo:
         record_folder(out_dir, record)
-    if all(chunk_done(chunk, out_dir) for chunk in chunks):
-        return merge(out_dir)
-    return None
+    if not all(chunk_done(chunk, out_dir) for chunk in chunks):
+        return None
+    manifest = merge(out_dir)
+    try:
+        verify(out_dir)  # never report success for a dataset that `verify` rejects
+    except VerificationError as error:
+        raise VerificationError(f"generate wrote a dataset that fails verification: {error}") from error
+    return manifest
+
+
+def _redo_stale_shards(done: list[Chunk], out_dir: Path) -> None:
+    """A finished shard that changed after it was written (cut, edited, replaced) is written again:
+    generation is deterministic, so the redone shard is the one that was there. Its shard and sidecar
+    are removed (with the manifest, which listed the old checksum) and the chunk joins the work."""
+    for chunk in done:
+        reason = stale_shard(chunk, out_dir)
+        if reason is None:
+            continue
+        print(f"{out_dir / chunk.name}: {reason} (changed after it was written); writing it again", file=sys.stderr)
+        (out_dir / chunk.name).unlink()
+        (out_dir / shards.sidecar_name(chunk.name)).unlink()
+        (out_dir / shards.MANIFEST_FILE).unlink(missing_ok=True)

@@ -111,6 +111,19 @@ def chunk_done(chunk: Chunk, out_dir: Path) -> bool:
     return (out_dir / chunk.name).is_file() and (out_dir / shards.sidecar_name(chunk.name)).is_file()
 
 
+def stale_shard(chunk: Chunk, out_dir: Path) -> str | None:
+    """Why a done chunk's shard no longer matches its sidecar (size, then SHA-256), or None if it does."""
+    path = out_dir / chunk.name
+    sidecar = json.loads((out_dir / shards.sidecar_name(chunk.name)).read_text())
+    size = path.stat().st_size
+    if "bytes" in sidecar and size != sidecar["bytes"]:
+        return f"{size} bytes, its sidecar says {sidecar['bytes']}"
+    digest = shards.file_sha256(path)
+    if digest != sidecar["sha256"]:
+        return f"SHA-256 {digest[:12]}… differs from its sidecar's {sidecar['sha256'][:12]}…"
+    return None
+
+
 def write_manifest(out_dir: Path, header: dict[str, Any], sidecars: list[dict[str, Any]]) -> dict[str, Any]:
     """``manifest.json`` from a header (config, frame, image size, nsides) and the shards' sidecars."""
     splits: dict[str, dict[str, Any]] = {}

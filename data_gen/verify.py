@@ -1,10 +1,12 @@
 """``python -m data_gen verify <dir>``: decode every sample and check it against the manifest.
 
-Checks: every shard in the manifest exists with its SHA-256 and sample count; each sample decodes
-(a truncated or corrupt tar is reported with the shard); the image is (S, S, 3) at the manifest's
-size; every UMap listed by the manifest is present, has 12·nside² finite values within the metric's
-range; the pose is a rigid 4×4 matrix; the metadata names the sample's category and instance.
-The first problem raises ``VerificationError`` naming the shard, the sample and the key.
+Checks: the manifest reads (``read_manifest``); every shard in the manifest exists with its SHA-256
+and sample count; each sample decodes (a truncated or corrupt tar is reported with the shard); the
+image is (S, S, 3) at the manifest's size; every UMap listed by the manifest is present, has
+12·nside² finite values within the metric's range; the pose is a rigid 4×4 matrix; the metadata
+names the sample's category and instance; no sample key occurs twice. The first problem raises
+``VerificationError`` naming the shard, the sample and the key. ``generate`` runs it before it
+reports success.
 """
 
 from __future__ import annotations
@@ -59,10 +61,13 @@ def verify(out_dir: str | Path) -> str:
     manifest_path = out_dir / shards.MANIFEST_FILE
     if not manifest_path.is_file():
         raise VerificationError(f"{manifest_path}: missing (run `python -m data_gen merge {out_dir}` after generation)")
-    manifest = json.loads(manifest_path.read_text())
+    try:
+        manifest = shards.read_manifest(out_dir)
+    except shards.DatasetError as error:
+        raise VerificationError(str(error)) from error
     size = manifest["image_size_px"]
     metrics, nsides = manifest["metrics"], manifest["nsides"]
-    total = 0
+    total, seen = 0, {}
     for shard, entry in sorted(manifest["shards"].items()):
         path = out_dir / shard
         if not path.is_file():
@@ -76,6 +81,9 @@ def verify(out_dir: str | Path) -> str:
             )
         count = 0
         for key, members in _samples(path):
+            if key in seen:
+                raise VerificationError(f"{path}: sample key {key!r} also in {seen[key]} (two samples with one key)")
+            seen[key] = path
             _check_sample(path, key, members, size, metrics, nsides, manifest.get("frame"))
             count += 1
         if count != entry["samples"]:
@@ -105,7 +113,14 @@ def _check_sample(path: Path, key: str, members: dict[str, bytes], size: int, me
     pose = decode_npy(members[shards.POSE_KEY])
     if pose.shape != (4, 4) or not np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-4):
         raise VerificationError(f"{where}: key {shards.POSE_KEY!r} is not a rigid 4×4 pose")
-    meta = json.loads(members[shards.META_KEY])
+    try:
+        meta = json.loads(members[shards.META_KEY])
+        named = shards.sample_key(meta["category"], meta["instance_id"], int(meta["view_index"]))
+    except (ValueError, KeyError, TypeError) as error:
+        raise VerificationError(f"{where}: key {shards.META_KEY!r} does not name the sample's category, "
+                                f"instance_id and view_index ({type(error).__name__}: {error})") from error  # fmt: skip
+    if named != key:
+        raise VerificationError(f"{where}: key {shards.META_KEY!r} names sample {named!r}, not this one")
     if frame is not None and meta.get("frame") != frame:
         raise VerificationError(
             f"{where}: key {shards.META_KEY!r} frame {meta.get('frame')!r}, manifest says {frame!r}"

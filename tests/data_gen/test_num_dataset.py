@@ -3,6 +3,7 @@
 import io
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -237,3 +238,34 @@ def test_import_of_the_official_fixture(tmp_path):
         len(manifest["failures"]) == 1 and "viewpoint_7_offset_phi_0.json: missing" in manifest["failures"][0]["reason"]
     )
     assert sum(entry["samples"] for entry in manifest["splits"].values()) == 47
+
+
+def test_a_finished_shard_changed_later_is_written_again_on_rerun(dataset, tmp_path, capsys):
+    reference_dir, reference_manifest = dataset
+    out_dir = tmp_path / "copy"
+    shutil.copytree(reference_dir, out_dir)
+    shard = out_dir / reference_manifest["splits"]["train"]["shards"][0]
+    data = bytearray(shard.read_bytes())
+    data[600] ^= 0xFF  # one flipped byte: same size, another checksum
+    shard.write_bytes(bytes(data))
+    manifest = generate(_tiny(out_dir), progress=False)
+    assert f"{shard}: SHA-256" in (err := capsys.readouterr().err) and "writing it again" in err
+    assert shard.read_bytes() == (reference_dir / shard.name).read_bytes()
+    assert manifest["shards"] == reference_manifest["shards"]
+    verify(out_dir)
+
+
+class NaNSynthesizer:
+    """A synthesizer with a bug: its images are NaN, so every UMap value is."""
+
+    def __call__(self, view, target_c2w):
+        size = view.depth.shape[1]
+        return np.full((len(np.reshape(target_c2w, (-1, 4, 4))), size, size, 3), np.nan, np.float32)
+
+
+def test_generate_does_not_report_success_for_a_dataset_that_verify_rejects(tmp_path):
+    one_object = {"categories": ["mug"], "instances_per_category": 1}
+    config = _tiny(tmp_path / "nan", synthesizer=f"{__name__}.NaNSynthesizer", objects=one_object,
+                   input_views=[0], nsides=[1])  # fmt: skip
+    with pytest.raises(VerificationError, match=r"generate wrote a dataset that fails verification: .*non-finite"):
+        generate(config, progress=False)
