@@ -258,6 +258,29 @@ def test_a_shard_cut_at_a_member_boundary_is_refused_before_it_is_read(tiny_data
         data.test_dataloader()
 
 
+@pytest.mark.parametrize("workers", [0, 2])
+def test_an_epoch_that_reads_fewer_samples_than_the_manifest_lists_is_an_error(tiny_dataset, tmp_path, workers):
+    """Size and checksum agree, but the manifest lists more samples than the shard holds."""
+    root = tmp_path / "short"
+    shutil.copytree(tiny_dataset, root)
+    manifest = json.loads((root / "manifest.json").read_text())
+    manifest["shards"]["val-000000.tar"]["samples"] += 1
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    data = NUMDataModule(str(root), image_size=32, batch_size=4, num_workers=workers)
+    with pytest.raises(DatasetError, match=r"val-000000\.tar: 8 samples read, .*manifest\.json lists 9"):
+        list(data.val_dataloader())
+    assert sum(len(batch["key"]) for batch in data.test_dataloader()[0]) == 8  # the other splits read in full
+    with pytest.raises(DatasetError, match=r"val-000000\.tar: 8 samples read"):
+        main(["validate", "--config", TINY, "--data.root", str(root), f"--data.num_workers={workers}",
+              f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
+    manifest["shards"]["val-000000.tar"]["samples"] -= 1
+    manifest["shards"]["train-000001.tar"]["samples"] -= 1  # a training stream repeats: checked as it goes
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(DatasetError, match=r"train-000001\.tar: (8|16|24) samples read, .*lists 7"):
+        main(["fit", "--config", TINY, "--data.root", str(root), f"--data.num_workers={workers}",
+              "--trainer.max_epochs=4", f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
+
+
 def test_pretrained_path_loads_a_local_backbone_file(tmp_path):
     kwargs = {"img_size": 32, "patch_size": 8, "depth": 2, "embed_dim": 32, "num_heads": 2}
     source = timm.create_model("vit_tiny_patch16_224", num_classes=1000, **kwargs)

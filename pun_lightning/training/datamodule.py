@@ -151,6 +151,48 @@ def _every_shard(urls):
     yield from urls
 
 
+class _CountedShards:
+    """A pipeline stage that compares the samples read from each shard with the manifest's count.
+
+    Placed right after the shard reader, where a shard's samples arrive one run after another. When
+    the stream moves to another shard, or ends, the run just finished must hold the manifest's
+    count (a whole multiple of it for a repeating stream, where one shard may follow itself); an
+    evaluation stream that ends must also have read every shard of this worker. So an epoch that
+    reads fewer (or more) samples than the manifest lists is an error naming the shard, even where
+    size and checksum agree (a manifest edited, or written for other shards). A training stream
+    never ends; one cut at the epoch's batch count stops mid-run and is not checked there.
+    """
+
+    def __init__(self, expected: dict[str, int], urls: list[str], repeat: bool, worker_split: bool, where: Path):
+        self.expected, self.urls, self.repeat = expected, urls, repeat
+        self.worker_split, self.where = worker_split, where
+
+    def _check_run(self, url: str, count: int) -> None:
+        expected = self.expected[url]
+        if count != expected and not (self.repeat and expected and count % expected == 0):
+            raise DatasetError(f"{url}: {count} samples read, {self.where} lists {expected}; the shard and its "
+                               "manifest disagree (python -m data_gen verify checks the whole dataset)")  # fmt: skip
+
+    def __call__(self, samples):
+        url, count, seen = None, 0, set()
+        for sample in samples:
+            if sample["__url__"] != url:
+                if url is not None:
+                    self._check_run(url, count)
+                url, count = sample["__url__"], 0
+                seen.add(url)
+            count += 1
+            yield sample
+        if url is not None:
+            self._check_run(url, count)
+        mine = self.urls
+        info = torch.utils.data.get_worker_info()
+        if self.worker_split and info is not None:
+            mine = self.urls[info.id :: info.num_workers]  # what wds.split_by_worker gave this worker
+        for unread in [u for u in mine if u not in seen and self.expected[u] > 0]:
+            raise DatasetError(f"{unread}: no samples read, {self.where} lists {self.expected[unread]}")
+
+
 class NUMDataModule(pl.LightningDataModule):
     """NUM shards for UPNet.
 
@@ -168,7 +210,8 @@ class NUMDataModule(pl.LightningDataModule):
         predict_source: what ``predict`` reads: a split name (``test``, ``heldout``, ...) or a folder of
             images (PNG/JPEG; any size, RGB composited on white).
         check: how a shard is checked against the manifest the first time this process reads it:
-            ``full`` (its size and SHA-256; about 1 s per GB) or ``size`` (its byte count only).
+            ``full`` (its size and SHA-256: 5.7 s per GB on a 2-core CPU without SHA instructions,
+            ``benchmarks/shard_checks.py``) or ``size`` (its byte count only).
     """
 
     def __init__(
@@ -257,6 +300,11 @@ class NUMDataModule(pl.LightningDataModule):
         self._verified.add(key)
         return str(path)
 
+    def _counted(self, urls: list[str], repeat: bool) -> _CountedShards:
+        """The stage that holds each shard read to the manifest's sample count (``_CountedShards``)."""
+        expected = {str(self.root / name): entry["samples"] for name, entry in self.manifest["shards"].items()}
+        return _CountedShards(expected, urls, repeat, worker_split=True, where=self.root / MANIFEST_FILE)
+
     def split_size(self, split: str) -> int:
         return self.manifest["splits"].get(split, {}).get("samples", 0)
 
@@ -295,6 +343,7 @@ class NUMDataModule(pl.LightningDataModule):
                 seed=self.hparams.seed,
                 empty_check=False,
             )
+            .compose(self._counted(urls, repeat=True))
             .shuffle(self.hparams.shuffle_buffer, seed=self.hparams.seed)
             .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform()))
             .batched(batch_size, partial=False)
@@ -319,6 +368,7 @@ class NUMDataModule(pl.LightningDataModule):
                 shardshuffle=False,
                 empty_check=False,
             )
+            .compose(self._counted(urls, repeat=False))
             .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform()))
             .batched(self.hparams.batch_size, partial=True)
         )
