@@ -20,7 +20,7 @@ from PIL import Image
 
 from data_gen.objects.sources import SHAPENET_SYNSETS
 from data_gen.shards import ShardWriter, claim_folder, record_folder, write_manifest
-from data_gen.splits import SplitConfig, assign_split, unit_hash
+from data_gen.splits import SplitConfig, assign_splits, unit_hash
 from pun_lightning.formats import shards
 from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, canonical_anchors, intrinsics, look_at_directions
 
@@ -104,9 +104,10 @@ def import_num(
     record_folder(out, record)
     poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
     by_split: dict[str, list[tuple[str, Path]]] = {split: [] for split in shards.SPLITS}
-    for instance_dir in instances:
-        category = SHAPENET_SYNSETS.get(instance_dir.parent.name, instance_dir.parent.name)
-        by_split[assign_split(category, instance_dir.name, splits)].append((category, instance_dir))
+    categorised = [(SHAPENET_SYNSETS.get(path.parent.name, path.parent.name), path) for path in instances]
+    assignment = assign_splits([(category, path.name) for category, path in categorised], splits)
+    for category, instance_dir in categorised:
+        by_split[assignment[category, instance_dir.name]].append((category, instance_dir))
     sidecars = []
     for split, members in by_split.items():
         members.sort(key=lambda item: unit_hash(splits.seed, "order", f"{item[0]}/{item[1].name}"))

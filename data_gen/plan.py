@@ -11,7 +11,7 @@ import dataclasses
 
 from data_gen.config import GenerateConfig
 from data_gen.objects.sources import ObjectRef
-from data_gen.splits import assign_split, unit_hash
+from data_gen.splits import assign_splits, unit_hash
 from pun_lightning.formats import shards
 
 
@@ -31,8 +31,10 @@ class Chunk:
 def plan_chunks(config: GenerateConfig) -> list[Chunk]:
     """Every chunk of the dataset, in a fixed order (split, then chunk index)."""
     by_split: dict[str, list[ObjectRef]] = {split: [] for split in shards.SPLITS}
-    for ref in config.objects.refs():
-        by_split[assign_split(ref.category, ref.instance_id, config.splits)].append(ref)
+    refs = config.objects.refs()
+    assignment = assign_splits([(ref.category, ref.instance_id) for ref in refs], config.splits)
+    for ref in refs:
+        by_split[assignment[ref.category, ref.instance_id]].append(ref)
     chunks = []
     for split, refs in by_split.items():
         # A seeded order mixes categories within shards (better shuffling) and is stable.
