@@ -5,10 +5,12 @@
 (Not ``benchmarks/data_gen.py``: a script of that name would shadow the data_gen package for every
 script in this folder.)
 
-Two settings: the quickstart config (configs/data/quickstart.yaml) and the full protocol (48 input
-views × 48 anchors at 128 px). For each it prints seconds per object per stage, the total, and the
-ratio of total to pure render time (target: ≤ 2×). Then the synthesis of 48 anchor images from one
-input view at 128 px alone (target: ≤ 50 ms on the CPU). One process, this machine's cores.
+Three settings: the quickstart config (configs/data/quickstart.yaml), the same with the framing
+used before 2026-12-16 (``objects.scale: 1.0``: objects half as large in the image, so fewer pixels
+to render and splat), and the full protocol (48 input views × 48 anchors at 128 px). For each it
+prints seconds per object per stage, the total, and the ratio of total to pure render time
+(target: ≤ 2×). Then the synthesis of 48 anchor images from one input view at 128 px alone
+(target: ≤ 50 ms on the CPU). One process, this machine's cores.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ REPO = Path(__file__).resolve().parents[1]
 def _per_object(config, objects: int) -> dict[str, float]:
     processor = ObjectProcessor(config)
     refs = procedural_objects(["chair", "mug", "sofa", "lamp", "car"][:objects], instances_per_category=1)
+    refs = [dataclasses.replace(ref, scale=config.objects.scale) for ref in refs]
     with tempfile.TemporaryDirectory() as folder:
         processor.write_chunk(Chunk("train", 0, tuple(refs[:1])), Path(folder))  # warm-up
         processor.stopwatch.reset()
@@ -59,8 +62,11 @@ def main() -> None:
         quickstart_config, input_views=None, render=dataclasses.replace(quickstart_config.render, resolution_px=128)
     )
     print(f"{'setting':<34} {'render':>7} {'synth':>7} {'metrics':>7} {'write':>7} {'total':>7} {'total/render':>12}")
+    framing_before = dataclasses.replace(quickstart_config, objects=dataclasses.replace(quickstart_config.objects,
+                                                                                         scale=1.0))  # fmt: skip
     for name, config in (
         ("quickstart (8 views, 64 px)", quickstart_config),
+        ("quickstart at objects.scale 1.0", framing_before),
         ("full (48 views × 48 anchors, 128 px)", full),
     ):
         stages = _per_object(config, args.objects if name.startswith("quick") else 1)

@@ -111,6 +111,7 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
                 "object": {"name": ref.name, "category": ref.category, "instance_id": ref.instance_id,
                            "source": ref.source},
                 "radius_m": data.radius_m,
+                "object_scale": ref.scale,
                 "fov_deg": data.render.fov_deg,
                 "resolution_px": data.render.resolution_px,
                 "render": dataclasses.asdict(data.render),

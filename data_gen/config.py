@@ -9,12 +9,13 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import math
 from typing import Any, Literal
 
 from data_gen.objects.sources import ObjectRef, mesh_folder_objects, procedural_objects, shapenet_objects
 from data_gen.settings import RenderSettings
 from data_gen.splits import SplitConfig
-from pun_lightning.geometry import DEFAULT_RADIUS_M, check_nside
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, DEFAULT_RADIUS_M, check_nside
 
 NUM_INPUT_VIEWS = 48  # the canonical nside-2 anchor set
 
@@ -31,6 +32,9 @@ class ObjectsConfig:
         instances_per_category: procedural instances per category; for ``shapenet``, at most this many
             models per category (0: all).
         seed: procedural seed.
+        scale: every object's bounding-box diagonal in the world (default 2, the paper's framing: the
+            reference scales unit-diagonal objects ×2, and the official NUM images show it; 1.0 keeps
+            whole objects in frame at every view). Objects are centred on the origin.
     """
 
     source: Literal["procedural", "shapenet", "meshes"] = "procedural"
@@ -38,9 +42,18 @@ class ObjectsConfig:
     categories: tuple[str, ...] | None = None
     instances_per_category: int = 4
     seed: int = 0
+    scale: float = DEFAULT_OBJECT_SCALE
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.scale, (int, float)) and math.isfinite(self.scale) and self.scale > 0):
+            raise ValueError(f"objects.scale: {self.scale!r}; expected a positive bounding-box diagonal (2.0: "
+                             "the paper's framing, 1.0: whole objects in frame)")  # fmt: skip
 
     def refs(self) -> list[ObjectRef]:
-        """The objects, sorted by category and instance id."""
+        """The objects, sorted by category and instance id, each at this config's ``scale``."""
+        return [dataclasses.replace(ref, scale=float(self.scale)) for ref in self._source_refs()]
+
+    def _source_refs(self) -> list[ObjectRef]:
         categories = list(self.categories) if self.categories is not None else None
         if self.source == "procedural":
             return procedural_objects(categories, self.instances_per_category, self.seed)

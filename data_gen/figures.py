@@ -2,10 +2,14 @@
 
     python -m data_gen.figures gallery --out docs/images/procedural_gallery.png --resolution-px 96
     python -m data_gen.figures umap --out docs/images/umap_example.png
+    python -m data_gen.figures framing --out docs/images/framing.png
 
 ``gallery``: one row per procedural category, one column per instance, from one viewpoint.
 ``umap``: for one object and input view, the input, three anchors' ground truth and synthesis, and
 the view's UMap drawn in polar coordinates (θ radial, φ angular).
+``framing``: an official NUM airplane beside a quickstart airplane at ``objects.scale`` 2 (the
+default, the paper's framing) and 1 (the framing before), at the same input views, with each row's
+object coverage (share of non-white pixels) over all 48 input views.
 """
 
 from __future__ import annotations
@@ -83,6 +87,49 @@ def umap_figure(category: str, instance: int, view_index: int, metric: str, reso
     return figure
 
 
+OFFICIAL_FIXTURE = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "num_official"
+
+
+def coverage(image: np.ndarray) -> float:
+    """Share of an RGB-on-white image's pixels that are not white (the object's footprint)."""
+    return float((np.asarray(image).min(axis=-1) < 250).mean())
+
+
+def framing_figure(official: Path, views: list[int], samples: int):
+    """Rows: the official NUM object's input images, then a quickstart object of its category at scale
+    2 and at scale 1, at the same canonical input views (64 px, the NUM size)."""
+    import dataclasses
+
+    from data_gen.objects.sources import SHAPENET_SYNSETS
+
+    (instance,) = sorted(path for path in official.glob("*/*") if (path / "images").is_dir())[:1]
+    category = SHAPENET_SYNSETS.get(instance.parent.name, instance.parent.name)
+    official_images = [np.asarray(Image.open(instance / "images" / f"viewpoint_{i}_offset_phi_0.png").convert("RGB"))
+                       for i in range(48)]  # fmt: skip
+    rows = [(f"official NUM {category} ({instance.name[:8]}…)", official_images)]
+    poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
+    with BlenderRenderer(RenderSettings(resolution_px=64, samples=samples)) as renderer:
+        ref = procedural_objects([category], instances_per_category=1)[0]
+        for scale in (2.0, 1.0):
+            renderer.load(dataclasses.replace(ref, scale=scale))
+            images = to_uint8(renderer.render(poses).on_white)
+            rows.append((f"quickstart {category}, objects.scale {scale:g}", list(images)))
+    figure = new_figure(figsize=(1.3 * len(views), 1.45 * len(rows)))
+    for row, (label, images) in enumerate(rows):
+        mean = np.mean([coverage(image) for image in images])
+        for column, view in enumerate(views):
+            axes = figure.add_subplot(len(rows), len(views), row * len(views) + column + 1)
+            axes.imshow(images[view])
+            axes.set_xticks([])
+            axes.set_yticks([])
+            if column == 0:
+                axes.set_ylabel(f"{label}\ncovers {100 * mean:.1f} %", fontsize=7)
+            if row == 0:
+                axes.set_title(f"view {view}", fontsize=8)
+    figure.tight_layout()
+    return figure, {label: float(np.mean([coverage(image) for image in images])) for label, images in rows}
+
+
 def main(args: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="figure", required=True)
@@ -103,12 +150,22 @@ def main(args: list[str] | None = None) -> None:
     umap.add_argument("--metric", default="psnr", choices=["psnr", "ssim", "mse"])
     umap.add_argument("--resolution-px", type=int, default=96)
     umap.add_argument("--samples", type=int, default=16)
+    framing = commands.add_parser("framing", help="an official NUM object beside quickstart objects at scale 2 and 1")
+    framing.add_argument("--out", type=Path, required=True, help="PNG to write")
+    framing.add_argument("--official", type=Path, default=OFFICIAL_FIXTURE, help="a folder of the official NUM release")
+    framing.add_argument("--views", type=int, nargs="*", default=[0, 9, 18, 27, 36, 45])
+    framing.add_argument("--samples", type=int, default=16)
     options = parser.parse_args(args)
     options.out.parent.mkdir(parents=True, exist_ok=True)
     if options.figure == "gallery":
         sheet = render_gallery(options.categories, options.instances, options.resolution_px, options.samples,
                                options.theta_deg, options.phi_deg, options.seed)  # fmt: skip
         sheet.save(options.out)
+    elif options.figure == "framing":
+        figure, coverages = framing_figure(options.official, options.views, options.samples)
+        figure.savefig(options.out, dpi=110)
+        for label, value in coverages.items():
+            print(f"{label}: covers {100 * value:.1f} % of the image (mean of 48 views)")
     else:
         figure = umap_figure(options.category, options.instance, options.view_index, options.metric,
                              options.resolution_px, options.samples)  # fmt: skip

@@ -184,7 +184,7 @@ class BlenderRenderer:
         self._object_ref = None
 
     def load(self, ref: ObjectRef) -> LoadedObject:
-        """Replace the scene's object with ``ref``, normalised (PROTOCOL §1).
+        """Replace the scene's object with ``ref``: centred, with bounding-box diagonal ``ref.scale`` (PROTOCOL §1).
 
         Raises:
             ObjectLoadError: missing or unreadable file, no faces, NaN/infinite vertices.
@@ -192,7 +192,7 @@ class BlenderRenderer:
         self._clear_object()
         try:
             if ref.source == "procedural":
-                notes = self._add_mesh(make_object(ref.category, ref.index, ref.seed), ref)
+                notes = self._add_mesh(make_object(ref.category, ref.index, ref.seed).transformed(ref.scale, 0.0), ref)
             else:
                 notes = self._import_file(ref)
             vertices, faces = self.mesh_arrays()
@@ -272,6 +272,7 @@ class BlenderRenderer:
             scale, offset = normalization(vertices, source=str(path))
         except ValueError as error:
             raise ObjectLoadError(ref, str(error).split(": ", 1)[-1]) from error
+        scale *= ref.scale  # unit diagonal, then the world's object size
         normalize = Matrix.Diagonal((scale, scale, scale, 1.0)) @ Matrix.Translation(offset.tolist())
         for obj in meshes:
             obj.matrix_world = normalize @ obj.matrix_world

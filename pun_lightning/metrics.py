@@ -5,7 +5,8 @@ High PSNR/SSIM mean a view is well predicted (low uncertainty); high MSE/LPIPS m
 predicted (high uncertainty). Code that ranks views by uncertainty asks ``uncertainty_sign``.
 
 ``ImageMetrics`` computes all of them per image pair with torchmetrics: PSNR (dB, data range 1,
-``−10·log10(MSE)``), SSIM (11×11 Gaussian window, σ 1.5), MSE (RGB in [0, 1]) and LPIPS (VGG).
+``−10·log10(MSE)``), SSIM (11×11 Gaussian window, σ 1.5), MSE (RGB in [0, 1]) and LPIPS (VGG, as
+in the reference's labels; AlexNet, as in its evaluation, is the extra ``lpips_alex``).
 LPIPS needs backbone weights that cannot be downloaded here: pass a local file, or go without LPIPS
 (``available`` then omits it and ``lpips_unavailable_reason`` says why). It never falls back to zeros
 and never tries a download.
@@ -47,16 +48,22 @@ class ImageMetrics:
         lpips_weights: a local file with LPIPS-VGG weights: either a state dict of torchmetrics'
             LPIPS network (backbone and linear layers), or torchvision's ImageNet ``vgg16`` weights
             (``vgg16-397923af.pth``; the linear layers then come with torchmetrics). ``None``: no LPIPS.
+        lpips_alex_weights: a local file with LPIPS-AlexNet weights (``load_lpips``): adds
+            ``lpips_alex``, the LPIPS of the reference's evaluation (the labels use VGG). An evaluation
+            value only, never a UMap metric.
         device: where to compute.
     """
 
     lpips_weights: str | Path | None = None
+    lpips_alex_weights: str | Path | None = None
     device: str = "cpu"
 
     def __post_init__(self) -> None:
-        self._lpips = None
+        self._lpips = self._lpips_alex = None
         if self.lpips_weights is not None:
             self._lpips = load_lpips_vgg(self.lpips_weights).to(self.device)
+        if self.lpips_alex_weights is not None:
+            self._lpips_alex = load_lpips(self.lpips_alex_weights, "alex").to(self.device)
 
     @property
     def available(self) -> tuple[str, ...]:
@@ -88,36 +95,54 @@ class ImageMetrics:
         }
         if self._lpips is not None:
             values["lpips"] = self._lpips(prediction, target, normalize=True).reshape(-1)
+        if self._lpips_alex is not None:
+            values["lpips_alex"] = self._lpips_alex(prediction, target, normalize=True).reshape(-1)
         return {name: value.float().cpu() for name, value in values.items()}
 
 
-def load_lpips_vgg(path: str | Path) -> torch.nn.Module:
-    """torchmetrics' LPIPS-VGG network with weights from a local file (see ``ImageMetrics``)."""
+#: torchvision ``features`` layer ranges of the five LPIPS slices, per backbone.
+_LPIPS_SLICES = {
+    "vgg": [(0, 4), (4, 9), (9, 16), (16, 23), (23, 30)],
+    "alex": [(0, 2), (2, 5), (5, 8), (8, 10), (10, 12)],
+}
+_TORCHVISION_FILES = {"vgg": "vgg16-397923af.pth", "alex": "alexnet-owt-7be5be79.pth"}
+
+
+def load_lpips(path: str | Path, net: str = "vgg") -> torch.nn.Module:
+    """torchmetrics' LPIPS network (``vgg`` or ``alex``) with weights from a local file: a state dict of
+    that network (backbone and linear layers) or torchvision's ImageNet backbone weights
+    (``vgg16-397923af.pth``, ``alexnet-owt-7be5be79.pth``; the linear layers then come with torchmetrics)."""
     from torchmetrics.functional.image.lpips import _LPIPS
 
+    option = "lpips_weights" if net == "vgg" else "lpips_alex_weights"
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"lpips_weights: {path} does not exist")
+        raise FileNotFoundError(f"{option}: {path} does not exist")
     state = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(state, dict):
-        raise ValueError(f"lpips_weights: {path} does not hold a state dict")
+        raise ValueError(f"{option}: {path} does not hold a state dict")
     # A random backbone (no download), the linear layers shipped with torchmetrics, then the file.
-    network = _LPIPS(pretrained=True, net="vgg", pnet_rand=True)
-    if any(key.startswith("features.") for key in state):  # torchvision vgg16: map into the 5 slices
-        slices = [(0, 4), (4, 9), (9, 16), (16, 23), (23, 30)]
+    network = _LPIPS(pretrained=True, net=net, pnet_rand=True)
+    if any(key.startswith("features.") for key in state):  # torchvision weights: map into the 5 slices
         mapped = {}
         for key, value in state.items():
             if not key.startswith("features."):
                 continue
             layer = int(key.split(".")[1])
-            slice_number = next(i for i, (low, high) in enumerate(slices, start=1) if low <= layer < high)
+            slice_number = next(i for i, (low, high) in enumerate(_LPIPS_SLICES[net], start=1) if low <= layer < high)
             mapped[f"net.slice{slice_number}.{layer}.{key.split('.', 2)[2]}"] = value
         state = mapped
     missing, unexpected = network.load_state_dict(state, strict=False)
     backbone_missing = [key for key in missing if key.startswith("net.")]
     if backbone_missing or unexpected:
         raise ValueError(
-            f"lpips_weights: {path} does not fit LPIPS-VGG: "
+            f"{option}: {path} does not fit LPIPS-{net.upper() if net == 'vgg' else 'AlexNet'} "
+            f"({_TORCHVISION_FILES[net]} or an LPIPS state dict): "
             f"missing {backbone_missing[:3]}…, unexpected {unexpected[:3]}…"
         )
     return network.eval()
+
+
+def load_lpips_vgg(path: str | Path) -> torch.nn.Module:
+    """``load_lpips(path, "vgg")``: the LPIPS of the NUM labels."""
+    return load_lpips(path, "vgg")

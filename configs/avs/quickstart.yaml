@@ -11,7 +11,7 @@ seeds: [0, 1, 2]
 num_views: 20
 num_candidates: 512
 score_at: [1, 2, 5, 10, 20]
-max_objects: 12  # of the 19 validation objects (sorted by name): keeps the run under 10 min on 2 cores
+max_objects: null  # all 14 validation objects: one per non-held-out category (stratified splits)
 policy: {filter: small, aggregation: all, threshold: 0.1}
 cr_threshold: 0.01
 surface_samples: 10000

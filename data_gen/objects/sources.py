@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Literal
 
 from data_gen.objects.procedural import CATEGORIES
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE
 
 #: ShapeNetCore v2 synset ids of the categories this project knows.
 SHAPENET_SYNSETS: dict[str, str] = {
@@ -55,6 +56,8 @@ class ObjectRef:
         index: procedural instance index (-1 otherwise).
         seed: procedural seed.
         up_axis: the file's up axis (``Y`` files are rotated to Z up on load).
+        scale: the object's bounding-box diagonal in the world once loaded (it is centred and scaled to
+            it; PROTOCOL §1: 2, the reference's unit diagonal ×2).
     """
 
     category: str
@@ -64,6 +67,7 @@ class ObjectRef:
     index: int = -1
     seed: int = 0
     up_axis: Literal["Y", "Z"] = "Z"
+    scale: float = DEFAULT_OBJECT_SCALE
 
     @property
     def name(self) -> str:

@@ -31,6 +31,8 @@ from pun_lightning.avs.scoring import Scorer
 from pun_lightning.avs.selectors import make_selector, parse_method
 from pun_lightning.formats.banks import is_bank
 from pun_lightning.formats.shards import MANIFEST_FILE
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE
+from pun_lightning.geometry.samplers import SamplerName
 
 
 def _parser() -> ArgumentParser:
@@ -48,6 +50,16 @@ def _parser() -> ArgumentParser:
     choose.add_argument("--export", type=str | None, default=None, help="write a NeRF/nerfstudio dataset here")
     choose.add_argument("--score", type=bool, default=True, help="print coverage and fused-point scores")
     choose.add_argument("--render", type=dict, default={}, help="RenderSettings for a mesh file")
+    choose.add_argument(
+        "--object-scale",
+        "--object_scale",
+        dest="object_scale",
+        type=float | None,
+        default=None,
+        help="bounding-box diagonal of a mesh file in the world (default: the model's data, else 2)",
+    )
+    choose.add_argument("--sampler", type=SamplerName, default="area_uniform",
+                        help="candidate directions: area_uniform, or the reference's polar_uniform")  # fmt: skip
     choose.add_argument("--fuse-cpu", "--fuse_cpu", dest="fuse_cpu", type=bool, default=False,
                         help="run UPNet through oneDNN-fused TorchScript (about 20 %% faster on a CPU)")  # fmt: skip
     commands.add_subcommand("select", choose, help="choose views for one object")
@@ -59,13 +71,36 @@ def _parser() -> ArgumentParser:
     return parser
 
 
-def _render_settings(data_hparams: dict, overrides: dict):
-    """Render settings of the model's dataset (its manifest, when found), updated with ``overrides``."""
-    settings = {}
+def _dataset_config(data_hparams: dict) -> dict:
+    """The generation config of the model's dataset (from its manifest), or {} when it is not found."""
     manifest = Path(data_hparams.get("root", "")) / MANIFEST_FILE
     if data_hparams and manifest.is_file():
-        settings = json.loads(manifest.read_text()).get("config", {}).get("render", {})
-    return RenderSettings(**{**settings, **overrides})
+        return json.loads(manifest.read_text()).get("config", {})
+    return {}
+
+
+def _render_settings(data_hparams: dict, overrides: dict):
+    """Render settings of the model's dataset (its manifest, when found), updated with ``overrides``."""
+    return RenderSettings(**{**_dataset_config(data_hparams).get("render", {}), **overrides})
+
+
+def _object_scale(data_hparams: dict, override: float | None) -> float:
+    """``--object-scale``, else the model's dataset's ``objects.scale`` (1.0 for a dataset generated
+    before the scale was recorded, which was the framing then), else the default 2."""
+    if override is not None:
+        return override
+    config = _dataset_config(data_hparams)
+    if not config:
+        return DEFAULT_OBJECT_SCALE
+    return float(config.get("objects", {}).get("scale", 1.0))
+
+
+def _oracle_metric(checkpoint: str | None) -> str:
+    """The metric ``pun-oracle`` maps: the checkpoint's (the metric its model was trained on), else PSNR."""
+    if checkpoint is None:
+        print("select: pun-oracle without --ckpt maps PSNR (the default training metric)")
+        return "psnr"
+    return read_checkpoint(checkpoint)["hyper_parameters"].get("metric", "psnr")
 
 
 def select_command(options) -> int:
@@ -78,7 +113,7 @@ def select_command(options) -> int:
     if not is_bank(target) and not target.is_file():
         raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
     if is_bank(target):
-        env = open_environment(target)
+        env = open_environment(target, options.sampler)
     else:
         if model is not None:
             data_hparams = model.data_hparams
@@ -86,9 +121,10 @@ def select_command(options) -> int:
             data_hparams = read_checkpoint(checkpoint).get("datamodule_hyper_parameters", {})
         else:
             data_hparams = {}
-        env = open_environment(target, render=_render_settings(data_hparams, options.render))
+        env = open_environment(target, options.sampler, render=_render_settings(data_hparams, options.render),
+                               object_scale=_object_scale(data_hparams, options.object_scale))  # fmt: skip
     try:
-        oracle = make_oracle(model.metric if model else "psnr") if method == "pun-oracle" else None
+        oracle = make_oracle(_oracle_metric(checkpoint)) if method == "pun-oracle" else None
         selector = make_selector(options.method, model, oracle)
         log, views = rollout(env, selector, options.num_views, options.seed, options.num_candidates,
                          progress=not is_bank(target))  # fmt: skip

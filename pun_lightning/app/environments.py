@@ -7,6 +7,7 @@ the renderer of ``data_gen.render`` (the only module that imports bpy; it is imp
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from data_gen.objects.sources import ObjectRef, mesh_file_object
 from data_gen.settings import RenderSettings
 from pun_lightning.avs.environment import BankEnvironment, Environment, EnvironmentBase
 from pun_lightning.formats.banks import is_bank
-from pun_lightning.geometry import DEFAULT_RADIUS_M, eval_c2w, look_at_directions, normalize
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, DEFAULT_RADIUS_M, eval_c2w, look_at_directions, normalize
 from pun_lightning.geometry.samplers import SamplerName, sample_directions
 from pun_lightning.views import Views
 
@@ -32,13 +33,16 @@ class BlenderEnvironment(EnvironmentBase):
         radius_m: camera distance.
         sampler: candidate sampler (``area_uniform``, or the reference's ``polar_uniform``).
         seed: Cycles seed of the observations.
+        object_scale: the bounding-box diagonal a mesh file is scaled to (that of the model's training
+            data; an ``ObjectRef`` keeps its own ``scale``).
     """
 
     def __init__(self, ref: ObjectRef | str | Path, render: RenderSettings | None = None,
-                 radius_m: float = DEFAULT_RADIUS_M, sampler: SamplerName = "area_uniform", seed: int = 0):  # fmt: skip
+                 radius_m: float = DEFAULT_RADIUS_M, sampler: SamplerName = "area_uniform", seed: int = 0,
+                 object_scale: float = DEFAULT_OBJECT_SCALE):  # fmt: skip
         from data_gen.render import BlenderRenderer  # bpy loads here, not when selection is imported
 
-        self.ref = ref if isinstance(ref, ObjectRef) else mesh_file_object(ref)
+        self.ref = ref if isinstance(ref, ObjectRef) else dataclasses.replace(mesh_file_object(ref), scale=object_scale)
         super().__init__(self.ref.name, radius_m)
         self.settings = render or RenderSettings()
         self.renderer = BlenderRenderer(self.settings)
@@ -71,17 +75,18 @@ class BlenderEnvironment(EnvironmentBase):
         return self.renderer.mesh_arrays()
 
     def describe(self) -> dict:
-        return {"kind": "blender", "object": str(self.ref.path or self.ref.name), "render": vars(self.settings)}
+        return {"kind": "blender", "object": str(self.ref.path or self.ref.name), "render": vars(self.settings),
+                "object_scale": self.ref.scale, "sampler": self.sampler}  # fmt: skip
 
     def close(self) -> None:
         self.renderer.close()
 
 
-def open_environment(target: str | Path, **blender_options) -> Environment:
+def open_environment(target: str | Path, sampler: SamplerName = "area_uniform", **blender_options) -> Environment:
     """A bank folder → ``BankEnvironment``; a mesh file → ``BlenderEnvironment``."""
     path = Path(target)
     if is_bank(path):
-        return BankEnvironment(path)
+        return BankEnvironment(path, sampler)
     if path.is_file():
-        return BlenderEnvironment(path, **blender_options)
+        return BlenderEnvironment(path, sampler=sampler, **blender_options)
     raise FileNotFoundError(f"--object {target}: neither a view bank folder nor a mesh file")

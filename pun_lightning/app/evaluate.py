@@ -37,10 +37,11 @@ from pun_lightning.app.environments import BlenderEnvironment
 from pun_lightning.app.sources import load_model_umaps, make_oracle
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
-from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS, FusedPoints, Scorer
+from pun_lightning.avs.scoring import COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS, FusedPoints, Scorer
 from pun_lightning.avs.selectors import METHODS, make_selector, parse_method
 from pun_lightning.formats.banks import BankError, find_banks
-from pun_lightning.geometry import nside_for_num_anchors
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, nside_for_num_anchors
+from pun_lightning.geometry.samplers import SamplerName
 from pun_lightning.metrics import ImageMetrics
 from pun_lightning.plots import new_figure, save_figure
 
@@ -70,7 +71,10 @@ class EvaluateConfig:
         cr_threshold: completion-ratio distance.
         surface_samples: true-surface points for the mesh metrics.
         coverage_px: rays per image side for Vis and Vis. A. (``Scorer``; null: the views' resolution).
-        lpips_weights: local LPIPS-VGG weights (adds the LPIPS column).
+        lpips_weights: local LPIPS-VGG weights (adds the ``lpips`` column).
+        lpips_alex_weights: local LPIPS-AlexNet weights (adds ``lpips_alex``, the reference's evaluation LPIPS).
+        object_scale: bounding-box diagonal of ``objects`` in the world (the model's data: 2 by default).
+        sampler: candidate directions, ``area_uniform`` or the reference's ``polar_uniform``.
         fuse_cpu: run UPNet through oneDNN-fused TorchScript (``ModelUMaps``; about 20 % faster on a CPU).
         logs: a folder of selection logs to score instead of selecting.
     """
@@ -93,6 +97,9 @@ class EvaluateConfig:
     surface_samples: int = 10_000
     coverage_px: int | None = 512
     lpips_weights: str | None = None
+    lpips_alex_weights: str | None = None
+    object_scale: float = DEFAULT_OBJECT_SCALE
+    sampler: SamplerName = "area_uniform"
     fuse_cpu: bool = False
     logs: str | None = None
 
@@ -128,8 +135,11 @@ def _environments(config: EvaluateConfig, failures: list[dict[str, str]]):
         targets = [Path(path) for path in config.objects[: config.max_objects]]
     for path in targets:
         try:
-            env = BankEnvironment(path) if config.banks is not None else BlenderEnvironment(
-                path, RenderSettings(**config.render))  # fmt: skip
+            if config.banks is not None:
+                env = BankEnvironment(path, config.sampler)
+            else:
+                env = BlenderEnvironment(path, RenderSettings(**config.render), sampler=config.sampler,
+                                         object_scale=config.object_scale)  # fmt: skip
         except (BankError, ObjectLoadError, FileNotFoundError) as error:
             print(f"{path}: skipped ({error})", flush=True)
             failures.append({"object": str(path), "reason": str(error)})
@@ -152,7 +162,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     metric = model.metric if model is not None else config.policy.get("metric", "psnr")
     nside = config.oracle_nside or (nside_for_num_anchors(model.num_anchors) if model is not None else 2)
     oracle = make_oracle(metric, nside, lpips_weights=config.lpips_weights)
-    image_metrics = ImageMetrics(config.lpips_weights)
+    image_metrics = ImageMetrics(config.lpips_weights, config.lpips_alex_weights)
     rows: list[dict[str, Any]] = []
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
     failures: list[dict[str, str]] = []
@@ -258,6 +268,12 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
     note = (f"\n{objects} objects × {len(config.seeds)} seeds; mean ± std over seeds of the per-seed mean "
             f"over objects; reconstruction: fused points (pun_lightning.avs.scoring).\n")  # fmt: skip
+    note += "".join(f"\n- {column}: {COLUMN_NOTES[column]}" for column in columns if column in COLUMN_NOTES) + "\n"
+    missing = [name for name, option in (("lpips", "lpips_weights"), ("lpips_alex", "lpips_alex_weights"))
+               if name not in columns]  # fmt: skip
+    if missing:
+        note += f"\n{', '.join(missing)} left out: no local weights ({'lpips_weights' if 'lpips' in missing else ''}"
+        note += f"{', ' if len(missing) == 2 else ''}{'lpips_alex_weights' if 'lpips_alex' in missing else ''}).\n"
     if failures:
         names = ", ".join(failure["object"] for failure in failures)
         note += f"\n**{len(failures)} objects failed and are not in the table**: {names} (failures.json).\n"

@@ -23,6 +23,7 @@ import numpy as np
 
 from pun_lightning.formats.banks import ViewBank, load_bank
 from pun_lightning.geometry import normalize
+from pun_lightning.geometry.samplers import SAMPLERS, SamplerName, sample_polar_uniform
 from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
@@ -103,12 +104,22 @@ class EnvironmentBase(abc.ABC):
 
 
 class BankEnvironment(EnvironmentBase):
-    """An environment backed by a view bank (no rendering)."""
+    """An environment backed by a view bank (no rendering).
 
-    def __init__(self, bank: ViewBank | str | Path):
+    Args:
+        bank: the bank or its folder.
+        sampler: how candidates are drawn among the bank's views: ``area_uniform`` (a uniform subset of
+            the bank's near-evenly spread views) or ``polar_uniform`` (the reference's sampler: each
+            candidate is the bank view nearest to a direction uniform in θ and φ, without repeats).
+    """
+
+    def __init__(self, bank: ViewBank | str | Path, sampler: SamplerName = "area_uniform"):
         self.bank = bank if isinstance(bank, ViewBank) else load_bank(bank)
         super().__init__(self.bank.name, float(self.bank.meta["radius_m"]))
         self._directions = self.bank.views.directions
+        if sampler not in SAMPLERS:
+            raise ValueError(f"sampler: unknown {sampler!r}; expected one of {', '.join(SAMPLERS)}")
+        self.sampler = sampler
 
     def nearest(self, directions: np.ndarray) -> np.ndarray:
         """Indices of the bank views nearest to (N, 3) directions."""
@@ -127,7 +138,13 @@ class BankEnvironment(EnvironmentBase):
         if count > len(self._directions):
             raise ValueError(f"{self.bank.path}: {count} candidates requested but the bank has only "
                              f"{len(self._directions)} views")  # fmt: skip
-        return self._directions[rng.choice(len(self._directions), size=count, replace=False)]
+        if self.sampler == "area_uniform":
+            return self._directions[rng.choice(len(self._directions), size=count, replace=False)]
+        chosen: dict[int, None] = {}  # insertion-ordered set of bank indices
+        while len(chosen) < count:
+            for index in self.nearest(sample_polar_uniform(count, rng)):
+                chosen.setdefault(int(index))
+        return self._directions[list(chosen)[:count]]
 
     def eval_views(self) -> Views:
         return self.bank.eval_views
@@ -136,4 +153,4 @@ class BankEnvironment(EnvironmentBase):
         return self.bank.vertices, self.bank.faces
 
     def describe(self) -> dict:
-        return {"kind": "bank", "bank": str(self.bank.path)}
+        return {"kind": "bank", "bank": str(self.bank.path), "sampler": self.sampler}

@@ -1,7 +1,7 @@
 """Scoring a set of views (PROTOCOL §5): coverage, a reconstruction's images, and its surface.
 
 - **Coverage** (``Coverage``; depends only on the views): every pixel of every selected view casts a
-  ray at the normalised mesh (Embree, through ``embreex``); ``vis`` is the fraction of mesh faces hit
+  ray at the object's mesh (Embree, through ``embreex``); ``vis`` is the fraction of mesh faces hit
   by at least one ray, ``vis_a`` the same weighted by face area. Faces no camera outside the object
   can see (interiors of intersecting parts) count as unseen, as in the paper.
 - **Reconstruction** (``Backbone`` protocol: ``fit(views) -> Reconstruction`` with ``render`` and
@@ -9,10 +9,12 @@
   point per covered pixel, the un-projection of the NUM labels' synthesis) and renders it with the
   same z-buffered disc splatting (``pun_lightning.geometry.splatting``). A radiance-field backbone slots in later.
 - **Image metrics** at the 40 evaluation views against their renders: PSNR, SSIM, MSE (and LPIPS
-  with local weights), per view, then averaged (``pun_lightning.metrics.ImageMetrics``).
+  with local weights), per view, then averaged (``pun_lightning.metrics.ImageMetrics``); and
+  ``psnr_pooled``, the reference's PSNR: of the MSE averaged over the 40 views.
 - **Mesh metrics** (iMAP / NICE-SLAM): ``acc`` = mean distance from reconstruction points to points
   sampled on the true surface, ``comp`` = mean distance the other way, ``cr`` = fraction of true
-  surface points within ``cr_threshold`` (0.01 of the unit-diagonal object) of the reconstruction.
+  surface points within ``cr_threshold`` times the mesh's bounding-box diagonal (0.01: 0.02 world
+  units at the default object scale 2) of the reconstruction. Acc and comp are in world units.
   Lower is better for acc and comp; higher for everything else (``HIGHER_IS_BETTER``).
 """
 
@@ -39,9 +41,19 @@ from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
 #: Direction of every score (True: higher is better); image metrics take theirs from ``pun_lightning.metrics``.
-HIGHER_IS_BETTER = {**HIGHER_IS_CERTAIN, "acc": False, "comp": False, "cr": True, "vis": True, "vis_a": True}
-#: Column order of the paper's table.
-TABLE_COLUMNS = ("psnr", "ssim", "lpips", "mse", "acc", "comp", "cr", "vis", "vis_a")
+HIGHER_IS_BETTER = {**HIGHER_IS_CERTAIN, "psnr_pooled": True, "lpips_alex": False, "acc": False, "comp": False,
+                    "cr": True, "vis": True, "vis_a": True}  # fmt: skip
+#: Column order of the paper's table, each reference convention beside this project's: ``psnr`` (mean of
+#: per-view PSNR) then ``psnr_pooled`` (the reference's), ``lpips`` (VGG) then ``lpips_alex`` (the reference's).
+TABLE_COLUMNS = ("psnr", "psnr_pooled", "ssim", "lpips", "lpips_alex", "mse", "acc", "comp", "cr", "vis", "vis_a")
+#: What each column is, for the notes under the tables.
+COLUMN_NOTES = {
+    "psnr": "mean over the 40 views of per-view PSNR",
+    "psnr_pooled": "PSNR of the MSE pooled over the 40 views (the reference's)",
+    "lpips": "LPIPS-VGG (the labels' network)",
+    "lpips_alex": "LPIPS-AlexNet (the reference's evaluation)",
+    "cr": "surface points within 0.01 of the object's diagonal",
+}
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
@@ -312,16 +324,19 @@ class Scorer:
 
     Args:
         eval_views: ground truth at the evaluation poses.
-        vertices, faces: the normalised mesh.
+        vertices, faces: the object's mesh in the world (centred, at its ``objects.scale``).
         backbone: the reconstruction backbone (default ``FusedPoints``).
         metrics: image metrics (default PSNR, SSIM, MSE; LPIPS with weights).
         surface_samples: true-surface points for the mesh metrics.
-        cr_threshold: the completion-ratio distance.
+        cr_threshold: the completion-ratio distance as a fraction of the mesh's bounding-box diagonal
+            (0.01: 0.02 world units for the default object scale 2), so CR does not change with the
+            object's size; Acc and Comp are in world units, as in the paper.
         coverage_px: rays per image side for coverage (the views' field of view, any image size); None:
             the views' own resolution. Vis counts faces some ray hits, so it must be sampled finely
-            enough that small faces are not missed between rays: at 64 px a pixel spans 0.023 of the
-            unit-diagonal object and Vis of 20 views reads 0.72 on a procedural rifle whose value at
-            512 px (the reference's evaluation resolution, the default) is 0.89 (0.88 at 256 px).
+            enough that small faces are not missed between rays: at 64 px a pixel spans 0.023 world
+            units at the object's centre, and with unit-diagonal objects Vis of 20 views read 0.72 on
+            a procedural rifle whose value at 512 px (the reference's evaluation resolution, the
+            default) is 0.89 (0.88 at 256 px).
     """
 
     def __init__(self, eval_views: Views, vertices: np.ndarray, faces: np.ndarray, backbone: Backbone | None = None,
@@ -333,6 +348,8 @@ class Scorer:
         self.coverage = Coverage(vertices, faces)
         self.surface = sample_surface(vertices, faces, surface_samples, seed)
         self.cr_threshold, self.seed, self.coverage_px = cr_threshold, seed, coverage_px
+        vertices = np.asarray(vertices, np.float64)
+        self.cr_distance = cr_threshold * float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
         self.truth = torch.from_numpy(eval_views.on_white)
         # The 40 evaluation poses repeat (each pole 5 times, equal to rounding): render each pose once.
         rounded = np.round(eval_views.c2w.reshape(len(eval_views), -1), 6)  # a micron at the camera
@@ -373,9 +390,10 @@ class Scorer:
         eval_height, eval_width = self.eval_views.rgba.shape[1:3]
         distinct = reconstruction.render(self._distinct_c2w, self.eval_views.intrinsics, eval_height, eval_width)
         images = distinct[self._pose_of_view.reshape(-1)]
-        values = {
-            name: float(value.mean()) for name, value in self.metrics(torch.from_numpy(images), self.truth).items()
-        }
-        values.update(surface_metrics(reconstruction.points(), self.surface, self.cr_threshold))
+        per_view = self.metrics(torch.from_numpy(images), self.truth)
+        values = {name: float(value.mean()) for name, value in per_view.items()}
+        # The reference's PSNR: of the MSE pooled over the evaluation views (``psnr`` is the mean of per-view PSNR).
+        values["psnr_pooled"] = float(-10 * torch.log10(per_view["mse"].double().mean().clamp_min(1e-10)))
+        values.update(surface_metrics(reconstruction.points(), self.surface, self.cr_distance))
         values.update(self.coverage.scores(seen))
         return values

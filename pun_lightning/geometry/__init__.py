@@ -17,6 +17,7 @@ from pun_lightning.geometry.anchors import (
 )
 from pun_lightning.geometry.cameras import (
     DEFAULT_FOV_DEG,
+    DEFAULT_OBJECT_SCALE,
     DEFAULT_RADIUS_M,
     focal_length_px,
     intrinsics,
@@ -56,6 +57,7 @@ from pun_lightning.geometry.transforms_json import (
 __all__ = [
     "DEFAULT_FOV_DEG",
     "DEFAULT_NSIDE",
+    "DEFAULT_OBJECT_SCALE",
     "DEFAULT_RADIUS_M",
     "SAMPLERS",
     "CameraSet",

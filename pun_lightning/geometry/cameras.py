@@ -2,7 +2,9 @@
 
 Conventions (PROTOCOL §1), defined here once for the whole project:
 
-- World: right-handed, Z up, object centred on the origin, bounding-box diagonal 1.
+- World: right-handed, Z up, object centred on the origin with bounding-box diagonal
+  ``DEFAULT_OBJECT_SCALE`` = 2 (the reference's framing: a unit-diagonal object scaled ×2, the NMR
+  setting of Splatter-Image; ``objects.scale`` changes it).
 - Pose: a 4×4 camera-to-world matrix ``c2w`` in the OpenGL/Blender convention: the camera looks
   down its own −Z axis, +X is image right, +Y is image up. Columns 0–2 are the camera axes in world
   coordinates, column 3 the camera centre. This is the ``transform_matrix`` of NeRF/nerfstudio
@@ -27,6 +29,8 @@ from pun_lightning.geometry.sphere import normalize
 
 #: Camera distance from the object centre, in Blender units (PROTOCOL §1).
 DEFAULT_RADIUS_M = 2.732
+#: Bounding-box diagonal of an object in the world, in Blender units (PROTOCOL §1: unit diagonal, ×2).
+DEFAULT_OBJECT_SCALE = 2.0
 #: Full field of view of the square images, in degrees.
 DEFAULT_FOV_DEG = 30.0
 

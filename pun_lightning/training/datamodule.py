@@ -378,11 +378,17 @@ class NUMDataModule(pl.LightningDataModule):
     def val_dataloader(self):
         return self._eval_loader("val")
 
+    @property
+    def test_splits(self) -> list[str]:
+        """The splits ``test`` reads, in loader order: ``test`` and ``heldout``, those the dataset has
+        (an imported official object may sit in ``heldout`` alone)."""
+        splits = [split for split in ("test", "heldout") if self.manifest["splits"].get(split, {}).get("shards")]
+        if not splits:
+            raise DatasetError(f"{self.root}: no 'test' or 'heldout' split to test on")
+        return splits
+
     def test_dataloader(self):
-        loaders = [self._eval_loader("test")]
-        if self.split_urls("heldout"):
-            loaders.append(self._eval_loader("heldout"))
-        return loaders
+        return [self._eval_loader(split) for split in self.test_splits]
 
     def predicts_from_images(self) -> bool:
         """Whether ``predict`` reads a folder of images (then it needs no dataset)."""

@@ -21,6 +21,7 @@ from torchmetrics import MeanMetric, MeanSquaredError, MetricCollection, Pearson
 from torchmetrics.functional import pearson_corrcoef, spearman_corrcoef
 
 from pun_lightning.metrics import check_metric
+from pun_lightning.training.datamodule import NUMDataModule
 
 #: The checkpoint entry that names the logger run (W&B id, CSV version) that wrote the checkpoint.
 LOGGER_VERSION_KEY = "logger_version"
@@ -170,7 +171,11 @@ class UPNet(pl.LightningModule):
         self._shared_step(batch, "val")
 
     def test_step(self, batch, batch_idx, dataloader_idx: int = 0):
-        self._shared_step(batch, "test" if dataloader_idx == 0 else "heldout")
+        """Loader ``i`` is the datamodule's ``test_splits[i]``; without a NUM datamodule, 0 is ``test``
+        and 1 ``heldout``."""
+        datamodule = self.trainer.datamodule if self._trainer is not None else None
+        splits = datamodule.test_splits if isinstance(datamodule, NUMDataModule) else ["test", "heldout"]
+        self._shared_step(batch, splits[dataloader_idx])
 
     def predict_step(self, batch, batch_idx, dataloader_idx: int = 0):
         return {"key": batch["key"], "umap": self(batch["image"])}

@@ -82,6 +82,26 @@ def test_fused_reconstruction_from_all_eval_views_beats_two_views(tiny_banks):
         assert at_view_resolution[40]["vis"] <= scores[40]["vis"]  # 64 px rays miss small faces
         assert scores[40]["vis"] > scores[2]["vis"] and scores[40]["cr"] > scores[2]["cr"]
         assert 0 < scores[2]["vis"] < 1 and 0 < scores[40]["vis_a"] <= 1
+        for k in (2, 40):  # the reference's PSNR, of the MSE pooled over the 40 views, is at most the mean of PSNRs
+            assert scores[k]["psnr_pooled"] <= scores[k]["psnr"]
+        vertices, _ = env.mesh()
+        diagonal = np.linalg.norm(vertices.max(0) - vertices.min(0))
+        assert diagonal == pytest.approx(2.0, abs=1e-4)  # the banks' objects are at the default scale 2
+        assert Scorer(env.eval_views(), *env.mesh(), cr_threshold=0.01).cr_distance == pytest.approx(0.01 * diagonal)
+
+
+def test_completion_ratio_does_not_change_with_the_object_size():
+    rng = np.random.default_rng(0)
+    vertices, faces = cube()
+    surface = sample_surface(vertices, faces, 2000, 0)
+    points = surface + rng.normal(0, 0.004, surface.shape)
+    for scale in (1.0, 2.0, 3.5):
+        diagonal = np.linalg.norm(np.ptp(vertices * scale, axis=0))
+        values = surface_metrics(points * scale, surface * scale, 0.01 * diagonal)
+        assert values["cr"] == pytest.approx(
+            surface_metrics(points, surface, 0.01 * np.linalg.norm(np.ptp(vertices, axis=0)))["cr"]
+        )
+        assert values["acc"] == pytest.approx(scale * surface_metrics(points, surface, 1.0)["acc"])  # world units
 
 
 @pytest.mark.blender

@@ -108,6 +108,22 @@ def test_view_and_candidate_counts_are_bounded(env, tiny_banks, tmp_path):
         main(["select", "--ckpt", str(garbage), "--object", str(find_banks(tiny_banks)[0])])
 
 
+def test_the_polar_uniform_sampler_draws_distinct_bank_views_denser_at_the_poles(tiny_banks):
+    area, polar = (BankEnvironment(find_banks(tiny_banks)[0], sampler) for sampler in ("area_uniform", "polar_uniform"))
+    near_pole = {}
+    for name, bank_env in (("area", area), ("polar", polar)):
+        draws = [bank_env.candidates(48, np.random.default_rng(seed)) for seed in range(20)]
+        for chosen in draws:
+            assert len(np.unique(chosen, axis=0)) == 48  # distinct bank views
+            assert np.all(np.isclose(np.abs(chosen @ bank_env._directions.T).max(axis=1), 1.0))
+        near_pole[name] = np.mean([np.mean(np.abs(chosen[:, 2]) > np.cos(np.radians(30))) for chosen in draws])
+    # Uniform in θ puts 1/3 of the draws within 30° of a pole; uniform in area, 13 %.
+    assert near_pole["polar"] > near_pole["area"] + 0.08
+    assert area.describe()["sampler"] == "area_uniform" and polar.describe()["sampler"] == "polar_uniform"
+    with pytest.raises(ValueError, match="sampler: unknown 'gaussian'"):
+        BankEnvironment(find_banks(tiny_banks)[0], "gaussian")
+
+
 def test_banks_made_with_other_settings_are_not_reused(tiny_data_config, tiny_banks):
     from data_gen.bank import BankConfig, make_banks
     from data_gen.shards import FolderInUseError
@@ -219,6 +235,17 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     assert (out / "metric_vs_views.png").stat().st_size > 0 and "peak RAM" in (out / "timing.md").read_text()
     wins = (out / "wins.md").read_text()
     assert "| pun | random | " in wins and "psnr Δ [95 % CI]" in wins
+    assert "psnr_pooled ↑" in table and "PSNR of the MSE pooled over the 40 views" in table
+    assert "lpips, lpips_alex left out: no local weights" in table
+    mse_model = torch.load(checkpoint, weights_only=False)  # pun-oracle maps the checkpoint's metric, not PSNR
+    mse_model["hyper_parameters"]["metric"] = "mse"
+    torch.save(mse_model, tmp_path / "mse.ckpt")
+    oracle_log = tmp_path / "oracle.json"
+    assert main(["select", "--ckpt", str(tmp_path / "mse.ckpt"), "--object", str(bank), "--method", "pun-oracle",
+                 "--num-views", "2", "--num-candidates", "8", "--score", "false", "--log", str(oracle_log),
+                 "--sampler", "polar_uniform"]) == 0  # fmt: skip
+    oracle = SelectionLog.load(oracle_log)
+    assert oracle.policy["metric"] == "mse" and oracle.environment["sampler"] == "polar_uniform"
     # scoring the logs again without selecting gives the same scores
     again = tmp_path / "again"
     assert main([*args[:-1], str(again), "--logs", str(out / "logs")]) == 0

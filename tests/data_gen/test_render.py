@@ -1,5 +1,6 @@
 """The Blender renderer with real bpy at small size: every category, file sources, geometry, errors."""
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -55,10 +56,11 @@ def _check_frame(mask, where):
 
 
 @pytest.mark.slow  # 16 categories × 48 views
-def test_every_category_renders_centred_and_inside_the_frame_from_all_48_input_views(renderer):
+def test_at_scale_1_every_category_renders_centred_and_inside_the_frame_from_all_48_input_views(renderer):
+    """``objects.scale: 1.0`` keeps whole objects in frame (at the default 2 some clip, as in the paper)."""
     poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
     for ref in procedural_objects(list(CATEGORIES), instances_per_category=1, seed=0):
-        renderer.load(ref)
+        renderer.load(dataclasses.replace(ref, scale=1.0))
         batch = renderer.render(poses)
         assert batch.rgba.shape == (48, SIZE, SIZE, 4) and batch.depth.shape == (48, SIZE, SIZE)
         for view, mask in enumerate(batch.mask):
@@ -76,10 +78,39 @@ def _surface_samples(vertices, faces, count, rng):
     return np.einsum("nk,nkc->nc", rng.dirichlet(np.ones(3), size=count), triangles[chosen])
 
 
+@pytest.mark.parametrize("scale", [1.0, 1.5, 2.0])
+def test_a_unit_diagonal_cube_spans_the_pixels_that_the_field_of_view_and_radius_predict(renderer, tmp_path, scale):
+    """Worked by hand: a cube of diagonal ``scale`` has side s = scale/√3; seen along +X from radius R its
+    silhouette is its front face, at depth R − s/2, so it spans 2·f·(s/2)/(R − s/2) pixels with
+    f = (W/2)/tan(15°). At 64 px: 28.2 px for scale 1, 45.0 for 1.5, and 64.0 (the whole frame: the
+    NMR framing, tan 15° = (1/√3)/(1 + √3 − 1/√3)) for scale 2."""
+    from data_gen.objects.sources import mesh_file_object
+    from pun_lightning.geometry import focal_length_px
+
+    half = 0.5 / np.sqrt(3)  # diagonal 1 before scaling
+    corners = np.array([[x, y, z] for x in (-half, half) for y in (-half, half) for z in (-half, half)])
+    hull = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6],
+            [0, 6, 4], [1, 5, 7], [1, 7, 3]]  # fmt: skip
+    ref = dataclasses.replace(mesh_file_object(write_ply(tmp_path / "cube" / "c.ply", corners, np.array(hull))),
+                              scale=scale)  # fmt: skip
+    renderer.load(ref)
+    vertices, _ = renderer.mesh_arrays()
+    assert np.linalg.norm(np.ptp(vertices, axis=0)) == pytest.approx(scale, abs=1e-6)
+    alpha = renderer.render(look_at_directions(np.array([[1.0, 0.0, 0.0]]), DEFAULT_RADIUS_M)).rgba[0, ..., 3]
+    side = scale / np.sqrt(3)
+    predicted = min(SIZE, 2 * focal_length_px(30.0, SIZE) * (side / 2) / (DEFAULT_RADIUS_M - side / 2))
+    middle = SIZE // 2
+    for measured in (alpha[middle - 1 : middle + 1].sum(axis=1), alpha[:, middle - 1 : middle + 1].sum(axis=0)):
+        np.testing.assert_allclose(measured, predicted, atol=0.75)  # width (rows) and height (columns), in pixels
+    if scale == 2.0:
+        assert predicted == pytest.approx(64.0, abs=1e-3) and alpha.min() > 0.4  # the face fills the frame
+
+
 def test_projection_and_depth_agree_with_the_geometry_core(renderer):
     import torch
 
-    renderer.load(procedural_objects(["chair"], instances_per_category=1, seed=3)[0])
+    # At scale 1 every surface point projects inside the frame (at the default 2 the chair clips).
+    renderer.load(dataclasses.replace(procedural_objects(["chair"], instances_per_category=1, seed=3)[0], scale=1.0))
     vertices, faces = renderer.mesh_arrays()
     points = _surface_samples(vertices, faces, 100_000, np.random.default_rng(0))
     directions = np.array([[1.0, -1.0, 0.8], [0.0, 0.0, 1.0], [-0.3, 0.9, -0.5]])
@@ -124,9 +155,10 @@ def test_shapenet_layout_loads_converts_y_up_and_normalises(renderer, tmp_path):
     assert loaded.warnings == ()
     mesh_vertices, _ = renderer.mesh_arrays()
     extent = mesh_vertices.max(0) - mesh_vertices.min(0)
-    assert np.linalg.norm(extent) == pytest.approx(1.0, abs=1e-6)
+    assert np.linalg.norm(extent) == pytest.approx(2.0, abs=1e-6)  # the default object scale
     np.testing.assert_allclose((mesh_vertices.max(0) + mesh_vertices.min(0)) / 2, 0.0, atol=1e-6)
     assert np.argmax(extent) == 2, "a Y-up file's tall axis must become Z"
+    renderer.load(dataclasses.replace(ref, scale=1.0))  # whole in frame (at scale 2 the tall box clips)
     batch = renderer.render(look_at_directions(np.array([[1.0, 0.0, 0.0]])))
     _check_frame(batch.mask[0], ref.name)
     rows, cols = np.nonzero(batch.mask[0])
@@ -145,7 +177,7 @@ def test_mesh_folder_formats_load_and_render(renderer, tmp_path):
     refs = mesh_folder_objects(tmp_path)
     assert [r.instance_id for r in refs] == ["obj_pillar", "ply_pillar", "stl_pillar"]
     for ref in refs:
-        renderer.load(ref)
+        renderer.load(dataclasses.replace(ref, scale=1.0))  # whole in frame
         mesh_vertices, _ = renderer.mesh_arrays()
         extent = mesh_vertices.max(0) - mesh_vertices.min(0)
         assert np.argmax(extent) == 2, f"{ref.name}: must stand along Z"
@@ -167,15 +199,17 @@ def test_glb_from_blenders_own_exporter_loads(renderer, tmp_path):
     # glTF is Y up on disk; the round trip through Blender's exporter and our importer is the identity.
     np.testing.assert_allclose(vertices.min(0), expected.min(0), atol=1e-4)
     np.testing.assert_allclose(vertices.max(0), expected.max(0), atol=1e-4)
+    renderer.load(dataclasses.replace(ref, scale=1.0))  # whole in frame (the lamp clips at scale 2)
     _check_frame(renderer.render(look_at_directions(np.array([[1.0, 1.0, 0.5]]))).mask[0], ref.name)
 
 
-def test_export_mesh_is_normalised(renderer, tmp_path):
+def test_export_mesh_is_centred_at_the_object_scale(renderer, tmp_path):
     from data_gen.objects.mesh import read_ply
 
     renderer.load(procedural_objects(["mug"], instances_per_category=1)[0])
     vertices, faces = read_ply(renderer.export_mesh(tmp_path / "mug.ply"))
-    assert np.linalg.norm(vertices.max(0) - vertices.min(0)) == pytest.approx(1.0, abs=1e-5)
+    assert np.linalg.norm(vertices.max(0) - vertices.min(0)) == pytest.approx(2.0, abs=1e-5)
+    np.testing.assert_allclose((vertices.max(0) + vertices.min(0)) / 2, 0.0, atol=1e-5)
     assert len(faces) > 100
 
 
