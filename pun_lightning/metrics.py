@@ -132,14 +132,15 @@ def load_lpips(path: str | Path, net: str = "vgg") -> torch.nn.Module:
             slice_number = next(i for i, (low, high) in enumerate(_LPIPS_SLICES[net], start=1) if low <= layer < high)
             mapped[f"net.slice{slice_number}.{layer}.{key.split('.', 2)[2]}"] = value
         state = mapped
-    missing, unexpected = network.load_state_dict(state, strict=False)
+    does_not_fit = (f"{option}: {path} does not fit LPIPS-{net.upper() if net == 'vgg' else 'AlexNet'} "
+                    f"({_TORCHVISION_FILES[net]} or an LPIPS state dict)")  # fmt: skip
+    try:
+        missing, unexpected = network.load_state_dict(state, strict=False)
+    except RuntimeError as error:  # shapes of another network
+        raise ValueError(f"{does_not_fit}: {str(error).splitlines()[-1].strip()}") from error
     backbone_missing = [key for key in missing if key.startswith("net.")]
     if backbone_missing or unexpected:
-        raise ValueError(
-            f"{option}: {path} does not fit LPIPS-{net.upper() if net == 'vgg' else 'AlexNet'} "
-            f"({_TORCHVISION_FILES[net]} or an LPIPS state dict): "
-            f"missing {backbone_missing[:3]}…, unexpected {unexpected[:3]}…"
-        )
+        raise ValueError(f"{does_not_fit}: missing {backbone_missing[:3]}…, unexpected {unexpected[:3]}…")
     return network.eval()
 
 

@@ -281,6 +281,40 @@ def test_an_epoch_that_reads_fewer_samples_than_the_manifest_lists_is_an_error(t
               "--trainer.max_epochs=4", f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
 
 
+def test_test_runs_on_an_imported_official_object_that_sits_in_heldout_alone(tiny_dataset, tmp_path):
+    """The official NUM fixture, imported with its category held out, has only a heldout split: `test`
+    reports it under heldout/ (how docs/num_dataset.md measures a model against the official UMaps)."""
+    from data_gen.import_num import import_num
+    from data_gen.splits import SplitConfig
+
+    official = import_num(REPO / "tests" / "fixtures" / "num_official", tmp_path / "official",
+                          SplitConfig(heldout_categories=("airplane",)))  # fmt: skip
+    assert list(official["splits"]) == ["heldout"]
+    fitted = main(["fit", "--config", TINY, "--data.root", str(tiny_dataset), "--trainer.max_steps=2",
+                   "--trainer.limit_val_batches=1", f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
+    checkpoint = tmp_path / "model.ckpt"
+    fitted.trainer.save_checkpoint(checkpoint)
+    tested = main(["test", "--config", TINY, "--data.root", str(tmp_path / "official"), "--ckpt_path", str(checkpoint),
+                   f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
+    metrics = tested.trainer.callback_metrics
+    assert "heldout/pearson" in metrics and "test/pearson" not in metrics
+    assert torch.isfinite(metrics["heldout/rmse"])
+    with pytest.raises(DatasetError, match=r"official/manifest\.json: the train split is empty"):
+        NUMDataModule(str(tmp_path / "official")).train_dataloader()  # fit needs a train split; test did not
+    with pytest.raises(DatasetError, match="no 'test' or 'heldout' split to test on"):
+        _ = _only_train(tiny_dataset, tmp_path).test_splits
+
+
+def _only_train(root: Path, tmp_path: Path) -> NUMDataModule:
+    """A copy of a dataset whose manifest lists its train split only."""
+    copy = tmp_path / "train-only"
+    shutil.copytree(root, copy)
+    manifest = json.loads((copy / "manifest.json").read_text())
+    manifest["splits"] = {"train": manifest["splits"]["train"]}
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    return NUMDataModule(str(copy))
+
+
 def test_pretrained_path_loads_a_local_backbone_file(tmp_path):
     kwargs = {"img_size": 32, "patch_size": 8, "depth": 2, "embed_dim": 32, "num_heads": 2}
     source = timm.create_model("vit_tiny_patch16_224", num_classes=1000, **kwargs)

@@ -265,8 +265,6 @@ class NUMDataModule(pl.LightningDataModule):
                 f"{where}: data.nside={nside} ({self.num_anchors} anchors) is not in this dataset "
                 f"(it has nside {manifest['nsides']}, i.e. {counts} anchors)"
             )
-        if manifest["splits"].get("train", {}).get("samples", 0) == 0:
-            raise DatasetError(f"{where}: the train split is empty")
 
     def split_urls(self, split: str) -> list[str]:
         """Shard paths of a split (empty for a split the dataset does not have), each checked against the
@@ -326,8 +324,14 @@ class NUMDataModule(pl.LightningDataModule):
     def _world(self) -> int:
         return self.trainer.world_size if self.trainer is not None else 1
 
+    def _train_urls(self) -> list[str]:
+        """The train shards (``fit`` needs some; ``test`` and ``predict`` do not)."""
+        if self.split_size("train") == 0:
+            raise DatasetError(f"{self.root / MANIFEST_FILE}: the train split is empty")
+        return self.split_urls("train")
+
     def train_dataloader(self):
-        urls = self.split_urls("train")
+        urls = self._train_urls()
         batch_size, world = self.hparams.batch_size, self._world()
         if len(urls) < world:
             raise DatasetError(
@@ -412,7 +416,7 @@ class NUMDataModule(pl.LightningDataModule):
         key = umap_key(self.hparams.metric, self.hparams.nside)
         values = []
         # Every rank reads the same shards here, so that all ranks standardise alike.
-        for sample in wds.WebDataset(self.split_urls("train"), shardshuffle=False, nodesplitter=_every_shard,
+        for sample in wds.WebDataset(self._train_urls(), shardshuffle=False, nodesplitter=_every_shard,
                                      workersplitter=_every_shard, empty_check=False):  # fmt: skip
             values.append(finite_target(decode_npy(sample[key]), sample, key))
             if len(values) >= max_samples:

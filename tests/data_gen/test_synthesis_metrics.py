@@ -115,3 +115,26 @@ def test_umap_polar_figure(tmp_path):
     figure.savefig(tmp_path / "umap.png")
     assert (tmp_path / "umap.png").stat().st_size > 10_000
     assert len(canonical_anchors(2)) == 48
+
+
+@pytest.mark.slow  # builds AlexNet twice
+def test_lpips_alexnet_from_torchvision_weights_is_an_evaluation_column_only(tmp_path):
+    import torchvision
+
+    from pun_lightning.metrics import load_lpips
+
+    torch.manual_seed(0)
+    path = tmp_path / "alexnet-owt-7be5be79.pth"
+    torch.save(torchvision.models.alexnet(weights=None).state_dict(), path)  # torchvision's layout, random weights
+    metrics = ImageMetrics(lpips_alex_weights=path)
+    assert metrics.available == ("psnr", "ssim", "mse")  # not a UMap metric; VGG stays the labels' LPIPS
+    a, b = torch.rand(2, 32, 32, 3), torch.rand(2, 32, 32, 3)
+    values = metrics(a, b)
+    assert "lpips" not in values and torch.all(values["lpips_alex"] > 0)
+    assert metrics(a, a)["lpips_alex"].abs().max() < 1e-6
+    network = load_lpips(path, "alex")
+    assert torch.equal(network.net.slice1[0].weight, torch.load(path)["features.0.weight"])
+    with pytest.raises(ValueError, match=r"lpips_alex_weights: .* does not fit LPIPS-AlexNet"):
+        bad = tmp_path / "vgg.pth"
+        torch.save({"features.0.weight": torch.zeros(64, 3, 3, 3)}, bad)
+        load_lpips(bad, "alex")
