@@ -13,12 +13,17 @@ trainer.default_root_dir: runs/upnet_paper
 trainer.logger.init_args.name: upnet_paper
 trainer.logger.init_args.save_dir: runs/upnet_paper
 trainer.callbacks:
-  - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+  - class_path: lightning.pytorch.callbacks.ModelCheckpoint  # the best epoch by val/mse
     init_args:
       monitor: val/mse
       mode: min
-      save_last: true
       filename: best-{epoch:03d}
+  # The latest epoch, and last.ckpt linked to it (what `--ckpt_path last` resumes). A separate callback:
+  # with a monitor, Lightning 2.6 writes last.ckpt only when the monitored checkpoint improves.
+  - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+    init_args:
+      filename: latest-{epoch:03d}
+      save_last: link
   - class_path: callbacks.UMapPlots
     init_args:
       num_samples: 4

@@ -4,7 +4,9 @@
     python -m data_gen.figures umap --out docs/images/umap_example.png
     python -m data_gen.figures framing --out docs/images/framing.png
 
-``gallery``: one row per procedural category, one column per instance, from one viewpoint.
+``gallery``: one row per procedural category, one column per instance, from one viewpoint, at
+``objects.scale`` 1 (whole objects in frame; the datasets use 2, where most categories clip at
+some views).
 ``umap``: for one object and input view, the input, three anchors' ground truth and synthesis, and
 the view's UMap drawn in polar coordinates (θ radial, φ angular).
 ``framing``: an official NUM airplane beside a quickstart airplane at ``objects.scale`` 2 (the
@@ -15,6 +17,7 @@ object coverage (share of non-white pixels) over all 48 input views.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +51,7 @@ def render_gallery(
         for row, category in enumerate(categories):
             draw.text((6, row * resolution_px + resolution_px // 2 - 6), category, fill="black")
             for ref in procedural_objects([category], instances_per_category=instances, seed=seed):
-                renderer.load(ref)
+                renderer.load(dataclasses.replace(ref, scale=1.0))  # whole objects, to show their shapes
                 image = Image.fromarray(to_uint8(renderer.render(pose).on_white[0]))
                 sheet.paste(image, (label_px + ref.index * resolution_px, row * resolution_px))
     return sheet
@@ -98,23 +101,21 @@ def coverage(image: np.ndarray) -> float:
 def framing_figure(official: Path, views: list[int], samples: int):
     """Rows: the official NUM object's input images, then a quickstart object of its category at scale
     2 and at scale 1, at the same canonical input views (64 px, the NUM size)."""
-    import dataclasses
-
     from data_gen.objects.sources import SHAPENET_SYNSETS
 
     (instance,) = sorted(path for path in official.glob("*/*") if (path / "images").is_dir())[:1]
     category = SHAPENET_SYNSETS.get(instance.parent.name, instance.parent.name)
     official_images = [np.asarray(Image.open(instance / "images" / f"viewpoint_{i}_offset_phi_0.png").convert("RGB"))
                        for i in range(48)]  # fmt: skip
-    rows = [(f"official NUM {category} ({instance.name[:8]}…)", official_images)]
+    rows = [(f"official NUM\n{category} {instance.name[:6]}", official_images)]
     poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
     with BlenderRenderer(RenderSettings(resolution_px=64, samples=samples)) as renderer:
         ref = procedural_objects([category], instances_per_category=1)[0]
         for scale in (2.0, 1.0):
             renderer.load(dataclasses.replace(ref, scale=scale))
             images = to_uint8(renderer.render(poses).on_white)
-            rows.append((f"quickstart {category}, objects.scale {scale:g}", list(images)))
-    figure = new_figure(figsize=(1.3 * len(views), 1.45 * len(rows)))
+            rows.append((f"quickstart {category}\nobjects.scale {scale:g}", list(images)))
+    figure = new_figure(figsize=(1.3 * len(views) + 0.6, 1.45 * len(rows)))
     for row, (label, images) in enumerate(rows):
         mean = np.mean([coverage(image) for image in images])
         for column, view in enumerate(views):
@@ -123,11 +124,12 @@ def framing_figure(official: Path, views: list[int], samples: int):
             axes.set_xticks([])
             axes.set_yticks([])
             if column == 0:
-                axes.set_ylabel(f"{label}\ncovers {100 * mean:.1f} %", fontsize=7)
+                axes.set_ylabel(f"{label}\ncovers {100 * mean:.1f} %", fontsize=8)
             if row == 0:
                 axes.set_title(f"view {view}", fontsize=8)
     figure.tight_layout()
-    return figure, {label: float(np.mean([coverage(image) for image in images])) for label, images in rows}
+    return figure, {label.replace("\n", " "): float(np.mean([coverage(image) for image in images]))
+                    for label, images in rows}  # fmt: skip
 
 
 def main(args: list[str] | None = None) -> None:

@@ -17,6 +17,7 @@ may pass ``--ckpt_path last`` from the first launch on).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +57,7 @@ def search_roots(trainer: Any) -> list[Path]:
 
 def latest_last_checkpoint(roots: list[Path]) -> Path | None:
     """The most recently written ``last.ckpt`` under any of ``roots``."""
-    found = {path.resolve() for root in roots if root.is_dir() for path in root.rglob(LAST)}
+    found = {Path(os.path.abspath(path)) for root in roots if root.is_dir() for path in root.rglob(LAST)}
     return max(found, key=lambda path: path.stat().st_mtime_ns, default=None)
 
 
