@@ -122,14 +122,18 @@ def resolve_checkpoint(pattern: str) -> str:
     return max(matches, key=os.path.getmtime)
 
 
-def _environments(config: EvaluateConfig, failures: list[dict[str, str]]):
+def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progress: bool = True):
     """The objects' environments; one that cannot be opened (a broken bank or mesh) is appended to
     ``failures`` with the reason, and the run goes on with the next."""
     if config.banks is not None:
         root = Path(config.banks)
-        if config.bank_config is not None and not root.exists():
-            print(f"{root}: no view banks yet; making them from {config.bank_config} (python -m data_gen bank)")
-            make_banks(bank_config_from_yaml(config.bank_config, out_dir=str(root)))
+        if config.bank_config is not None:
+            # Every run, not only when the folder is missing: make_banks keeps the complete banks made
+            # with these settings and renders the missing ones, so an interrupted bank run is completed
+            # (it used to be taken as done, and evaluate scored the banks that happened to exist).
+            index = make_banks(bank_config_from_yaml(config.bank_config, out_dir=str(root)), progress=progress)
+            failures.extend({"object": failure["object"], "reason": f"bank: {failure['reason']}"}
+                            for failure in index["failures"])  # fmt: skip
         targets = find_banks(root)[: config.max_objects]
     else:
         targets = [Path(path) for path in config.objects[: config.max_objects]]
@@ -167,7 +171,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
     failures: list[dict[str, str]] = []
     started = time.perf_counter()
-    for env in _environments(config, failures):
+    for env in _environments(config, failures, progress):
         scorer = Scorer(env.eval_views(), *env.mesh(), backbone=FusedPoints(), metrics=image_metrics,
                         surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
                         coverage_px=config.coverage_px)  # fmt: skip

@@ -252,6 +252,33 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     assert (again / "scores.csv").read_text() == (out / "scores.csv").read_text()
 
 
+def test_evaluate_completes_an_interrupted_bank_folder_before_scoring(tiny_banks, tiny_data_config, tmp_path):
+    """A bank run stopped half-way leaves some banks: evaluate renders the missing ones (it used to
+    score only those that existed) and keeps the others."""
+    import shutil
+
+    import yaml
+
+    from pun_lightning.app.avs_cli import main
+
+    banks = tmp_path / "banks"
+    shutil.copytree(tiny_banks, banks)
+    kept, removed = find_banks(banks)
+    shutil.rmtree(removed)
+    kept_bytes = (kept / "bank.npz").read_bytes()
+    config = tmp_path / "bank.yaml"
+    config.write_text(yaml.safe_dump({"out_dir": "unused", "data_config": str(tiny_data_config), "split": "test",
+                                      "max_objects": 2, "num_views": 96}))  # fmt: skip
+    out = tmp_path / "eval"
+    assert main(["evaluate", "--banks", str(banks), "--bank_config", str(config), "--methods", "[random]",
+                 "--seeds", "[0]", "--num_views", "2", "--num_candidates", "8", "--score_at", "[2]",
+                 "--coverage_px", "64", "--out_dir", str(out)]) == 0  # fmt: skip
+    assert [path.name for path in find_banks(banks)] == [kept.name, removed.name]
+    assert (kept / "bank.npz").read_bytes() == kept_bytes  # the complete bank was kept, not rendered again
+    objects = {line.split(",")[0] for line in (out / "scores.csv").read_text().splitlines()[1:]}
+    assert len(objects) == 2
+
+
 def test_select_on_a_mesh_file_renders_exact_poses_on_demand(tmp_path):
     from data_gen.objects.mesh import write_ply
     from data_gen.objects.procedural import make_object
