@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from pun_lightning.app.sources import load_model_umaps, make_oracle
 from pun_lightning.avs.environment import BankEnvironment
@@ -131,6 +132,12 @@ def test_banks_made_with_other_settings_are_not_reused(tiny_data_config, tiny_ba
     other = BankConfig(str(tiny_banks), str(tiny_data_config), "test", max_objects=2, num_views=48)
     with pytest.raises(FolderInUseError, match=r"a bank made with other settings \(keys \['sampler'\] differ\)"):
         make_banks(other, progress=False)
+    smaller = tiny_data_config.with_name("scale1.yaml")  # the same objects at objects.scale 1
+    data = yaml.safe_load(tiny_data_config.read_text())
+    smaller.write_text(yaml.safe_dump({**data, "objects": {**data["objects"], "scale": 1.0}}))
+    at_scale_1 = BankConfig(str(tiny_banks), str(smaller), "test", max_objects=2, num_views=96)
+    with pytest.raises(FolderInUseError, match=r"\(keys \['object_scale'\] differ\)"):
+        make_banks(at_scale_1, progress=False)
     assert len(find_banks(tiny_banks)) == 2  # nothing was removed
 
 
