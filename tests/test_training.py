@@ -258,7 +258,7 @@ def test_a_shard_cut_at_a_member_boundary_is_refused_before_it_is_read(tiny_data
         data.test_dataloader()
 
 
-@pytest.mark.parametrize("workers", [0, 2])
+@pytest.mark.parametrize("workers", [0, pytest.param(2, marks=pytest.mark.slow)])  # 2 loader processes: slow tier
 def test_an_epoch_that_reads_fewer_samples_than_the_manifest_lists_is_an_error(tiny_dataset, tmp_path, workers):
     """Size and checksum agree, but the manifest lists more samples than the shard holds."""
     root = tmp_path / "short"
@@ -281,6 +281,7 @@ def test_an_epoch_that_reads_fewer_samples_than_the_manifest_lists_is_an_error(t
               "--trainer.max_epochs=4", f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
 
 
+@pytest.mark.slow  # a fit and a test
 def test_test_runs_on_an_imported_official_object_that_sits_in_heldout_alone(tiny_dataset, tmp_path):
     """The official NUM fixture, imported with its category held out, has only a heldout split: `test`
     reports it under heldout/ (how docs/num_dataset.md measures a model against the official UMaps)."""

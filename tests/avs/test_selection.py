@@ -259,6 +259,7 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     assert (again / "scores.csv").read_text() == (out / "scores.csv").read_text()
 
 
+@pytest.mark.slow  # renders a bank and runs evaluate
 def test_evaluate_completes_an_interrupted_bank_folder_before_scoring(tiny_banks, tiny_data_config, tmp_path):
     """A bank run stopped half-way leaves some banks: evaluate renders the missing ones (it used to
     score only those that existed) and keeps the others."""
