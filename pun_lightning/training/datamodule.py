@@ -157,7 +157,8 @@ class _CountedShards:
     Placed right after the shard reader, where a shard's samples arrive one run after another. When
     the stream moves to another shard, or ends, the run just finished must hold the manifest's
     count (a whole multiple of it for a repeating stream, where one shard may follow itself); an
-    evaluation stream that ends must also have read every shard of this worker. So an epoch that
+    evaluation stream (read in full by every rank) that ends must also have read every shard of
+    this worker. So an epoch that
     reads fewer (or more) samples than the manifest lists is an error naming the shard, even where
     size and checksum agree (a manifest edited, or written for other shards). A training stream
     never ends; one cut at the epoch's batch count stops mid-run and is not checked there.
@@ -185,6 +186,8 @@ class _CountedShards:
             yield sample
         if url is not None:
             self._check_run(url, count)
+        if self.repeat:  # a repeating (training) stream's shards are also split by rank: no "unread" check
+            return
         mine = self.urls
         info = torch.utils.data.get_worker_info()
         if self.worker_split and info is not None:
