@@ -273,11 +273,10 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
     note = (f"\n{objects} objects × {len(config.seeds)} seeds; mean ± std over seeds of the per-seed mean "
             f"over objects; reconstruction: fused points (pun_lightning.avs.scoring).\n")  # fmt: skip
     note += "".join(f"\n- {column}: {COLUMN_NOTES[column]}" for column in columns if column in COLUMN_NOTES) + "\n"
-    missing = [name for name, option in (("lpips", "lpips_weights"), ("lpips_alex", "lpips_alex_weights"))
-               if name not in columns]  # fmt: skip
+    weights = {"lpips": "lpips_weights", "lpips_alex": "lpips_alex_weights"}
+    missing = [name for name in weights if name not in columns]
     if missing:
-        note += f"\n{', '.join(missing)} left out: no local weights ({'lpips_weights' if 'lpips' in missing else ''}"
-        note += f"{', ' if len(missing) == 2 else ''}{'lpips_alex_weights' if 'lpips_alex' in missing else ''}).\n"
+        note += f"\n{', '.join(missing)} left out: no local weights ({', '.join(weights[n] for n in missing)}).\n"
     if failures:
         names = ", ".join(failure["object"] for failure in failures)
         note += f"\n**{len(failures)} objects failed and are not in the table**: {names} (failures.json).\n"
