@@ -265,8 +265,6 @@ def test_evaluate_completes_an_interrupted_bank_folder_before_scoring(tiny_banks
     score only those that existed) and keeps the others."""
     import shutil
 
-    import yaml
-
     from pun_lightning.app.avs_cli import main
 
     banks = tmp_path / "banks"
