@@ -1,6 +1,7 @@
 """Every shipped YAML parses: data configs into GenerateConfig (through the real CLI parser)."""
 
-import subprocess
+import os
+import runpy
 import sys
 from pathlib import Path
 
@@ -19,16 +20,18 @@ def test_there_are_data_configs():
 
 
 @pytest.mark.parametrize("path", DATA_CONFIGS, ids=lambda p: p.name)
-def test_data_config_instantiates_and_plans(path):
+def test_data_config_instantiates_and_plans(path, monkeypatch, capsys):
     config = config_from_dict(yaml.safe_load(path.read_text()))
     chunks = plan_chunks(config)
     assert chunks and {chunk.split for chunk in chunks} == {"train", "val", "test", "heldout"}
-    result = subprocess.run(
-        [sys.executable, "-m", "data_gen", "generate", "--config", str(path), "--print_config"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert result.returncode == 0, result.stderr
-    printed = yaml.safe_load(result.stdout)
+    # ``python -m data_gen`` run in this process (runpy, as ``-m`` does): the parser and the entry module
+    # are what is tested, and a subprocess would spend 15 s importing torch and torchmetrics again.
+    monkeypatch.setenv("OMP_WAIT_POLICY", os.environ.get("OMP_WAIT_POLICY", "PASSIVE"))  # the entry module sets it
+    monkeypatch.setattr(sys, "argv", ["python -m data_gen", "generate", "--config", str(path), "--print_config"])
+    with pytest.raises(SystemExit) as exit_info:
+        runpy.run_module("data_gen", run_name="__main__", alter_sys=True)
+    assert exit_info.value.code in (0, None)
+    printed = yaml.safe_load(capsys.readouterr().out)
     assert printed["render"]["resolution_px"] == config.render.resolution_px
 
 

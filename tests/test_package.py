@@ -1,7 +1,7 @@
 """The installed layout: the CLI entry point, README ↔ CI (no bpy in the core: tests/test_layers.py)."""
 
 import re
-import subprocess
+import runpy
 import sys
 from pathlib import Path
 
@@ -12,13 +12,17 @@ from pun_lightning.app import train as cli
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_module_entry_point_lists_the_lightning_subcommands(tmp_path):
-    result = subprocess.run(
-        [sys.executable, "-m", "pun_lightning", "--help"], cwd=tmp_path, capture_output=True, text=True, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
+def test_module_entry_point_lists_the_lightning_subcommands(monkeypatch, capsys):
+    """``python -m pun_lightning --help``, run in this process by runpy as ``-m`` does (a subprocess
+    would spend 18 s importing torch, lightning and timm again; tests/test_layers.py imports the
+    installed package from outside the repository in one)."""
+    monkeypatch.setattr(sys, "argv", ["python -m pun_lightning", "--help"])
+    with pytest.raises(SystemExit) as exit_info:
+        runpy.run_module("pun_lightning", run_name="__main__", alter_sys=True)
+    assert exit_info.value.code in (0, None)
+    out = capsys.readouterr().out
     for subcommand in ("fit", "validate", "test", "predict"):
-        assert subcommand in result.stdout
+        assert subcommand in out
 
 
 def test_cli_rejects_a_missing_config(tmp_path):

@@ -233,7 +233,7 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     out = tmp_path / "eval"
     args = ["evaluate", "--ckpt", checkpoint, "--banks", str(tiny_banks), "--methods", "[pun,random,uniform,all-eval]",
             "--seeds", "[0]", "--num_views", "4", "--num_candidates", "32", "--score_at", "[2,4]",
-            "--out_dir", str(out)]  # fmt: skip
+            "--coverage_px", "64", "--out_dir", str(out)]  # fmt: skip
     assert main(args) == 0
     table = (out / "table.md").read_text()
     assert "| pun | 4 |" in table and "| all-eval | 40 |" in table

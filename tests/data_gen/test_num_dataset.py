@@ -169,7 +169,7 @@ def _rewrite_member(shard: Path, member_key: str, transform) -> None:
     shard.write_bytes(buffer.getvalue())
 
 
-def test_verify_catches_a_truncated_shard_and_a_nan_umap(tmp_path, dataset):
+def test_verify_catches_a_truncated_shard_and_a_nan_umap(tmp_path, dataset, capsys):
     import hashlib
     import shutil
 
@@ -199,16 +199,20 @@ def test_verify_catches_a_truncated_shard_and_a_nan_umap(tmp_path, dataset):
     manifest_path.write_text(json.dumps(manifest))
     with pytest.raises(VerificationError, match=rf"{shard_name}"):
         verify(broken)
-    result = subprocess.run([sys.executable, "-m", "data_gen", "verify", str(broken)], capture_output=True, text=True)
-    assert result.returncode == 1 and shard_name in result.stderr
+    from data_gen.cli import main  # the command: exit status 1 and the shard named
+
+    assert main(["verify", str(broken)]) == 1 and shard_name in capsys.readouterr().err
 
 
-def test_cli_rejects_a_wrong_config_key(tmp_path):
+def test_cli_rejects_a_wrong_config_key(tmp_path, capsys):
+    from data_gen.cli import main
+
     config = tmp_path / "bad.yaml"
     config.write_text(yaml.safe_dump({**TINY, "out_dir": str(tmp_path / "x"), "render": {"sample": 4}}))
-    result = subprocess.run([sys.executable, "-m", "data_gen", "generate", "--config", str(config)],
-                            capture_output=True, text=True)  # fmt: skip
-    assert result.returncode != 0 and "sample" in result.stderr
+    with pytest.raises(SystemExit) as exit_info:
+        main(["generate", "--config", str(config)])
+    assert exit_info.value.code != 0 and "sample" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
     with pytest.raises(ValueError, match=r"input_views: indices \[48\] are outside 0..47"):
         _tiny(tmp_path, input_views=[0, 48])
 
