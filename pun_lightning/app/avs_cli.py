@@ -27,7 +27,7 @@ from pun_lightning.app.evaluate import EvaluateConfig, evaluate, resolve_checkpo
 from pun_lightning.app.sources import load_model_umaps, make_oracle, read_checkpoint
 from pun_lightning.avs.export import export_nerf_dataset
 from pun_lightning.avs.rollout import log_name, rollout
-from pun_lightning.avs.scoring import Scorer
+from pun_lightning.avs.scoring import Scorer, make_backbone
 from pun_lightning.avs.selectors import make_selector, parse_method
 from pun_lightning.formats.banks import is_bank
 from pun_lightning.formats.shards import MANIFEST_FILE
@@ -48,7 +48,11 @@ def _parser() -> ArgumentParser:
     choose.add_argument("--num-candidates", "--num_candidates", dest="num_candidates", type=int, default=512)
     choose.add_argument("--log", type=str | None, default=None, help="where to write the selection log")
     choose.add_argument("--export", type=str | None, default=None, help="write a NeRF/nerfstudio dataset here")
-    choose.add_argument("--score", type=bool, default=True, help="print coverage and fused-point scores")
+    choose.add_argument("--score", type=bool, default=True, help="print coverage and reconstruction scores")
+    choose.add_argument("--backbone", type=str, default="fused-points",
+                        help="the reconstruction --score uses: fused-points or radiance-field")  # fmt: skip
+    choose.add_argument("--radiance-field", "--radiance_field", dest="radiance_field", type=dict, default={},
+                        help="RadianceFieldConfig settings (radiance-field backbone, wd, activenerf)")  # fmt: skip
     choose.add_argument("--render", type=dict, default={}, help="RenderSettings for a mesh file")
     choose.add_argument(
         "--object-scale",
@@ -123,9 +127,13 @@ def select_command(options) -> int:
             data_hparams = {}
         env = open_environment(target, options.sampler, render=_render_settings(data_hparams, options.render),
                                object_scale=_object_scale(data_hparams, options.object_scale))  # fmt: skip
+    scale = _object_scale(model.data_hparams if model is not None else {}, options.object_scale)
+    field_config = make_backbone("radiance-field", options.radiance_field, scale).config  # bad keys fail first
+    backbone = make_backbone(options.backbone, options.radiance_field if options.backbone == "radiance-field" else {},
+                             scale)  # fmt: skip
     try:
         oracle = make_oracle(_oracle_metric(checkpoint)) if method == "pun-oracle" else None
-        selector = make_selector(options.method, model, oracle)
+        selector = make_selector(options.method, model, oracle, radiance_field=field_config)
         log, views = rollout(env, selector, options.num_views, options.seed, options.num_candidates,
                          progress=not is_bank(target))  # fmt: skip
         log.checkpoint = checkpoint
@@ -133,13 +141,14 @@ def select_command(options) -> int:
         path = log.save(options.log or folder / log_name(env.name, options.method, options.seed))
         print(f"{env.name}: {len(views)} views with {options.method} in {log.timings['total_s']:.2f} s "
               f"(select {log.timings['select_s']:.3f} s, render {log.timings['render_s']:.3f} s, inference "
-              f"{log.timings['inference_s']:.3f} s; {log.fallbacks} filter fallbacks) → {path}")  # fmt: skip
+              f"{log.timings['inference_s']:.3f} s, retrain {log.timings['retrain_s']:.3f} s; {log.fallbacks} "
+              f"filter fallbacks) → {path}")  # fmt: skip
         if options.export:
             extra = {"method": options.method, "seed": options.seed, "object": env.name}
             transforms = export_nerf_dataset(options.export, views, env.eval_views(), extra)
             print(f"NeRF dataset: {transforms}")
         if options.score:
-            scores = Scorer(env.eval_views(), *env.mesh()).score(views, [len(views)])[len(views)]
+            scores = Scorer(env.eval_views(), *env.mesh(), backbone=backbone).score(views, [len(views)])[len(views)]
             print("scores: " + ", ".join(f"{name} {value:.4g}" for name, value in scores.items()))
     finally:
         env.close()

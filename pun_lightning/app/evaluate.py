@@ -37,7 +37,7 @@ from pun_lightning.app.environments import BlenderEnvironment
 from pun_lightning.app.sources import load_model_umaps, make_oracle
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
-from pun_lightning.avs.scoring import COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS, FusedPoints, Scorer
+from pun_lightning.avs.scoring import BACKBONES, COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS, Scorer, make_backbone
 from pun_lightning.avs.selectors import METHODS, make_selector, parse_method
 from pun_lightning.formats.banks import BankError, find_banks
 from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, nside_for_num_anchors
@@ -75,6 +75,12 @@ class EvaluateConfig:
         lpips_alex_weights: local LPIPS-AlexNet weights (adds ``lpips_alex``, the reference's evaluation LPIPS).
         object_scale: bounding-box diagonal of ``objects`` in the world (the model's data: 2 by default).
         sampler: candidate directions, ``area_uniform`` or the reference's ``polar_uniform``.
+        backbone: the reconstruction scored at the evaluation views: ``fused-points`` (the chosen
+            views' RGB-D fused and splatted; fast, saturates with many views) or ``radiance-field``
+            (a voxel field trained from scratch on the chosen views' colour and alpha,
+            ``pun_lightning.avs.radiance_field``); docs/avs.md compares them.
+        radiance_field: ``RadianceFieldConfig`` settings of the radiance field, also used by the
+            retraining baselines ``wd`` and ``activenerf``; its box follows ``object_scale``.
         fuse_cpu: run UPNet through oneDNN-fused TorchScript (``ModelUMaps``; about 20 % faster on a CPU).
         logs: a folder of selection logs to score instead of selecting.
     """
@@ -100,6 +106,8 @@ class EvaluateConfig:
     lpips_alex_weights: str | None = None
     object_scale: float = DEFAULT_OBJECT_SCALE
     sampler: SamplerName = "area_uniform"
+    backbone: str = "fused-points"
+    radiance_field: dict[str, Any] = dataclasses.field(default_factory=dict)
     fuse_cpu: bool = False
     logs: str | None = None
 
@@ -110,6 +118,9 @@ class EvaluateConfig:
             raise ValueError("evaluate: set exactly one of banks (view bank folder) and objects (mesh files)")
         if any(parse_method(spec)[0] == "pun" for spec in self.methods) and self.ckpt is None and self.logs is None:
             raise ValueError("evaluate: methods include pun but ckpt is not set")
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"evaluate: backbone {self.backbone!r} is not one of {list(BACKBONES)}")
+        make_backbone("radiance-field", self.radiance_field, self.object_scale)  # unknown keys fail here
         if self.coverage_px is not None and self.coverage_px < 1:
             raise ValueError(f"evaluate: coverage_px must be a positive pixel count or null, got {self.coverage_px}")
 
@@ -171,8 +182,11 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
     failures: list[dict[str, str]] = []
     started = time.perf_counter()
+    field_config = make_backbone("radiance-field", config.radiance_field, config.object_scale).config
     for env in _environments(config, failures, progress):
-        scorer = Scorer(env.eval_views(), *env.mesh(), backbone=FusedPoints(), metrics=image_metrics,
+        backbone = make_backbone(config.backbone, config.radiance_field if config.backbone == "radiance-field" else {},
+                                 config.object_scale)  # fmt: skip
+        scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
                         surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
                         coverage_px=config.coverage_px)  # fmt: skip
         for seed in config.seeds:
@@ -182,7 +196,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                     log = SelectionLog.load(Path(config.logs) / path.name)
                     views = replay(log, env)
                 else:
-                    selector = make_selector(spec, model, oracle, config.policy)
+                    selector = make_selector(spec, model, oracle, config.policy, field_config)
                     log, views = rollout(env, selector, config.num_views, seed, config.num_candidates)
                     log.checkpoint = checkpoint if parse_method(spec)[0] == "pun" else None
                     log.save(path)
@@ -271,7 +285,7 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
             lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
     note = (f"\n{objects} objects × {len(config.seeds)} seeds; mean ± std over seeds of the per-seed mean "
-            f"over objects; reconstruction: fused points (pun_lightning.avs.scoring).\n")  # fmt: skip
+            f"over objects; reconstruction: {_BACKBONE_NOTES[config.backbone]}.\n")  # fmt: skip
     note += "".join(f"\n- {column}: {COLUMN_NOTES[column]}" for column in columns if column in COLUMN_NOTES) + "\n"
     weights = {"lpips": "lpips_weights", "lpips_alex": "lpips_alex_weights"}
     missing = [name for name in weights if name not in columns]
@@ -286,7 +300,7 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
     compared = ("psnr", "vis")
     header = " | ".join([*(f"{c} win / tie / loss" for c in compared), *(f"{c} Δ [95 % CI]" for c in compared)])
     wins = [f"| method | vs | {header} |", "|---|---|---|---|---|---|"]
-    for reference in ("random", "uniform"):
+    for reference in ("random", "uniform", "all-eval"):  # all-eval: the upper bound, same backbone on the 40 views
         base = {(r["object"], r["seed"]): r for r in final(reference)}
         for method in config.methods:
             if method in (reference, "all-eval") or not base:
@@ -317,14 +331,43 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             f"{mean('peak_gpu_mb') if any('peak_gpu_mb' in entry for entry in entries) else float('nan'):.0f} | "
             f"{sum(entry.get('fallbacks', 0) for entry in entries)} |"
         )
+    ratios = _speed_ratios(timing)
     (out / "timing.md").write_text(
         "\n".join(timing_lines) + "\n\nSeconds per selection of one object "
-        "(mean); peak RAM is the process's peak so far (methods run in one process).\n"
+        "(mean); peak RAM is the process's peak so far (methods run in one process). total s is the whole "
+        "selection: candidates, rendering, inference and retraining.\n" + ratios
     )
     plot_metric_vs_views(rows, config.methods, out / "metric_vs_views.png")
     summary = {"table": table, "objects": objects, "seeds": list(config.seeds), "failures": failures}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures}
+
+
+_BACKBONE_NOTES = {
+    "fused-points": "fused points (the chosen views' RGB-D splatted; pun_lightning.avs.scoring)",
+    "radiance-field": "a radiance field trained from scratch on the chosen views' colour and alpha "
+    "(pun_lightning.avs.radiance_field)",
+}
+
+
+def _speed_ratios(timing: dict[str, list[dict[str, float]]]) -> str:
+    """How many times faster each PUN variant selects than each retraining baseline, per object and
+    seed (the ratio of mean ``total_s``), for timing.md."""
+    lines = []
+    for baseline in ("wd", "activenerf"):
+        if baseline not in timing:
+            continue
+        slow = float(np.mean([entry["total_s"] for entry in timing[baseline]]))
+        for method, entries in timing.items():
+            if parse_method(method)[0] == "pun":
+                fast = float(np.mean([entry["total_s"] for entry in entries]))
+                lines.append(f"- {method} is {slow / fast:.0f}× faster than {baseline} ({fast:.1f} s against "
+                             f"{slow:.1f} s a selection)")  # fmt: skip
+    return (
+        "\nSpeed (the paper reports about 400× against its NeRF baselines):\n\n" + "\n".join(lines) + "\n"
+        if lines
+        else ""
+    )
 
 
 def plot_metric_vs_views(rows: list[dict[str, Any]], methods: list[str], path: Path,

@@ -11,7 +11,8 @@ A log records the chosen poses (``c2w`` as observed: a bank returns its
 nearest view), the requested directions, the seed, what the selector saw at each step (kept
 candidates, whether the filter fell back, UMap statistics) and the time spent, kept apart:
 ``select_s`` (policy compute), ``render_s`` (observations), ``inference_s`` (UMaps: UPNet, or
-synthesis for the oracle) and ``retrain_s`` (reconstruction retraining of later baselines, 0 here).
+synthesis for the oracle) and ``retrain_s`` (retraining the radiance field: the ``wd`` / ``activenerf``
+baselines; 0 for the others).
 A step's times are those spent choosing its view and observing it: PUN maps the views it has seen
 when it chooses, so step t's ``inference_s`` is the UMap of view t − 1.
 ``evaluate`` scores logs without selecting again (``replay``).
@@ -153,7 +154,7 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
         "select_s": selector.select_s,
         "render_s": env.render_s - render_start,
         "inference_s": selector.inference_s,
-        "retrain_s": 0.0,
+        "retrain_s": selector.retrain_s,
         "total_s": time.perf_counter() - start,
     }
     resources = {"peak_rss_mb": peak_rss_mb()}

@@ -7,7 +7,9 @@
 - **Reconstruction** (``Backbone`` protocol: ``fit(views) -> Reconstruction`` with ``render`` and
   ``points``). The built-in ``FusedPoints`` fuses the views' RGB-D into one coloured point set (one
   point per covered pixel, the un-projection of the NUM labels' synthesis) and renders it with the
-  same z-buffered disc splatting (``pun_lightning.geometry.splatting``). A radiance-field backbone slots in later.
+  same z-buffered disc splatting (``pun_lightning.geometry.splatting``). ``RadianceFieldBackbone``
+  (``pun_lightning.avs.radiance_field``) trains a voxel radiance field from scratch on the views'
+  colour and alpha only; ``make_backbone`` picks one by name.
 - **Image metrics** at the 40 evaluation views against their renders: PSNR, SSIM, MSE (and LPIPS
   with local weights), per view, then averaged (``pun_lightning.metrics.ImageMetrics``); and
   ``psnr_pooled``, the reference's PSNR: of the MSE averaged over the 40 views.
@@ -317,6 +319,29 @@ class FusedPoints:
         return FusedPointCloud(xyz, rgba, pixel * self.footprint, edge_xyz, edge_rgba, edge_pixel * self.footprint,
                                source, edge_source, views if self.carve else None, self.surface_thickness,
                                self.max_radius_px)  # fmt: skip
+
+
+BACKBONES = ("fused-points", "radiance-field")
+
+
+def make_backbone(name: str, settings: dict | None = None, object_scale: float | None = None) -> Backbone:
+    """A backbone by name (``backbone`` key of evaluate / select): ``fused-points`` (``FusedPoints``
+    keyword arguments in ``settings``) or ``radiance-field`` (``RadianceFieldConfig`` fields; the scene
+    box follows ``object_scale`` unless ``settings`` names its own)."""
+    from pun_lightning.avs.radiance_field import RadianceFieldBackbone, RadianceFieldConfig
+
+    settings = dict(settings or {})
+    if name == "fused-points":
+        return FusedPoints(**settings)
+    if name == "radiance-field":
+        if object_scale is not None:
+            settings.setdefault("object_scale", object_scale)
+        known = {field.name for field in dataclasses.fields(RadianceFieldConfig)}
+        unknown = sorted(set(settings) - known)
+        if unknown:
+            raise ValueError(f"radiance_field: unknown key(s) {unknown}; the keys are {sorted(known)}")
+        return RadianceFieldBackbone(RadianceFieldConfig(**settings))
+    raise ValueError(f"backbone: {name!r} is not one of {list(BACKBONES)}")
 
 
 class Scorer:

@@ -21,6 +21,8 @@ Methods, by name (``make_selector``):
                        the shared first view, visited farthest-first (so every prefix is spread out)
 ``farthest``           the candidate with the largest minimum angle to the views so far
 ``all-eval``           the 40 evaluation views themselves (the upper bound; not a selection)
+``wd``                 weight-distribution entropy of a radiance field retrained after every view
+``activenerf``         ActiveNeRF's variance reduction, same retraining (``nerf_selectors``)
 =====================  ========================================================================
 """
 
@@ -48,7 +50,7 @@ from pun_lightning.metrics import check_metric
 from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views, upnet_input
 
-METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
+METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval", "wd", "activenerf")
 _SPEC = re.compile(
     r"^(?P<method>[a-z-]+)(?::(?P<filter>[a-z-]+)\+(?P<aggregation>[a-z]+)(?:@(?P<threshold>[0-9.]+))?)?$"
 )
@@ -64,11 +66,12 @@ class Choice:
 
 
 class Selector(Protocol):
-    """See the module docstring. ``inference_s`` / ``select_s`` accumulate the selector's own time."""
+    """See the module docstring. ``inference_s`` / ``select_s`` / ``retrain_s`` accumulate the selector's own time."""
 
     name: str
     inference_s: float
     select_s: float
+    retrain_s: float
 
     def reset(self, env: Environment, num_views: int) -> None: ...
 
@@ -100,6 +103,11 @@ class SelectorBase(abc.ABC):
     @property
     def select_s(self) -> float:
         return self.stopwatch["select"]
+
+    @property
+    def retrain_s(self) -> float:
+        """Seconds retraining a reconstruction (the NeRF baselines; 0 for the others)."""
+        return 0.0
 
     def reset(self, env: Environment, num_views: int) -> None:
         self.env, self.num_views = env, num_views
@@ -349,9 +357,14 @@ def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
 
 
 def make_selector(spec: str, model_umaps: UMapSource | None = None, oracle: UMapSource | None = None,
-                  policy: dict[str, Any] | None = None) -> Selector:  # fmt: skip
-    """A selector from a method name (module docstring); ``policy`` gives the PUN defaults to override."""
+                  policy: dict[str, Any] | None = None, radiance_field: Any = None) -> Selector:  # fmt: skip
+    """A selector from a method name (module docstring); ``policy`` gives the PUN defaults to override,
+    ``radiance_field`` (a ``RadianceFieldConfig``) the field the retraining baselines train."""
     method, overrides = parse_method(spec)
+    if method in ("wd", "activenerf"):
+        from pun_lightning.avs.nerf_selectors import RetrainingSelector  # it builds on this module
+
+        return RetrainingSelector(method, radiance_field)
     if method in ("pun", "pun-oracle"):
         source = model_umaps if method == "pun" else oracle
         if source is None:

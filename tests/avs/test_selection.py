@@ -322,3 +322,29 @@ def test_evaluate_records_a_broken_mesh_goes_on_and_exits_non_zero(tmp_path):
     assert [failure["object"] for failure in failures] == [str(broken)] and "broken.ply" in failures[0]["reason"]
     assert "1 objects failed and are not in the table" in (out / "table.md").read_text()
     assert "b0" in (out / "scores.csv").read_text()  # the good mesh was scored
+
+
+@pytest.mark.slow  # trains radiance fields: the retraining baseline and the scoring
+def test_evaluate_with_the_radiance_field_backbone_and_the_wd_baseline(tiny_checkpoint, tiny_banks, tmp_path):
+    import json
+
+    from pun_lightning.app.avs_cli import main
+
+    checkpoint, _ = tiny_checkpoint
+    out = tmp_path / "eval"
+    field = {"resolution": 16, "coarse_resolution": 8, "iterations": 20, "iterations_per_view": 4,
+             "rays_per_step": 512, "hull_resolution": 16}  # fmt: skip
+    args = ["evaluate", "--ckpt", checkpoint, "--banks", str(tiny_banks), "--methods", "[pun,random,wd,all-eval]",
+            "--seeds", "[0]", "--num_views", "3", "--num_candidates", "8", "--score_at", "[3]", "--max_objects", "1",
+            "--coverage_px", "32", "--backbone", "radiance-field", "--radiance_field", json.dumps(field),
+            "--out_dir", str(out)]  # fmt: skip
+    assert main(args) == 0
+    assert "reconstruction: a radiance field trained from scratch" in (out / "table.md").read_text()
+    timing = (out / "timing.md").read_text()
+    wd_row = next(line for line in timing.splitlines() if line.startswith("| wd |"))
+    assert float(wd_row.split("|")[5]) > 0  # retrain s
+    assert "× faster than wd" in timing
+    assert "| pun | all-eval |" in (out / "wins.md").read_text()
+    with pytest.raises(ValueError, match=r"radiance_field: unknown key\(s\) \['iteration'\]"):
+        main([*args[:-1], str(tmp_path / "bad"), "--radiance_field", '{"iteration": 3}'])
+    assert not (tmp_path / "bad").exists()  # refused before anything is written

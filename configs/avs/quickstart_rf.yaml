@@ -1,0 +1,21 @@
+# Active view selection scored with a radiance field trained from scratch on the chosen views (not the
+# fused points of configs/avs/quickstart.yaml, which saturate): the quickstart model on 6 of the 14
+# validation objects, on 2 CPU cores in about 20 minutes after fit.
+#   python -m pun_lightning fit --config configs/quickstart.yaml        # first (the model)
+#   python -m pun_lightning evaluate --config configs/avs/quickstart_rf.yaml
+# The NeRF-retraining baselines (wd, activenerf), slower, run on fewer objects:
+#   configs/avs/quickstart_rf_baselines.yaml. Results: runs/avs/quickstart_rf, docs/avs.md.
+out_dir: runs/avs/quickstart_rf
+ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
+banks: data/banks/quickstart-val
+bank_config: configs/bank/quickstart.yaml
+methods: [pun, random, uniform, all-eval]
+seeds: [0]
+num_views: 20
+num_candidates: 512
+score_at: [5, 10, 20]
+max_objects: 6
+policy: {filter: small, aggregation: all, threshold: 0.1}
+coverage_px: 512
+backbone: radiance-field
+radiance_field: {}  # RadianceFieldConfig defaults: 64³ grid (32³ coarse), 300 Adam steps from scratch

@@ -1,0 +1,533 @@
+"""A radiance field trained from scratch on the chosen views: explicit voxel grids in pure PyTorch.
+
+The reconstruction backbone that can tell view sets apart (the fused points reproject the chosen
+views with their true depth and saturate, docs/avs.md). It is a DVGO / Plenoxels-style field with no
+compiled extension, so the same code runs on the CPU and on CUDA:
+
+- **Field.** One grid of ``1 + 3·(sh_degree + 1)²`` channels over the scene box: density (softplus of
+  the first channel, shifted so the empty field starts nearly transparent) and colour (a sigmoid of
+  degree-0, or degree-0 and 1, spherical-harmonic coefficients). Trilinear lookups with
+  ``torch.nn.functional.grid_sample``.
+- **Rays.** Every pixel of the chosen views (RGB and alpha; their depth is never read), composited on
+  white as the data is: ``C = Σ wᵢ cᵢ + (1 − Σ wᵢ)``, ``wᵢ = Tᵢ αᵢ``, ``αᵢ = 1 − exp(−σᵢ δᵢ)``.
+- **Empty space.** A visual hull carved from the chosen views' alpha masks (a voxel is outside when a
+  view that sees it sees background there): samples outside it are skipped and have no density, in
+  training and in rendering. The hull is recarved when views are added.
+- **Training.** Adam on a batch of rays a step, photometric MSE plus an opacity term against the
+  views' alpha and a total-variation term on the grid; coarse-to-fine (``coarse_resolution`` for the
+  first ``coarse_fraction`` of the steps, then the grid is upsampled to ``resolution``).
+- **Warm start.** ``fit(views, init=previous)`` continues ``previous`` (its grid and step count) for
+  ``iterations_per_view`` steps per added view: the paper's incremental protocol, used by the
+  retraining baselines (``pun_lightning.avs.nerf_selectors``).
+- **Outputs.** ``render`` gives RGB on white (the ``Reconstruction`` protocol); ``render_maps`` also
+  opacity, expected depth along −Z and, on request, each ray's weight entropy (WD) and rendered
+  variance (ActiveNeRF); ``points()`` un-projects the expected depth of the chosen views' covered
+  pixels, for Acc / Comp / CR.
+
+The scene box is the cube of half-side ``box_margin · object_scale / 2`` around the origin: objects
+are centred with bounding-box diagonal ``object_scale`` (``pun_lightning.geometry.DEFAULT_OBJECT_SCALE``),
+so every object fits it whatever its proportions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, pixel_centres, project_torch
+from pun_lightning.views import Views
+
+_SH_C0, _SH_C1 = 0.28209479177387814, 0.4886025119029199
+
+
+@dataclasses.dataclass(frozen=True)
+class RadianceFieldConfig:
+    """Settings of the radiance-field backbone (the ``radiance_field`` key of evaluate / select configs).
+
+    Args:
+        resolution: voxels per side of the final grid.
+        coarse_resolution: voxels per side for the first ``coarse_fraction`` of the steps of a fit
+            from scratch (equal to ``resolution``: no coarse stage).
+        coarse_fraction: share of the steps at the coarse resolution.
+        iterations: Adam steps of a fit from scratch.
+        iterations_per_view: steps per added view of a warm-started fit (``fit(views, init=...)``).
+        rays_per_step: rays per Adam step, drawn from the pixels the views' hull reaches.
+        step_ratio: distance between samples along a ray, in voxels of the current grid.
+        lr: Adam's learning rate for the grid.
+        density_shift: added to the density channel before the softplus, so the untrained field is
+            transparent (α ≈ 3·10⁻⁴ per sample): hull voxels no training ray reaches stay empty
+            instead of rendering as grey haze.
+        opacity_weight: weight of the squared error between rendered opacity and the views' alpha.
+        tv_weight: weight of the total variation of the grid (mean squared neighbour difference).
+        sh_degree: 0 (view-independent colour) or 1 (four spherical-harmonic coefficients per channel).
+        hull: carve empty space from the views' masks (False: the whole box is sampled).
+        hull_resolution: voxels per side of the hull grid.
+        hull_alpha: a view sees background where its alpha, dilated by one pixel, is below this.
+        prune_alpha: after the coarse stage, hull voxels whose density stops less than this fraction
+            of the light per sample step leave the hull (0: no pruning); warm starts do not prune.
+        prune_dilation: voxels kept around every voxel above ``prune_alpha``.
+        box_margin: the scene box's half-side as a multiple of half the object's diagonal.
+        object_scale: the object's bounding-box diagonal in world units (``objects.scale``).
+        render_batch: rays per forward pass when rendering (bounds memory).
+        device: torch device of the field (``cpu``, ``cuda``).
+        seed: seeds ray batches and sample jitter (a fit is deterministic on one machine).
+    """
+
+    resolution: int = 64
+    coarse_resolution: int = 32
+    coarse_fraction: float = 0.4
+    iterations: int = 300
+    iterations_per_view: int = 40
+    rays_per_step: int = 2048
+    step_ratio: float = 1.0
+    lr: float = 0.3
+    density_shift: float = -8.0
+    opacity_weight: float = 1.0
+    tv_weight: float = 0.2
+    sh_degree: int = 0
+    hull: bool = True
+    hull_resolution: int = 64
+    hull_alpha: float = 0.5
+    prune_alpha: float = 1e-3
+    prune_dilation: int = 2
+    box_margin: float = 1.05
+    object_scale: float = DEFAULT_OBJECT_SCALE
+    render_batch: int = 32_768
+    device: str = "cpu"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "resolution": self.resolution >= 4,
+            "coarse_resolution": 4 <= self.coarse_resolution <= self.resolution,
+            "coarse_fraction": 0.0 <= self.coarse_fraction < 1.0,
+            "iterations": self.iterations >= 1,
+            "iterations_per_view": self.iterations_per_view >= 0,
+            "rays_per_step": self.rays_per_step >= 1,
+            "step_ratio": self.step_ratio > 0,
+            "lr": self.lr > 0,
+            "opacity_weight": self.opacity_weight >= 0,
+            "tv_weight": self.tv_weight >= 0,
+            "sh_degree": self.sh_degree in (0, 1),
+            "hull_resolution": self.hull_resolution >= 4,
+            "hull_alpha": 0.0 < self.hull_alpha <= 1.0,
+            "prune_alpha": 0.0 <= self.prune_alpha < 1.0,
+            "prune_dilation": self.prune_dilation >= 0,
+            "box_margin": self.box_margin >= 1.0,
+            "object_scale": self.object_scale > 0,
+            "render_batch": self.render_batch >= 1,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError("radiance_field: invalid " + ", ".join(f"{name}={getattr(self, name)!r}" for name in bad))
+
+    @property
+    def half_side(self) -> float:
+        return self.box_margin * self.object_scale / 2.0
+
+    @property
+    def channels(self) -> int:
+        return 1 + 3 * (self.sh_degree + 1) ** 2
+
+
+def camera_rays_torch(c2w: torch.Tensor, intrinsics: torch.Tensor, height: int, width: int,
+                      rows: torch.Tensor | None = None, cols: torch.Tensor | None = None):  # fmt: skip
+    """Origins, unit directions and the cosine to the optical axis of rays through pixel centres.
+
+    ``c2w`` (N, 4, 4); all pixels of every view (N·H·W rays, view-major) or, with ``rows`` / ``cols``
+    (M,) and ``c2w`` (M, 4, 4), one ray per entry. Returns (M, 3), (M, 3), (M,).
+    """
+    if rows is None:
+        grid_rows, grid_cols = torch.meshgrid(torch.arange(height, device=c2w.device),
+                                              torch.arange(width, device=c2w.device), indexing="ij")  # fmt: skip
+        rows = grid_rows.reshape(1, -1).expand(len(c2w), -1).reshape(-1)
+        cols = grid_cols.reshape(1, -1).expand(len(c2w), -1).reshape(-1)
+        c2w = c2w.repeat_interleave(height * width, dim=0)
+    uv = pixel_centres(rows.to(c2w.dtype), cols.to(c2w.dtype))
+    x = (uv[:, 0] - intrinsics[0, 2]) / intrinsics[0, 0]
+    y = -(uv[:, 1] - intrinsics[1, 2]) / intrinsics[1, 1]
+    camera = torch.stack([x, y, -torch.ones_like(x)], dim=-1)  # OpenGL: looking down −Z
+    camera = camera / camera.norm(dim=-1, keepdim=True)
+    directions = torch.einsum("mij,mj->mi", c2w[:, :3, :3], camera)
+    return c2w[:, :3, 3], directions, -camera[:, 2]
+
+
+class RadianceField:
+    """A trained field: the grid, the hull it was trained in, and the views it was trained on.
+
+    Made by ``RadianceFieldBackbone.fit``; ``render`` / ``points`` are the ``Reconstruction`` protocol.
+    """
+
+    def __init__(self, config: RadianceFieldConfig, grid: torch.Tensor, hull: torch.Tensor | None, views: Views,
+                 steps: int = 0, variance: torch.Tensor | None = None):  # fmt: skip
+        self.config = config
+        self.grid = grid  # (1, C, R, R, R), indexed [z, y, x] as grid_sample expects
+        self.hull = hull  # (R_h, R_h, R_h) bool, or None: the whole box
+        self.views = views
+        self.steps = steps  # Adam steps so far, from scratch and warm starts together
+        self.variance = variance  # (1, 1, R, R, R) raw ActiveNeRF variance channel, or None
+        self._points: np.ndarray | None = None
+        self._box: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    @property
+    def device(self) -> torch.device:
+        return self.grid.device
+
+    # -- sampling -------------------------------------------------------------------------------------
+
+    def _bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The (3,) corners of the box that rays are sampled in: the hull's bounding box, or the scene box."""
+        half = self.config.half_side
+        if self.hull is None or not bool(self.hull.any()):
+            corner = torch.full((3,), half, device=self.device)
+            return -corner, corner
+        index = self.hull.nonzero()  # (M, 3) as (z, y, x)
+        size = 2 * half / self.hull.shape[0]
+        low = (index.min(dim=0).values.flip(0).float()) * size - half
+        high = (index.max(dim=0).values.flip(0).float() + 1) * size - half
+        return low, high
+
+    @torch.no_grad()
+    def ray_spans(self, origins: torch.Tensor, directions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(R,) distances where each ray enters and leaves the hull (the scene box without a hull),
+        padded by one hull voxel; ``near == far`` for a ray that misses it. Found by marching one hull
+        voxel at a time: the hull is dilated by a voxel, so every part of it is at least three voxels
+        thick and none is stepped over."""
+        near, far = self._box_span(origins, directions)
+        if self.hull is None:
+            return near, far
+        voxel = 2 * self.config.half_side / self.hull.shape[0]
+        step = voxel
+        low, high = self._box
+        count = max(1, math.ceil(float((high - low).norm()) / step))
+        enter = torch.zeros_like(near)
+        leave = torch.zeros_like(near)
+        batch = max(1, 2_000_000 // count)
+        offsets = torch.arange(count, device=self.device, dtype=origins.dtype) * step
+        for start in range(0, len(origins), batch):
+            part = slice(start, start + batch)
+            t = near[part, None] + offsets[None]
+            valid = t <= far[part, None] + step
+            hit = valid & self._in_hull(origins[part, None] + t[..., None] * directions[part, None])
+            any_hit = hit.any(dim=1)
+            first = hit.float().argmax(dim=1)
+            last = count - 1 - hit.flip(1).float().argmax(dim=1)
+            rows = torch.arange(len(t), device=self.device)
+            enter[part] = torch.where(any_hit, (t[rows, first] - voxel).clamp_min(0.0), 0.0)
+            leave[part] = torch.where(any_hit, t[rows, last] + voxel, 0.0)
+        return enter, leave
+
+    def _box_span(self, origins: torch.Tensor, directions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        if self._box is None:
+            self._box = self._bounds()
+        low, high = self._box
+        inverse = 1.0 / torch.where(directions.abs() < 1e-9, torch.full_like(directions, 1e-9), directions)
+        t0, t1 = (low - origins) * inverse, (high - origins) * inverse
+        near = torch.minimum(t0, t1).amax(dim=-1).clamp_min(0.0)
+        far = torch.maximum(t0, t1).amin(dim=-1)
+        return near, torch.maximum(far, near)
+
+    @torch.no_grad()
+    def _samples(self, origins: torch.Tensor, directions: torch.Tensor, generator: torch.Generator | None,
+                 spans: tuple[torch.Tensor, torch.Tensor] | None = None):  # fmt: skip
+        """The samples of a batch of rays inside their spans (``ray_spans``) and the hull, packed ray by ray.
+
+        Returns ``ray`` (M,) each sample's ray (ascending), ``t`` (M,) its distance, ``points`` (M, 3)
+        and the spacing ``step`` (world units). Sample positions carry no gradient (the grid does)."""
+        near, far = spans if spans is not None else self.ray_spans(origins, directions)
+        step = self.config.step_ratio * 2 * self.config.half_side / self.grid.shape[-1]
+        count = max(1, math.ceil(float((far - near).max()) / step)) if len(near) else 1
+        if generator is not None:
+            jitter = torch.rand((len(origins), 1), generator=generator, device=self.device)
+        else:
+            jitter = torch.full((len(origins), 1), 0.5, device=self.device)
+        t = near[:, None] + (torch.arange(count, device=self.device, dtype=origins.dtype)[None] + jitter) * step
+        ray, sample = (t < far[:, None]).nonzero(as_tuple=True)
+        t = t[ray, sample]
+        points = origins[ray] + t[:, None] * directions[ray]
+        if self.hull is not None:
+            keep = self._in_hull(points)
+            ray, t, points = ray[keep], t[keep], points[keep]
+        return ray, t, points, step
+
+    def _in_hull(self, points: torch.Tensor) -> torch.Tensor:
+        half, size = self.config.half_side, self.hull.shape[0]
+        index = ((points + half) / (2 * half) * size).floor().long()
+        within = ((index >= 0) & (index < size)).all(dim=-1)
+        index = index.clamp(0, size - 1)
+        return within & self.hull[index[..., 2], index[..., 1], index[..., 0]]
+
+    def _lookup(self, grid: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """(M, C) trilinear values of ``grid`` at (M, 3) world points."""
+        normalised = (points / self.config.half_side).view(1, -1, 1, 1, 3)
+        values = F.grid_sample(grid, normalised, mode="bilinear", align_corners=True, padding_mode="border")
+        return values.view(grid.shape[1], -1).T
+
+    # -- rendering ------------------------------------------------------------------------------------
+
+    def render_rays(self, origins: torch.Tensor, directions: torch.Tensor, generator: torch.Generator | None = None,
+                    extras: tuple[str, ...] = (),
+                    spans: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:  # fmt: skip
+        """Composite rays on white. Returns ``rgb`` (R, 3), ``opacity`` (R,), ``t`` (R,) expected distance,
+        and, when named in ``extras``: ``entropy`` (R,) of the weights with the background's (WD), and
+        ``variance`` (R,) rendered variance Σ wᵢ² βᵢ² (ActiveNeRF), with the packed per-sample ``ray``,
+        ``weights`` and ``beta2`` (M,), and ``variance_reduction`` (R,), ActiveNeRF's acquisition
+        Σᵢ [βᵢ² − (1/βᵢ² + wᵢ²/β̄²)⁻¹].
+
+        Samples are packed (only those inside the hull exist) and composited with segment sums: the
+        transmittance before a sample is exp(−Σ of the optical depths before it on its ray), from one
+        float64 cumulative sum over the batch minus each ray's start."""
+        rays = len(origins)
+        ray, t, points, step = self._samples(origins, directions, generator, spans)
+        values = self._lookup(self.grid, points)  # (M, C)
+        voxel = 2 * self.config.half_side / self.grid.shape[-1]
+        depth = F.softplus(values[:, 0] + self.config.density_shift) * (step / voxel)  # optical depth σδ
+        before = _exclusive_segment_cumsum(depth, ray, rays)
+        weights = torch.exp(-before) * (1.0 - torch.exp(-depth))
+        colour = self._colour(values[:, 1:], directions[ray])
+        zeros = torch.zeros(rays, device=self.device)
+        opacity = zeros.index_add(0, ray, weights)
+        rgb = torch.zeros((rays, 3), device=self.device).index_add(0, ray, weights[:, None] * colour)
+        out = {"rgb": rgb + (1.0 - opacity)[:, None], "opacity": opacity,
+               "t": zeros.index_add(0, ray, weights * t) / opacity.clamp_min(1e-6)}  # fmt: skip
+        if "entropy" in extras:
+            background = (1.0 - opacity).clamp_min(1e-6)
+            clamped = weights.clamp_min(1e-6)
+            out["entropy"] = -zeros.index_add(0, ray, clamped * clamped.log()) - background * background.log()
+        if "variance" in extras or "variance_reduction" in extras:
+            if self.variance is None:
+                raise ValueError("this field has no variance channel (train it with ActiveNeRF's loss)")
+            beta2 = beta_squared(self._lookup(self.variance, points)[:, 0])
+            variance = zeros.index_add(0, ray, weights.square() * beta2)
+            out.update(ray=ray, weights=weights, beta2=beta2, variance=variance)
+            if "variance_reduction" in extras:  # ActiveNeRF's acquisition: the variance one more view removes
+                after = 1.0 / (1.0 / beta2 + weights.square() / variance.clamp_min(1e-10)[ray])
+                out["variance_reduction"] = zeros.index_add(0, ray, beta2 - after)
+        return out
+
+    def _colour(self, coefficients: torch.Tensor, directions: torch.Tensor) -> torch.Tensor:
+        if self.config.sh_degree == 0:
+            return torch.sigmoid(coefficients)
+        c = coefficients.view(-1, 3, 4)
+        x, y, z = directions.unbind(-1)
+        basis = torch.stack([torch.full_like(x, _SH_C0), -_SH_C1 * y, _SH_C1 * z, -_SH_C1 * x], dim=-1)
+        return torch.sigmoid((c * basis[:, None]).sum(dim=-1) / _SH_C0)
+
+    @torch.no_grad()
+    def render_maps(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int,
+                    extras: tuple[str, ...] = ()) -> dict[str, np.ndarray]:  # fmt: skip
+        """``rgb`` (N, H, W, 3) on white, ``opacity`` (N, H, W), ``depth`` (N, H, W) expected depth along
+        −Z (``inf`` where opacity < 0.5), and any ``extras`` of ``render_rays`` as (N, H, W) maps."""
+        poses = torch.as_tensor(np.asarray(c2w, np.float64).reshape(-1, 4, 4), dtype=torch.float32, device=self.device)
+        k = torch.as_tensor(intrinsics, dtype=torch.float32, device=self.device)
+        origins, directions, cosine = camera_rays_torch(poses, k, height, width)
+        parts: dict[str, list[torch.Tensor]] = {}
+        for start in range(0, len(origins), self.config.render_batch):
+            chunk = slice(start, start + self.config.render_batch)
+            out = self.render_rays(origins[chunk], directions[chunk], extras=extras)
+            out["depth"] = torch.where(out["opacity"] >= 0.5, out["t"] * cosine[chunk], torch.inf)
+            for key in ("rgb", "opacity", "depth", *(e for e in extras if e in out)):
+                parts.setdefault(key, []).append(out[key])
+        shape = (len(poses), height, width)
+        return {key: torch.cat(value).reshape(*shape, -1).squeeze(-1).cpu().numpy() for key, value in parts.items()}
+
+    def render(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> np.ndarray:
+        """(N, H, W, 3) float32 images on white (the ``Reconstruction`` protocol)."""
+        return self.render_maps(c2w, intrinsics, height, width)["rgb"].astype(np.float32)
+
+    def points(self) -> np.ndarray:
+        """(P, 3) points at the expected depth of the chosen views' pixels that the field covers and
+        their masks show (for Acc / Comp / CR; the views' true depth is not used)."""
+        if self._points is None:
+            height, width = self.views.rgba.shape[1:3]
+            maps = self.render_maps(self.views.c2w, self.views.intrinsics, height, width)
+            chunks = []
+            for index in range(len(self.views)):
+                keep = np.isfinite(maps["depth"][index]) & self.views.mask[index]
+                rows, cols = np.nonzero(keep)
+                c2w = torch.as_tensor(self.views.c2w[index : index + 1], dtype=torch.float32).expand(len(rows), 4, 4)
+                k = torch.as_tensor(self.views.intrinsics, dtype=torch.float32)
+                origins, directions, cosine = camera_rays_torch(c2w, k, height, width, torch.as_tensor(rows),
+                                                                torch.as_tensor(cols))  # fmt: skip
+                distance = torch.as_tensor(maps["depth"][index][rows, cols]) / cosine
+                chunks.append((origins + distance[:, None] * directions).numpy())
+            self._points = np.concatenate(chunks).astype(np.float64) if chunks else np.zeros((0, 3))
+        return self._points
+
+
+def _exclusive_segment_cumsum(values: torch.Tensor, segment: torch.Tensor, segments: int) -> torch.Tensor:
+    """For (M,) ``values`` grouped by ascending ``segment`` ids in [0, segments): the sum of the values
+    before each one in its segment (one cumulative sum in float64, so long batches lose no precision)."""
+    if len(values) == 0:
+        return values
+    exclusive = torch.cumsum(values.double(), dim=0) - values.double()
+    counts = torch.bincount(segment, minlength=segments)
+    first = (torch.cumsum(counts, dim=0) - counts).clamp_max(len(values) - 1)  # each segment's first sample
+    return (exclusive - exclusive[first][segment]).to(values.dtype)
+
+
+def beta_squared(raw: torch.Tensor, beta_min: float = 0.01) -> torch.Tensor:
+    """ActiveNeRF's per-sample variance β² = softplus(raw) + β_min (Pan et al. 2022, β_min = 0.01)."""
+    return F.softplus(raw) + beta_min
+
+
+def carve_hull(views: Views, config: RadianceFieldConfig, device: torch.device) -> torch.Tensor:
+    """(R_h, R_h, R_h) bool visual hull of the views' masks, indexed [z, y, x].
+
+    A voxel centre is outside when some view projects it inside its image onto a pixel whose alpha,
+    dilated by one pixel (3×3 maximum), is below ``hull_alpha``; views that do not see it do not
+    carve it. The result is dilated by one voxel, so that a surface between voxel centres is inside.
+    """
+    size, half = config.hull_resolution, config.half_side
+    centres = (torch.arange(size, device=device, dtype=torch.float32) + 0.5) / size * 2 * half - half
+    z, y, x = torch.meshgrid(centres, centres, centres, indexing="ij")
+    points = torch.stack([x, y, z], dim=-1).reshape(-1, 3)
+    alpha = torch.as_tensor(views.rgba[..., 3], dtype=torch.float32, device=device)[:, None]
+    dilated = F.max_pool2d(alpha, 3, stride=1, padding=1)[:, 0]  # (N, H, W)
+    height, width = dilated.shape[1:]
+    c2w = torch.as_tensor(views.c2w, dtype=torch.float32, device=device)
+    k = torch.as_tensor(views.intrinsics, dtype=torch.float32, device=device)
+    inside = torch.ones(len(points), dtype=torch.bool, device=device)
+    for index in range(len(views)):
+        uv, depth = project_torch(points, c2w[index : index + 1], k)
+        col, row = uv[0, :, 0].floor().long(), uv[0, :, 1].floor().long()
+        seen = (depth[0] > 1e-6) & (col >= 0) & (col < width) & (row >= 0) & (row < height)
+        background = torch.zeros_like(seen)
+        background[seen] = dilated[index][row[seen], col[seen]] < config.hull_alpha
+        inside &= ~background
+    hull = inside.view(1, 1, size, size, size).float()
+    return F.max_pool3d(hull, 3, stride=1, padding=1)[0, 0] > 0
+
+
+class RadianceFieldBackbone:
+    """The ``Backbone`` that trains a ``RadianceField`` on the chosen views (module docstring).
+
+    ``fit(views)`` trains from scratch for ``iterations`` steps; ``fit(views, init=field)`` continues
+    ``field`` for ``iterations_per_view`` steps per view added since it was trained. ``variance``
+    trains ActiveNeRF's variance channel with its loss (``nerf_selectors``).
+    """
+
+    name = "radiance-field"
+
+    def __init__(self, config: RadianceFieldConfig | None = None, variance: bool = False, **overrides: Any):
+        self.config = dataclasses.replace(config or RadianceFieldConfig(), **overrides)
+        self.variance = variance
+
+    def fit(self, views: Views, init: RadianceField | None = None) -> RadianceField:
+        config, device = self.config, torch.device(self.config.device)
+        # Only colour, alpha and poses reach the field: the depth is dropped here, not merely unused.
+        views = Views(views.c2w, views.rgba, np.full(views.depth.shape, np.inf, np.float32), views.intrinsics,
+                      views.image)  # fmt: skip
+        hull = carve_hull(views, config, device) if config.hull else None
+        if init is None:
+            grid = torch.zeros((1, config.channels, config.coarse_resolution, *(config.coarse_resolution,) * 2),
+                               device=device)  # fmt: skip
+            variance = torch.zeros((1, 1, *grid.shape[2:]), device=device) if self.variance else None
+            field = RadianceField(config, grid, hull, views, 0, variance)
+            steps = config.iterations
+            coarse_steps = int(config.coarse_fraction * steps) if config.coarse_resolution < config.resolution else 0
+        else:
+            added = max(0, len(views) - len(init.views))
+            variance = init.variance.detach().clone() if self.variance and init.variance is not None else None
+            if self.variance and variance is None:
+                variance = torch.zeros((1, 1, *init.grid.shape[2:]), device=device)
+            field = RadianceField(config, init.grid.detach().clone(), hull, views, init.steps, variance)
+            steps, coarse_steps = added * config.iterations_per_view, 0
+        generator = torch.Generator(device=device).manual_seed(config.seed + 7919 * field.steps)
+        pixels = _training_pixels(views, device)
+        if coarse_steps:
+            self._train(field, _with_spans(field, pixels), coarse_steps, generator)
+            _upsample(field, config.resolution)
+            if config.hull and config.prune_alpha > 0:
+                _prune(field, config.prune_alpha, config.prune_dilation)
+        self._train(field, _with_spans(field, pixels), steps - coarse_steps, generator)
+        field.grid.requires_grad_(False)
+        if field.variance is not None:
+            field.variance.requires_grad_(False)
+        return field
+
+    def _train(self, field: RadianceField, pixels: dict[str, torch.Tensor], steps: int,
+               generator: torch.Generator) -> None:  # fmt: skip
+        if steps <= 0:
+            return
+        config = self.config
+        parameters = [field.grid.requires_grad_(True)]
+        if field.variance is not None:
+            parameters.append(field.variance.requires_grad_(True))
+        optimizer = torch.optim.Adam(parameters, lr=config.lr)
+        count = len(pixels["rgb"])
+        if count == 0:
+            return
+        for _ in range(steps):
+            batch = torch.randint(0, count, (min(config.rays_per_step, count),), generator=generator,
+                                  device=field.device)  # fmt: skip
+            out = field.render_rays(pixels["origins"][batch], pixels["directions"][batch], generator,
+                                    extras=("variance",) if field.variance is not None else (),
+                                    spans=(pixels["near"][batch], pixels["far"][batch]))  # fmt: skip
+            target, alpha = pixels["rgb"][batch], pixels["alpha"][batch]
+            if field.variance is None:
+                loss = (out["rgb"] - target).square().mean()
+            else:  # ActiveNeRF: a Gaussian likelihood of the pixel with the rendered variance (β̄² ≥ β_min²)
+                variance = out["variance"].clamp_min(1e-4)[:, None]
+                loss = ((out["rgb"] - target).square() / (2 * variance)).mean() + 0.5 * variance.log().mean()
+            loss = loss + config.opacity_weight * (out["opacity"] - alpha).square().mean()
+            if config.tv_weight:
+                loss = loss + config.tv_weight * _total_variation(field.grid)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            field.steps += 1
+
+
+def _training_pixels(views: Views, device: torch.device) -> dict[str, torch.Tensor]:
+    """Rays of the views' pixels that can meet the object (alpha > 0 within two pixels), with their
+    colour on white and alpha; the rest are background that the hull leaves empty."""
+    alpha = torch.as_tensor(views.rgba[..., 3], dtype=torch.float32)
+    near_object = F.max_pool2d(alpha[:, None], 5, stride=1, padding=2)[:, 0] > 0
+    index, rows, cols = near_object.nonzero(as_tuple=True)
+    c2w = torch.as_tensor(views.c2w, dtype=torch.float32)[index]
+    k = torch.as_tensor(views.intrinsics, dtype=torch.float32)
+    origins, directions, _ = camera_rays_torch(c2w, k, *alpha.shape[1:], rows, cols)
+    rgb = torch.as_tensor(views.on_white, dtype=torch.float32)[index, rows, cols]
+    return {"origins": origins.to(device), "directions": directions.to(device), "rgb": rgb.to(device),
+            "alpha": alpha[index, rows, cols].to(device)}  # fmt: skip
+
+
+def _with_spans(field: RadianceField, pixels: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The pixels whose rays meet the field's hull, with their spans (a ray that misses it renders
+    white and has no density to train)."""
+    near, far = field.ray_spans(pixels["origins"], pixels["directions"])
+    meets = far > near
+    return {key: value[meets] for key, value in pixels.items()} | {"near": near[meets], "far": far[meets]}
+
+
+@torch.no_grad()
+def _prune(field: RadianceField, alpha: float, dilation: int) -> None:
+    """Empty-space skipping from the coarse stage's geometry (DVGO's mask cache): hull voxels whose
+    density gives less than ``alpha`` per sample step, ``dilation`` voxels away from any that gives
+    more, leave the hull."""
+    size, half = field.hull.shape[0], field.config.half_side
+    centres = (torch.arange(size, device=field.device, dtype=torch.float32) + 0.5) / size * 2 * half - half
+    z, y, x = torch.meshgrid(centres, centres, centres, indexing="ij")
+    raw = field._lookup(field.grid[:, :1], torch.stack([x, y, z], dim=-1).reshape(-1, 3))[:, 0]
+    occupied = 1.0 - torch.exp(-F.softplus(raw + field.config.density_shift) * field.config.step_ratio) > alpha
+    occupied = occupied.view(1, 1, size, size, size).float()
+    occupied = F.max_pool3d(occupied, 2 * dilation + 1, stride=1, padding=dilation)[0, 0] > 0
+    field.hull = field.hull & occupied
+    field._box = None
+
+
+def _upsample(field: RadianceField, resolution: int) -> None:
+    size = (resolution,) * 3
+    field.grid = F.interpolate(field.grid.detach(), size=size, mode="trilinear", align_corners=True)
+    if field.variance is not None:
+        field.variance = F.interpolate(field.variance.detach(), size=size, mode="trilinear", align_corners=True)
+
+
+def _total_variation(grid: torch.Tensor) -> torch.Tensor:
+    return sum((grid.diff(dim=d).square().mean() for d in (2, 3, 4)), torch.zeros((), device=grid.device))

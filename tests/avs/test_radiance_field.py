@@ -1,0 +1,126 @@
+"""The radiance-field backbone and the baselines that retrain it (pun_lightning.avs.radiance_field,
+pun_lightning.avs.nerf_selectors), on the real view banks of tests/avs/conftest.py at small size."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from pun_lightning.avs.radiance_field import (
+    RadianceField,
+    RadianceFieldBackbone,
+    RadianceFieldConfig,
+    _exclusive_segment_cumsum,
+    carve_hull,
+)
+from pun_lightning.avs.scoring import Scorer, make_backbone
+from pun_lightning.geometry import fibonacci_sphere
+from pun_lightning.views import Views
+
+#: A small field for tests: a few seconds a fit on 2 cores.
+SMALL = RadianceFieldConfig(resolution=32, coarse_resolution=16, iterations=80, iterations_per_view=10,
+                            rays_per_step=1024, hull_resolution=32)  # fmt: skip
+
+
+def _env(tiny_banks):
+    from pun_lightning.avs.environment import BankEnvironment
+    from pun_lightning.formats.banks import find_banks
+
+    return BankEnvironment(find_banks(tiny_banks)[0])
+
+
+def test_packed_compositing_equals_the_dense_product_of_transmittances():
+    """The segment sums behind ``render_rays`` against the textbook loop, ray by ray."""
+    torch.manual_seed(0)
+    depth = torch.rand(12) * 2
+    ray = torch.tensor([0, 0, 0, 2, 2, 3, 3, 3, 3, 5, 5, 5])
+    before = _exclusive_segment_cumsum(depth, ray, 6)
+    weights = torch.exp(-before) * (1 - torch.exp(-depth))
+    for r in range(6):
+        alphas = 1 - torch.exp(-depth[ray == r])
+        transmittance = torch.cumprod(torch.cat([torch.ones(1), 1 - alphas[:-1]]), dim=0)
+        torch.testing.assert_close(weights[ray == r], transmittance * alphas)
+
+
+def test_config_refuses_bad_values_and_unknown_keys():
+    with pytest.raises(ValueError, match=r"radiance_field: invalid sh_degree=2"):
+        RadianceFieldConfig(sh_degree=2)
+    with pytest.raises(ValueError, match=r"radiance_field: unknown key\(s\) \['iteration'\]"):
+        make_backbone("radiance-field", {"iteration": 10})
+    with pytest.raises(ValueError, match="backbone: 'nerf' is not one of"):
+        make_backbone("nerf")
+    assert make_backbone("radiance-field", {}, object_scale=1.0).config.half_side == pytest.approx(0.525)
+
+
+@pytest.mark.blender
+def test_the_field_never_reads_depth_and_learns_it_from_colour(tiny_banks):
+    env = _env(tiny_banks)
+    views = env.observe(fibonacci_sphere(6))
+    backbone = RadianceFieldBackbone(SMALL)
+    field = backbone.fit(views)
+    no_depth = Views(views.c2w, views.rgba, np.full(views.depth.shape, np.nan, np.float32), views.intrinsics,
+                     views.image)  # fmt: skip
+    again = backbone.fit(no_depth)
+    torch.testing.assert_close(field.grid, again.grid, rtol=0, atol=0)  # seeded, and depth plays no part
+    assert np.isinf(field.views.depth).all()  # what the field keeps of the views has no depth at all
+
+    maps = field.render_maps(views.c2w[:2], views.intrinsics, 64, 64)
+    assert maps["rgb"].shape == (2, 64, 64, 3) and maps["opacity"].shape == (2, 64, 64)
+    assert 0 <= maps["opacity"].min() and maps["opacity"].max() <= 1 + 1e-5
+    covered = maps["opacity"] >= 0.5
+    assert covered.any() and np.isfinite(maps["depth"][covered]).all() and np.isinf(maps["depth"][~covered]).all()
+    true_depth = views.depth[:2]
+    both = covered & np.isfinite(true_depth)
+    assert np.median(np.abs(maps["depth"][both] - true_depth[both])) < 0.1  # the geometry is learnt from colour
+    assert np.abs(field.points()).max() <= SMALL.half_side + 1e-4
+
+
+@pytest.mark.slow  # two fits and the scoring of 40 views
+@pytest.mark.blender
+def test_more_views_reconstruct_better(tiny_banks):
+    env = _env(tiny_banks)
+    eval_views = env.eval_views()
+    scorer = Scorer(eval_views, *env.mesh(), backbone=RadianceFieldBackbone(SMALL), coverage_px=64)
+    few, many = scorer.score(env.observe(fibonacci_sphere(2)), [2])[2], scorer.score(eval_views, [40])[40]
+    assert many["psnr"] > few["psnr"] + 2 and many["cr"] > few["cr"]
+
+
+@pytest.mark.blender
+def test_a_warm_start_continues_the_previous_field_per_added_view(tiny_banks):
+    env = _env(tiny_banks)
+    views = env.observe(fibonacci_sphere(5))
+    backbone = RadianceFieldBackbone(SMALL)
+    first = backbone.fit(views[:3])
+    assert first.steps == SMALL.iterations and first.grid.shape[-1] == SMALL.resolution
+    grid_before = first.grid.clone()
+    second = backbone.fit(views, init=first)
+    assert second.steps == SMALL.iterations + 2 * SMALL.iterations_per_view
+    torch.testing.assert_close(first.grid, grid_before)  # the previous field is left as it was
+    assert not torch.equal(second.grid, first.grid)
+    # the hull is recarved from all five views: it only shrinks
+    assert not (second.hull & ~carve_hull(views[:3], SMALL, torch.device("cpu"))).any()
+
+
+@pytest.mark.blender
+@pytest.mark.parametrize("method", ["wd", "activenerf"])
+def test_the_retraining_baselines_choose_views_and_time_their_retraining(tiny_banks, method):
+    from pun_lightning.avs.rollout import rollout
+    from pun_lightning.avs.selectors import make_selector
+
+    env = _env(tiny_banks)
+    config = dataclasses.replace(SMALL, iterations=30, iterations_per_view=5)
+    logs = [rollout(env, make_selector(method, radiance_field=config), 3, 0, 16)[0] for _ in range(2)]
+    log = logs[0]
+    assert log.timings["retrain_s"] > 0 and log.timings["select_s"] > 0
+    assert [step["field_steps"] for step in log.steps[1:]] == [30, 35]
+    assert all(np.isfinite(step["score"]) and step["score"] > 0 for step in log.steps[1:])
+    np.testing.assert_array_equal(logs[0].c2w, logs[1].c2w)  # seeded: the same views again
+
+
+def test_activenerf_needs_a_variance_channel():
+    field = RadianceField(SMALL, torch.zeros((1, 4, 8, 8, 8)), None, None)
+    with pytest.raises(ValueError, match="no variance channel"):
+        field.render_rays(torch.tensor([[0.0, 0.0, 3.0]]), torch.tensor([[0.0, 0.0, -1.0]]), extras=("variance",))
