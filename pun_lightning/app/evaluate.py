@@ -36,6 +36,7 @@ from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import BlenderEnvironment
 from pun_lightning.app.sources import load_model_umaps, make_oracle
 from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.avs.radiance_field import RadianceFieldError
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
 from pun_lightning.avs.scoring import BACKBONES, COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS, Scorer, make_backbone
 from pun_lightning.avs.selectors import METHODS, make_selector, parse_method
@@ -192,18 +193,23 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
         for seed in config.seeds:
             for spec in config.methods:
                 path = out / "logs" / log_name(env.name, spec, seed)
-                if config.logs is not None:
-                    log = SelectionLog.load(Path(config.logs) / path.name)
-                    views = replay(log, env)
-                else:
-                    selector = make_selector(spec, model, oracle, config.policy, field_config)
-                    log, views = rollout(env, selector, config.num_views, seed, config.num_candidates)
-                    log.checkpoint = checkpoint if parse_method(spec)[0] == "pun" else None
-                    log.save(path)
-                prefixes = [len(views)] if spec == "all-eval" else [k for k in config.score_at if k <= len(views)]
-                clock = time.perf_counter()
-                scores = scorer.score(views, prefixes)
-                score_s = time.perf_counter() - clock
+                try:
+                    if config.logs is not None:
+                        log = SelectionLog.load(Path(config.logs) / path.name)
+                        views = replay(log, env)
+                    else:
+                        selector = make_selector(spec, model, oracle, config.policy, field_config)
+                        log, views = rollout(env, selector, config.num_views, seed, config.num_candidates)
+                        log.checkpoint = checkpoint if parse_method(spec)[0] == "pun" else None
+                        log.save(path)
+                    prefixes = [len(views)] if spec == "all-eval" else [k for k in config.score_at if k <= len(views)]
+                    clock = time.perf_counter()
+                    scores = scorer.score(views, prefixes)
+                    score_s = time.perf_counter() - clock
+                except RadianceFieldError as error:  # this cell has no score; the others go on
+                    print(f"{env.name} seed {seed} {spec}: failed ({error})", flush=True)
+                    failures.append({"object": env.name, "method": spec, "seed": seed, "reason": str(error)})
+                    continue
                 for k, values in scores.items():
                     rows.append({"object": env.name, "method": spec, "seed": seed, "views": k, **values})
                 timing[spec].append({**log.timings, **log.resources, "score_s": score_s,
@@ -292,8 +298,9 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
     if missing:
         note += f"\n{', '.join(missing)} left out: no local weights ({', '.join(weights[n] for n in missing)}).\n"
     if failures:
-        names = ", ".join(failure["object"] for failure in failures)
-        note += f"\n**{len(failures)} objects failed and are not in the table**: {names} (failures.json).\n"
+        names = ", ".join(failure["object"] + (f" ({failure['method']}, seed {failure['seed']})"
+                                               if "method" in failure else "") for failure in failures)  # fmt: skip
+        note += f"\n**{len(failures)} objects or cells failed and are not in the table**: {names} (failures.json).\n"
         (out / "failures.json").write_text(json.dumps(failures, indent=2))
     (out / "table.md").write_text("\n".join(lines) + "\n" + note)
 

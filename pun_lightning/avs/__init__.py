@@ -6,6 +6,8 @@
   ``farthest``, ``all-eval``).
 - ``rollout``: one selection run and its replayable JSON log.
 - ``scoring``: coverage (Vis, Vis. A.), the fused-point reconstruction backbone, image and mesh metrics.
+- ``radiance_field``: the backbone trained from scratch on the chosen views (voxel grids, pure torch).
+- ``nerf_selectors``: the baselines that retrain it after every view (``wd``, ``activenerf``).
 - ``export``: a selection as a NeRF / nerfstudio dataset.
 
 Selection imports only the bottom layer (``geometry``, ``metrics``, ``seeding``, ``views``,

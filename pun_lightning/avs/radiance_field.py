@@ -296,9 +296,7 @@ class RadianceField:
         out = {"rgb": rgb + (1.0 - opacity)[:, None], "opacity": opacity,
                "t": zeros.index_add(0, ray, weights * t) / opacity.clamp_min(1e-6)}  # fmt: skip
         if "entropy" in extras:
-            background = (1.0 - opacity).clamp_min(1e-6)
-            clamped = weights.clamp_min(1e-6)
-            out["entropy"] = -zeros.index_add(0, ray, clamped * clamped.log()) - background * background.log()
+            out["entropy"] = ray_entropy(weights, ray, rays)
         if "variance" in extras or "variance_reduction" in extras:
             if self.variance is None:
                 raise ValueError("this field has no variance channel (train it with ActiveNeRF's loss)")
@@ -371,6 +369,26 @@ def _exclusive_segment_cumsum(values: torch.Tensor, segment: torch.Tensor, segme
     return (exclusive - exclusive[first][segment]).to(values.dtype)
 
 
+class RadianceFieldError(ValueError):
+    """A fit that cannot give a field: views with empty masks, a non-finite loss, a field left empty."""
+
+
+def ray_entropy(weights: torch.Tensor, ray: torch.Tensor, rays: int) -> torch.Tensor:
+    """WD's per-ray entropy of packed (M,) ``weights`` of samples on rays ``ray`` (R rays):
+    H = −Σᵢ wᵢ log wᵢ − w_bg log w_bg, w_bg = 1 − Σᵢ wᵢ, every weight clamped at 10⁻⁶ (Lee et al. 2022)."""
+    zeros = torch.zeros(rays, dtype=weights.dtype, device=weights.device)
+    clamped = weights.clamp_min(1e-6)
+    background = (1.0 - zeros.index_add(0, ray, weights)).clamp_min(1e-6)
+    return -zeros.index_add(0, ray, clamped * clamped.log()) - background * background.log()
+
+
+def activenerf_loss(rgb: torch.Tensor, target: torch.Tensor, variance: torch.Tensor) -> torch.Tensor:
+    """ActiveNeRF's loss (Pan et al. 2022): mean(‖C − Ĉ‖² / 2β̄²) + ½ mean(log β̄²) over (R, 3) colours and
+    (R,) rendered variances β̄² (clamped at 10⁻⁴, β_min², for rays with no sample)."""
+    variance = variance.clamp_min(1e-4)
+    return ((rgb - target).square().sum(dim=-1) / (2 * variance)).mean() + 0.5 * variance.log().mean()
+
+
 def beta_squared(raw: torch.Tensor, beta_min: float = 0.01) -> torch.Tensor:
     """ActiveNeRF's per-sample variance β² = softplus(raw) + β_min (Pan et al. 2022, β_min = 0.01)."""
     return F.softplus(raw) + beta_min
@@ -423,6 +441,10 @@ class RadianceFieldBackbone:
         # Only colour, alpha and poses reach the field: the depth is dropped here, not merely unused.
         views = Views(views.c2w, views.rgba, np.full(views.depth.shape, np.inf, np.float32), views.intrinsics,
                       views.image)  # fmt: skip
+        empty = [index for index in range(len(views)) if not (views.rgba[index, ..., 3] > 0).any()]
+        if len(empty) == len(views):
+            raise RadianceFieldError(f"radiance field on {len(views)} views: every view's mask is empty "
+                                     "(alpha 0 everywhere); there is no object to reconstruct")  # fmt: skip
         hull = carve_hull(views, config, device) if config.hull else None
         if init is None:
             grid = torch.zeros((1, config.channels, config.coarse_resolution, *(config.coarse_resolution,) * 2),
@@ -447,6 +469,11 @@ class RadianceFieldBackbone:
                 _prune(field, config.prune_alpha, config.prune_dilation)
         self._train(field, _with_spans(field, pixels), steps - coarse_steps, generator)
         field.grid.requires_grad_(False)
+        if steps and not _leaves_empty_space(field, pixels):
+            raise RadianceFieldError(
+                f"{self._name(field)}: after {field.steps} steps the field is still empty (no "
+                "training ray reaches opacity 0.5): see lr, density_shift, iterations"
+            )
         if field.variance is not None:
             field.variance.requires_grad_(False)
         return field
@@ -472,16 +499,21 @@ class RadianceFieldBackbone:
             target, alpha = pixels["rgb"][batch], pixels["alpha"][batch]
             if field.variance is None:
                 loss = (out["rgb"] - target).square().mean()
-            else:  # ActiveNeRF: a Gaussian likelihood of the pixel with the rendered variance (β̄² ≥ β_min²)
-                variance = out["variance"].clamp_min(1e-4)[:, None]
-                loss = ((out["rgb"] - target).square() / (2 * variance)).mean() + 0.5 * variance.log().mean()
+            else:
+                loss = activenerf_loss(out["rgb"], target, out["variance"])
             loss = loss + config.opacity_weight * (out["opacity"] - alpha).square().mean()
             if config.tv_weight:
                 loss = loss + config.tv_weight * _total_variation(field.grid)
+            if not torch.isfinite(loss):
+                raise RadianceFieldError(f"{self._name(field)}: the loss is {float(loss)} at step {field.steps + 1}")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
             field.steps += 1
+
+    @staticmethod
+    def _name(field: RadianceField) -> str:
+        return f"radiance field on {len(field.views)} views"
 
 
 def _training_pixels(views: Views, device: torch.device) -> dict[str, torch.Tensor]:
@@ -496,6 +528,16 @@ def _training_pixels(views: Views, device: torch.device) -> dict[str, torch.Tens
     rgb = torch.as_tensor(views.on_white, dtype=torch.float32)[index, rows, cols]
     return {"origins": origins.to(device), "directions": directions.to(device), "rgb": rgb.to(device),
             "alpha": alpha[index, rows, cols].to(device)}  # fmt: skip
+
+
+@torch.no_grad()
+def _leaves_empty_space(field: RadianceField, pixels: dict[str, torch.Tensor], rays: int = 4096) -> bool:
+    """Whether some of the first ``rays`` object pixels (alpha ≥ 0.5) render with opacity ≥ 0.5."""
+    covered = pixels["alpha"] >= 0.5
+    if not covered.any():
+        return True  # nothing to cover: an empty field is the right answer
+    origins, directions = pixels["origins"][covered][:rays], pixels["directions"][covered][:rays]
+    return bool((field.render_rays(origins, directions)["opacity"] >= 0.5).any())
 
 
 def _with_spans(field: RadianceField, pixels: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:

@@ -4,6 +4,7 @@ pun_lightning.avs.nerf_selectors), on the real view banks of tests/avs/conftest.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -23,6 +24,9 @@ from pun_lightning.views import Views
 #: A small field for tests: a few seconds a fit on 2 cores.
 SMALL = RadianceFieldConfig(resolution=32, coarse_resolution=16, iterations=80, iterations_per_view=10,
                             rays_per_step=1024, hull_resolution=32)  # fmt: skip
+#: Smaller still, where only the mechanics are tested.
+TINY = dataclasses.replace(SMALL, resolution=16, coarse_resolution=8, iterations=30, iterations_per_view=5,
+                           rays_per_step=512, hull_resolution=16)  # fmt: skip
 
 
 def _env(tiny_banks):
@@ -92,16 +96,16 @@ def test_more_views_reconstruct_better(tiny_banks):
 def test_a_warm_start_continues_the_previous_field_per_added_view(tiny_banks):
     env = _env(tiny_banks)
     views = env.observe(fibonacci_sphere(5))
-    backbone = RadianceFieldBackbone(SMALL)
+    backbone = RadianceFieldBackbone(TINY)
     first = backbone.fit(views[:3])
-    assert first.steps == SMALL.iterations and first.grid.shape[-1] == SMALL.resolution
+    assert first.steps == TINY.iterations and first.grid.shape[-1] == TINY.resolution
     grid_before = first.grid.clone()
     second = backbone.fit(views, init=first)
-    assert second.steps == SMALL.iterations + 2 * SMALL.iterations_per_view
+    assert second.steps == TINY.iterations + 2 * TINY.iterations_per_view
     torch.testing.assert_close(first.grid, grid_before)  # the previous field is left as it was
     assert not torch.equal(second.grid, first.grid)
     # the hull is recarved from all five views: it only shrinks
-    assert not (second.hull & ~carve_hull(views[:3], SMALL, torch.device("cpu"))).any()
+    assert not (second.hull & ~carve_hull(views[:3], TINY, torch.device("cpu"))).any()
 
 
 @pytest.mark.blender
@@ -111,8 +115,7 @@ def test_the_retraining_baselines_choose_views_and_time_their_retraining(tiny_ba
     from pun_lightning.avs.selectors import make_selector
 
     env = _env(tiny_banks)
-    config = dataclasses.replace(SMALL, iterations=30, iterations_per_view=5)
-    logs = [rollout(env, make_selector(method, radiance_field=config), 3, 0, 16)[0] for _ in range(2)]
+    logs = [rollout(env, make_selector(method, radiance_field=TINY), 3, 0, 16)[0] for _ in range(2)]
     log = logs[0]
     assert log.timings["retrain_s"] > 0 and log.timings["select_s"] > 0
     assert [step["field_steps"] for step in log.steps[1:]] == [30, 35]
@@ -124,3 +127,38 @@ def test_activenerf_needs_a_variance_channel():
     field = RadianceField(SMALL, torch.zeros((1, 4, 8, 8, 8)), None, None)
     with pytest.raises(ValueError, match="no variance channel"):
         field.render_rays(torch.tensor([[0.0, 0.0, 3.0]]), torch.tensor([[0.0, 0.0, -1.0]]), extras=("variance",))
+
+
+def test_wd_entropy_and_the_activenerf_loss_on_a_three_sample_ray_worked_by_hand():
+    from pun_lightning.avs.radiance_field import activenerf_loss, ray_entropy
+
+    # optical depths 0.5, 1, 2: α = 1 − e^−τ, T = e^−(τ before), w = T α
+    tau = torch.tensor([0.5, 1.0, 2.0])
+    ray = torch.zeros(3, dtype=torch.long)
+    weights = torch.exp(-_exclusive_segment_cumsum(tau, ray, 1)) * (1 - torch.exp(-tau))
+    by_hand = [1 - math.exp(-0.5), math.exp(-0.5) * (1 - math.exp(-1)), math.exp(-1.5) * (1 - math.exp(-2))]
+    torch.testing.assert_close(weights, torch.tensor(by_hand))
+    background = math.exp(-3.5)  # the light that passes all three: 1 − Σ w
+    entropy = -sum(w * math.log(w) for w in by_hand) - background * math.log(background)
+    assert ray_entropy(weights, ray, 1).item() == pytest.approx(entropy, rel=1e-5)
+    # a ray with no sample: all weight on the background, entropy 0
+    assert ray_entropy(torch.zeros(0), torch.zeros(0, dtype=torch.long), 1).item() == pytest.approx(0.0, abs=1e-5)
+
+    beta2 = torch.tensor([0.5, 0.2, 0.1])
+    variance = (weights.square() * beta2).sum()  # β̄² = Σ w² β²
+    rgb, target = torch.tensor([[0.2, 0.4, 0.6]]), torch.tensor([[0.3, 0.4, 0.4]])
+    squared = 0.1**2 + 0.0 + 0.2**2
+    expected = squared / (2 * variance.item()) + 0.5 * math.log(variance.item())
+    assert activenerf_loss(rgb, target, variance[None]).item() == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.blender
+def test_empty_masks_and_a_nan_loss_are_clear_errors(tiny_banks):
+    from pun_lightning.avs.radiance_field import RadianceFieldError
+
+    views = _env(tiny_banks).observe(fibonacci_sphere(2))
+    empty = Views(views.c2w, np.zeros_like(views.rgba), views.depth, views.intrinsics)
+    with pytest.raises(RadianceFieldError, match="radiance field on 2 views: every view's mask is empty"):
+        RadianceFieldBackbone(TINY).fit(empty)
+    with pytest.raises(RadianceFieldError, match=r"the loss is (nan|inf) at step 2"):
+        RadianceFieldBackbone(dataclasses.replace(TINY, lr=float("inf"))).fit(views)

@@ -320,7 +320,7 @@ def test_evaluate_records_a_broken_mesh_goes_on_and_exits_non_zero(tmp_path):
     assert status == 1
     failures = json.loads((out / "failures.json").read_text())
     assert [failure["object"] for failure in failures] == [str(broken)] and "broken.ply" in failures[0]["reason"]
-    assert "1 objects failed and are not in the table" in (out / "table.md").read_text()
+    assert "1 objects or cells failed and are not in the table" in (out / "table.md").read_text()
     assert "b0" in (out / "scores.csv").read_text()  # the good mesh was scored
 
 
@@ -348,3 +348,12 @@ def test_evaluate_with_the_radiance_field_backbone_and_the_wd_baseline(tiny_chec
     with pytest.raises(ValueError, match=r"radiance_field: unknown key\(s\) \['iteration'\]"):
         main([*args[:-1], str(tmp_path / "bad"), "--radiance_field", '{"iteration": 3}'])
     assert not (tmp_path / "bad").exists()  # refused before anything is written
+    # A field that cannot be trained fails its cells, by name, and the run goes on to the next object.
+    broken = tmp_path / "broken"
+    bad_field = json.dumps(field)[:-1] + ', "lr": .inf}'  # YAML's infinity: the loss becomes NaN at step 2
+    assert main([*args[:-2], "--max_objects", "2", "--methods", "[random]", "--radiance_field", bad_field,
+                 "--out_dir", str(broken)]) == 1  # fmt: skip
+    failed = json.loads((broken / "failures.json").read_text())
+    assert len(failed) == 2 and {entry["method"] for entry in failed} == {"random"}
+    assert all("the loss is" in entry["reason"] for entry in failed)
+    assert "2 objects or cells failed" in (broken / "table.md").read_text()
