@@ -465,7 +465,8 @@ class RadianceFieldBackbone:
         if coarse_steps:
             self._train(field, _with_spans(field, pixels), coarse_steps, generator)
             _upsample(field, config.resolution)
-            if config.hull and config.prune_alpha > 0:
+            # Prune only a coarse field that has found the object: an empty one would empty the hull.
+            if config.hull and config.prune_alpha > 0 and _leaves_empty_space(field, pixels):
                 _prune(field, config.prune_alpha, config.prune_dilation)
         self._train(field, _with_spans(field, pixels), steps - coarse_steps, generator)
         field.grid.requires_grad_(False)

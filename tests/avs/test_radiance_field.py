@@ -162,3 +162,12 @@ def test_empty_masks_and_a_nan_loss_are_clear_errors(tiny_banks):
         RadianceFieldBackbone(TINY).fit(empty)
     with pytest.raises(RadianceFieldError, match=r"the loss is (nan|inf) at step 2"):
         RadianceFieldBackbone(dataclasses.replace(TINY, lr=float("inf"))).fit(views)
+
+
+@pytest.mark.blender
+def test_too_few_steps_to_leave_empty_space_is_an_error_not_an_empty_reconstruction(tiny_banks):
+    from pun_lightning.avs.radiance_field import RadianceFieldError
+
+    views = _env(tiny_banks).observe(fibonacci_sphere(3))
+    with pytest.raises(RadianceFieldError, match="after 10 steps the field is still empty"):
+        RadianceFieldBackbone(dataclasses.replace(TINY, iterations=10)).fit(views)  # density starts at softplus(−8)

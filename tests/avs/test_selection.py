@@ -332,7 +332,7 @@ def test_evaluate_with_the_radiance_field_backbone_and_the_wd_baseline(tiny_chec
 
     checkpoint, _ = tiny_checkpoint
     out = tmp_path / "eval"
-    field = {"resolution": 16, "coarse_resolution": 8, "iterations": 20, "iterations_per_view": 4,
+    field = {"resolution": 16, "coarse_resolution": 8, "iterations": 40, "iterations_per_view": 4,
              "rays_per_step": 512, "hull_resolution": 16}  # fmt: skip
     args = ["evaluate", "--ckpt", checkpoint, "--banks", str(tiny_banks), "--methods", "[pun,random,wd,all-eval]",
             "--seeds", "[0]", "--num_views", "3", "--num_candidates", "8", "--score_at", "[3]", "--max_objects", "1",
