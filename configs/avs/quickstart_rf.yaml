@@ -1,6 +1,6 @@
 # Active view selection scored with a radiance field trained from scratch on the chosen views (not the
-# fused points of configs/avs/quickstart.yaml, which saturate): the quickstart model on 6 of the 14
-# validation objects, on 2 CPU cores in about 20 minutes after fit.
+# fused points of configs/avs/quickstart.yaml, which saturate): the quickstart model on 4 of the 14
+# validation objects, on 2 CPU cores in about 25 minutes after fit.
 #   python -m pun_lightning fit --config configs/quickstart.yaml        # first (the model)
 #   python -m pun_lightning evaluate --config configs/avs/quickstart_rf.yaml
 # The NeRF-retraining baselines (wd, activenerf), slower, run on fewer objects:
@@ -14,7 +14,7 @@ seeds: [0]
 num_views: 20
 num_candidates: 512
 score_at: [5, 10, 20]
-max_objects: 6
+max_objects: 4  # 25 min alone on 2 cores (measured); docs/avs.md reports --max_objects 6
 policy: {filter: small, aggregation: all, threshold: 0.1}
 coverage_px: 512
 backbone: radiance-field
