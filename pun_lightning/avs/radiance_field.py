@@ -39,7 +39,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, pixel_centres, project_torch
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, pixel_centres, project_torch, unproject_torch
 from pun_lightning.views import Views
 
 _SH_C0, _SH_C1 = 0.28209479177387814, 0.4886025119029199
@@ -149,12 +149,11 @@ def camera_rays_torch(c2w: torch.Tensor, intrinsics: torch.Tensor, height: int, 
         cols = grid_cols.reshape(1, -1).expand(len(c2w), -1).reshape(-1)
         c2w = c2w.repeat_interleave(height * width, dim=0)
     uv = pixel_centres(rows.to(c2w.dtype), cols.to(c2w.dtype))
-    x = (uv[:, 0] - intrinsics[0, 2]) / intrinsics[0, 0]
-    y = -(uv[:, 1] - intrinsics[1, 2]) / intrinsics[1, 1]
-    camera = torch.stack([x, y, -torch.ones_like(x)], dim=-1)  # OpenGL: looking down −Z
-    camera = camera / camera.norm(dim=-1, keepdim=True)
-    directions = torch.einsum("mij,mj->mi", c2w[:, :3, :3], camera)
-    return c2w[:, :3, 3], directions, -camera[:, 2]
+    # The point at depth 1 along each pixel's ray (the projection convention's own inverse): its offset
+    # from the camera is the ray, and 1 / its length the cosine to the optical axis.
+    offset = unproject_torch(uv, torch.ones_like(uv[:, 0]), c2w, intrinsics) - c2w[:, :3, 3]
+    length = offset.norm(dim=-1)
+    return c2w[:, :3, 3], offset / length[:, None], 1.0 / length
 
 
 class RadianceField:
