@@ -393,6 +393,14 @@ def beta_squared(raw: torch.Tensor, beta_min: float = 0.01) -> torch.Tensor:
     return F.softplus(raw) + beta_min
 
 
+def _voxel_centres(size: int, half: float, device: torch.device) -> torch.Tensor:
+    """(size³, 3) world (x, y, z) centres of the cells of a size³ grid over the cube [−half, half]³, in
+    [z, y, x] order (a hull grid's flat layout)."""
+    centres = (torch.arange(size, device=device, dtype=torch.float32) + 0.5) / size * 2 * half - half
+    z, y, x = torch.meshgrid(centres, centres, centres, indexing="ij")
+    return torch.stack([x, y, z], dim=-1).reshape(-1, 3)
+
+
 def carve_hull(views: Views, config: RadianceFieldConfig, device: torch.device) -> torch.Tensor:
     """(R_h, R_h, R_h) bool visual hull of the views' masks, indexed [z, y, x].
 
@@ -400,10 +408,8 @@ def carve_hull(views: Views, config: RadianceFieldConfig, device: torch.device) 
     dilated by one pixel (3×3 maximum), is below ``hull_alpha``; views that do not see it do not
     carve it. The result is dilated by one voxel, so that a surface between voxel centres is inside.
     """
-    size, half = config.hull_resolution, config.half_side
-    centres = (torch.arange(size, device=device, dtype=torch.float32) + 0.5) / size * 2 * half - half
-    z, y, x = torch.meshgrid(centres, centres, centres, indexing="ij")
-    points = torch.stack([x, y, z], dim=-1).reshape(-1, 3)
+    size = config.hull_resolution
+    points = _voxel_centres(size, config.half_side, device)
     alpha = torch.as_tensor(views.rgba[..., 3], dtype=torch.float32, device=device)[:, None]
     dilated = F.max_pool2d(alpha, 3, stride=1, padding=1)[:, 0]  # (N, H, W)
     height, width = dilated.shape[1:]
@@ -553,10 +559,8 @@ def _prune(field: RadianceField, alpha: float, dilation: int) -> None:
     """Empty-space skipping from the coarse stage's geometry (DVGO's mask cache): hull voxels whose
     density gives less than ``alpha`` per sample step, ``dilation`` voxels away from any that gives
     more, leave the hull."""
-    size, half = field.hull.shape[0], field.config.half_side
-    centres = (torch.arange(size, device=field.device, dtype=torch.float32) + 0.5) / size * 2 * half - half
-    z, y, x = torch.meshgrid(centres, centres, centres, indexing="ij")
-    raw = field._lookup(field.grid[:, :1], torch.stack([x, y, z], dim=-1).reshape(-1, 3))[:, 0]
+    size = field.hull.shape[0]
+    raw = field._lookup(field.grid[:, :1], _voxel_centres(size, field.config.half_side, field.device))[:, 0]
     occupied = 1.0 - torch.exp(-F.softplus(raw + field.config.density_shift) * field.config.step_ratio) > alpha
     occupied = occupied.view(1, 1, size, size, size).float()
     occupied = F.max_pool3d(occupied, 2 * dilation + 1, stride=1, padding=dilation)[0, 0] > 0
