@@ -167,8 +167,13 @@ def main(args: Sequence[str] | None = None) -> int:
     data = options.as_dict()
     config = EvaluateConfig(**{field.name: data[field.name] for field in dataclasses.fields(EvaluateConfig)})
     result = evaluate(config)
-    print((Path(config.out_dir) / "table.md").read_text())
-    print(f"written: {config.out_dir}/{{scores.csv,table.csv,table.md,wins.md,timing.md,metric_vs_views.png,logs/}}")
+    files = "{scores.csv,table.csv,table.md,wins.md,timing.md,metric_vs_views.png,logs/}"
+    if config.suites is not None:
+        print((Path(config.out_dir) / "protocol.md").read_text())
+        print(f"written: {config.out_dir}/protocol.md and {config.out_dir}/{{{','.join(config.suites)}}}/{files}")
+    else:
+        print((Path(config.out_dir) / "table.md").read_text())
+        print(f"written: {config.out_dir}/{files}")
     if result["failures"]:
         print(f"evaluate: {len(result['failures'])} objects failed (failures.json); the table has the others",
               file=sys.stderr)  # fmt: skip

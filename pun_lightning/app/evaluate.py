@@ -14,6 +14,12 @@ each method against ``random`` and ``uniform`` on the same object and seed, and 
 difference with a bootstrap interval over objects); ``timing.md`` (per method:
 selection compute, rendering, inference, retraining, peak RAM, GPU memory on a GPU);
 ``metric_vs_views.png``.
+
+With ``suites`` (the paper's protocol: NUM-inst on the ``test`` split's objects, NUM-cat on the
+held-out categories), each named object set runs in turn into ``out_dir/<suite>/`` with the same
+methods and settings, and ``out_dir/protocol.md`` gathers the tables at ``num_views``, the paired
+differences against random, uniform and the upper bound, and the speed ratios, next to the paper's
+numbers (``PAPER_PSNR``).
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import BlenderEnvironment
 from pun_lightning.app.sources import load_model_umaps, make_oracle
 from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.avs.nerfstudio import NerfstudioError, nerfstudio_config
 from pun_lightning.avs.radiance_field import RadianceFieldError
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
 from pun_lightning.avs.scoring import BACKBONES, COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS, Scorer, make_backbone
@@ -79,11 +86,19 @@ class EvaluateConfig:
         backbone: the reconstruction scored at the evaluation views: ``fused-points`` (the chosen
             views' RGB-D fused and splatted; fast, saturates with many views) or ``radiance-field``
             (a voxel field trained from scratch on the chosen views' colour and alpha,
-            ``pun_lightning.avs.radiance_field``); docs/avs.md compares them.
+            ``pun_lightning.avs.radiance_field``) or ``nerfstudio`` (``ns-train`` and ``ns-eval`` of an
+            external nerfstudio, the paper's instant-NGP); docs/avs.md compares them.
         radiance_field: ``RadianceFieldConfig`` settings of the radiance field, also used by the
             retraining baselines ``wd`` and ``activenerf``; its box follows ``object_scale``.
+        nerfstudio: ``NerfstudioConfig`` settings of ``backbone: nerfstudio`` (an external nerfstudio
+            found through ``ns_train`` / ``ns_eval``; ``pun_lightning.avs.nerfstudio``).
         fuse_cpu: run UPNet through oneDNN-fused TorchScript (``ModelUMaps``; about 20 % faster on a CPU).
         logs: a folder of selection logs to score instead of selecting.
+        max_objects_per_method: run a method on only its first N objects (``{wd: 1}``: the retraining
+            baselines cost minutes an object on a CPU); the table names each method's object count.
+        suites: named object sets, each evaluated in turn into ``out_dir/<name>``, with its own
+            ``SUITE_KEYS`` (``banks``, ``bank_config``, ``objects``, ``max_objects``) over the top-level
+            ones; ``protocol.md`` gathers them (``{num-inst: {banks: ..., bank_config: ...}, num-cat: ...}``).
     """
 
     out_dir: str = "runs/avs"
@@ -109,12 +124,31 @@ class EvaluateConfig:
     sampler: SamplerName = "area_uniform"
     backbone: str = "fused-points"
     radiance_field: dict[str, Any] = dataclasses.field(default_factory=dict)
+    nerfstudio: dict[str, Any] = dataclasses.field(default_factory=dict)
     fuse_cpu: bool = False
     logs: str | None = None
+    max_objects_per_method: dict[str, int] = dataclasses.field(default_factory=dict)
+    suites: dict[str, dict[str, Any]] | None = None
 
     def __post_init__(self) -> None:
         for spec in self.methods:
             parse_method(spec)
+        for spec, count in self.max_objects_per_method.items():
+            if spec not in self.methods:
+                raise ValueError(f"max_objects_per_method: {spec!r} is not one of the methods {self.methods}")
+            if not isinstance(count, int) or count < 1:
+                raise ValueError(f"max_objects_per_method: {spec}: {count!r} is not a positive object count")
+        if self.suites is not None:
+            if not self.suites:
+                raise ValueError("suites: empty; name at least one object set, or leave suites out")
+            for name, keys in self.suites.items():
+                if not isinstance(keys, dict):
+                    raise ValueError(f"suites: {name}: expected a mapping of {list(SUITE_KEYS)}, got {keys!r}")
+                unknown = sorted(set(keys) - set(SUITE_KEYS))
+                if unknown:
+                    raise ValueError(f"suites: {name}: unknown key(s) {unknown}; a suite sets {list(SUITE_KEYS)}")
+                self.suite(name)  # its object set must be valid on its own
+            return
         if (self.banks is None) == (self.objects is None):
             raise ValueError("evaluate: set exactly one of banks (view bank folder) and objects (mesh files)")
         if any(parse_method(spec)[0] == "pun" for spec in self.methods) and self.ckpt is None and self.logs is None:
@@ -122,8 +156,21 @@ class EvaluateConfig:
         if self.backbone not in BACKBONES:
             raise ValueError(f"evaluate: backbone {self.backbone!r} is not one of {list(BACKBONES)}")
         make_backbone("radiance-field", self.radiance_field, self.object_scale)  # unknown keys fail here
+        nerfstudio_config(self.nerfstudio)
+        if self.backbone == "nerfstudio":
+            make_backbone("nerfstudio", self.nerfstudio)  # its commands must exist before anything runs
         if self.coverage_px is not None and self.coverage_px < 1:
             raise ValueError(f"evaluate: coverage_px must be a positive pixel count or null, got {self.coverage_px}")
+
+    def suite(self, name: str) -> EvaluateConfig:
+        """The config of one suite: its keys over the top-level ones, output in ``out_dir/<name>``."""
+        keys = self.suites[name]
+        objects = {"banks": None, "bank_config": None, "objects": None} if {"banks", "objects"} & set(keys) else {}
+        return dataclasses.replace(self, suites=None, out_dir=str(Path(self.out_dir) / name), **{**objects, **keys})
+
+
+#: What a suite may set; everything else is shared by all suites of a run.
+SUITE_KEYS = ("banks", "bank_config", "objects", "max_objects")
 
 
 def resolve_checkpoint(pattern: str) -> str:
@@ -143,7 +190,10 @@ def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progre
             # Every run, not only when the folder is missing: make_banks keeps the complete banks made
             # with these settings and renders the missing ones, so an interrupted bank run is completed
             # (it used to be taken as done, and evaluate scored the banks that happened to exist).
-            index = make_banks(bank_config_from_yaml(config.bank_config, out_dir=str(root)), progress=progress)
+            bank_config = bank_config_from_yaml(config.bank_config, out_dir=str(root))
+            if config.max_objects is not None and (bank_config.max_objects or config.max_objects) >= config.max_objects:
+                bank_config = dataclasses.replace(bank_config, max_objects=config.max_objects)  # only what is used
+            index = make_banks(bank_config, progress=progress)
             failures.extend({"object": failure["object"], "reason": f"bank: {failure['reason']}"}
                             for failure in index["failures"])  # fmt: skip
         targets = find_banks(root)[: config.max_objects]
@@ -167,7 +217,19 @@ def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progre
 
 
 def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
-    """Run the benchmark; returns ``{"table": ..., "rows": ..., "timing": ...}`` and writes the files."""
+    """Run the benchmark; returns ``{"table": ..., "rows": ..., "timing": ...}`` and writes the files.
+
+    With ``suites``: ``{"suites": {name: result}, "rows": ..., "failures": ...}``, and protocol.md."""
+    if config.suites is not None:
+        results = {}
+        for name in config.suites:
+            if progress:
+                print(f"suite {name}", flush=True)
+            results[name] = evaluate(config.suite(name), progress)
+        write_protocol(Path(config.out_dir), results, config)
+        return {"suites": results, "rows": [row for result in results.values() for row in result["rows"]],
+                "failures": [{**failure, "suite": name} for name, result in results.items()
+                             for failure in result["failures"]]}  # fmt: skip
     out = Path(config.out_dir)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     model = None
@@ -184,14 +246,16 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     failures: list[dict[str, str]] = []
     started = time.perf_counter()
     field_config = make_backbone("radiance-field", config.radiance_field, config.object_scale).config
-    for env in _environments(config, failures, progress):
-        backbone = make_backbone(config.backbone, config.radiance_field if config.backbone == "radiance-field" else {},
-                                 config.object_scale)  # fmt: skip
+    for position, env in enumerate(_environments(config, failures, progress)):
+        settings = {"radiance-field": config.radiance_field, "nerfstudio": config.nerfstudio}.get(config.backbone, {})
+        backbone = make_backbone(config.backbone, settings, config.object_scale)
         scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
                         surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
                         coverage_px=config.coverage_px)  # fmt: skip
         for seed in config.seeds:
             for spec in config.methods:
+                if position >= config.max_objects_per_method.get(spec, position + 1):
+                    continue
                 path = out / "logs" / log_name(env.name, spec, seed)
                 try:
                     if config.logs is not None:
@@ -206,7 +270,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                     clock = time.perf_counter()
                     scores = scorer.score(views, prefixes)
                     score_s = time.perf_counter() - clock
-                except RadianceFieldError as error:  # this cell has no score; the others go on
+                except (RadianceFieldError, NerfstudioError) as error:  # this cell has no score; the others go on
                     print(f"{env.name} seed {seed} {spec}: failed ({error})", flush=True)
                     failures.append({"object": env.name, "method": spec, "seed": seed, "reason": str(error)})
                     continue
@@ -292,6 +356,12 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
     note = (f"\n{objects} objects × {len(config.seeds)} seeds; mean ± std over seeds of the per-seed mean "
             f"over objects; reconstruction: {_BACKBONE_NOTES[config.backbone]}.\n")  # fmt: skip
+    counts = {method: len({row["object"] for row in rows if row["method"] == method}) for method in config.methods}
+    fewer = {method: count for method, count in counts.items() if 0 < count < objects}
+    if fewer:
+        note += ("\nOn fewer objects (max_objects_per_method): "
+                 + ", ".join(f"{method} on {count}" for method, count in fewer.items())
+                 + "; their rows, and their differences in wins.md, are over those objects only.\n")  # fmt: skip
     note += "".join(f"\n- {column}: {COLUMN_NOTES[column]}" for column in columns if column in COLUMN_NOTES) + "\n"
     weights = {"lpips": "lpips_weights", "lpips_alex": "lpips_alex_weights"}
     missing = [name for name in weights if name not in columns]
@@ -345,15 +415,62 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
         "selection: candidates, rendering, inference and retraining.\n" + ratios
     )
     plot_metric_vs_views(rows, config.methods, out / "metric_vs_views.png")
-    summary = {"table": table, "objects": objects, "seeds": list(config.seeds), "failures": failures}
+    summary = {"table": table, "objects": objects, "objects_per_method": counts, "seeds": list(config.seeds),
+               "failures": failures}  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures}
+    return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures, "objects": objects,
+            "objects_per_method": counts}  # fmt: skip
+
+
+#: The paper's PSNR at 20 views (its Tab. 1, instant-NGP trained on the chosen views; PROTOCOL §5), by
+#: suite and this project's method name, for protocol.md. The paper gives no WD row in that table.
+PAPER_PSNR = {
+    "num-inst": {"pun": 33.19, "activenerf": 32.71, "nvf": 33.08, "uniform": 31.14, "all-eval": 36.47},
+    "num-cat": {"pun": 34.74, "activenerf": 33.16, "nvf": 33.15, "uniform": 31.62, "all-eval": 36.91},
+}
+
+
+def write_protocol(out: Path, results: dict[str, dict[str, Any]], config: EvaluateConfig) -> Path:
+    """``protocol.md``: for each suite, the table at ``num_views`` with each method's object count and the
+    paper's PSNR beside it, the paired differences (the suite's wins.md) and the speed ratios (timing.md)."""
+    lines = [f"# The protocol: {', '.join(results)}", "",
+             f"Reconstruction: {_BACKBONE_NOTES[config.backbone]}. Seeds {list(config.seeds)}; "
+             f"{config.num_views} views chosen from {config.num_candidates} candidates a step. Each suite's "
+             "files (scores.csv, table.md, wins.md, timing.md, metric_vs_views.png, logs/) are in its folder.",
+             ""]  # fmt: skip
+    for name, result in results.items():
+        folder = out / name
+        paper = PAPER_PSNR.get(name, {})
+        columns = [c for c in TABLE_COLUMNS if any(c in entry for entry in result["table"].values())]
+        header = ["method", "views", "objects", *[f"{c} {'↑' if HIGHER_IS_BETTER[c] else '↓'}" for c in columns]]
+        header.insert(4, "paper psnr")
+        lines += [f"## {name}: {result['objects']} objects", "", "| " + " | ".join(header) + " |",
+                  "|" + "---|" * len(header)]  # fmt: skip
+        for method, entry in result["table"].items():
+            cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
+            cells.insert(1, f"{paper[method]:.2f}" if method in paper else "–")
+            count = result["objects_per_method"].get(method, 0)
+            lines.append(f"| {method} | {entry['views']} | {count} | " + " | ".join(cells) + " |")
+        lines += ["", "± is the std over seeds of the per-seed mean over objects (0 with one seed); the paper's "
+                  "column is its 20-view PSNR (instant-NGP, ShapeNet objects at 512 px).", ""]  # fmt: skip
+        wins = (folder / "wins.md").read_text().strip() if (folder / "wins.md").is_file() else ""
+        speed = (folder / "timing.md").read_text().split("Speed (", 1)
+        lines += ["Paired differences (wins.md):", "", wins, ""]
+        if len(speed) == 2:
+            lines += ["Speed (" + speed[1].strip(), ""]
+        if result["failures"]:
+            lines += [f"**{len(result['failures'])} objects or cells failed** (`{name}/failures.json`).", ""]
+    path = out / "protocol.md"
+    path.write_text("\n".join(lines))
+    return path
 
 
 _BACKBONE_NOTES = {
     "fused-points": "fused points (the chosen views' RGB-D splatted; pun_lightning.avs.scoring)",
     "radiance-field": "a radiance field trained from scratch on the chosen views' colour and alpha "
     "(pun_lightning.avs.radiance_field)",
+    "nerfstudio": "an external nerfstudio trained on the chosen views and scored by its ns-eval "
+    "(pun_lightning.avs.nerfstudio; no MSE or mesh metrics)",
 }
 
 
@@ -401,4 +518,14 @@ def plot_metric_vs_views(rows: list[dict[str, Any]], methods: list[str], path: P
     return save_figure(figure, path, dpi=120)
 
 
-__all__ = ["DEFAULT_METHODS", "METHODS", "EvaluateConfig", "evaluate", "resolve_checkpoint", "write_reports"]
+__all__ = [
+    "DEFAULT_METHODS",
+    "METHODS",
+    "PAPER_PSNR",
+    "SUITE_KEYS",
+    "EvaluateConfig",
+    "evaluate",
+    "resolve_checkpoint",
+    "write_protocol",
+    "write_reports",
+]

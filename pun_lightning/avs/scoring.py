@@ -9,7 +9,9 @@
   point per covered pixel, the un-projection of the NUM labels' synthesis) and renders it with the
   same z-buffered disc splatting (``pun_lightning.geometry.splatting``). ``RadianceFieldBackbone``
   (``pun_lightning.avs.radiance_field``) trains a voxel radiance field from scratch on the views'
-  colour and alpha only; ``make_backbone`` picks one by name.
+  colour and alpha only. ``NerfstudioBackbone`` (``pun_lightning.avs.nerfstudio``) runs an external
+  nerfstudio (``ns-train``, then ``ns-eval``, whose scores it reads back); ``make_backbone`` picks
+  one by name.
 - **Image metrics** at the 40 evaluation views against their renders: PSNR, SSIM, MSE (and LPIPS
   with local weights), per view, then averaged (``pun_lightning.metrics.ImageMetrics``); and
   ``psnr_pooled``, the reference's PSNR: of the MSE averaged over the 40 views.
@@ -321,13 +323,14 @@ class FusedPoints:
                                self.max_radius_px)  # fmt: skip
 
 
-BACKBONES = ("fused-points", "radiance-field")
+BACKBONES = ("fused-points", "radiance-field", "nerfstudio")
 
 
 def make_backbone(name: str, settings: dict | None = None, object_scale: float | None = None) -> Backbone:
     """A backbone by name (``backbone`` key of evaluate / select): ``fused-points`` (``FusedPoints``
-    keyword arguments in ``settings``) or ``radiance-field`` (``RadianceFieldConfig`` fields; the scene
-    box follows ``object_scale`` unless ``settings`` names its own)."""
+    keyword arguments in ``settings``), ``radiance-field`` (``RadianceFieldConfig`` fields; the scene
+    box follows ``object_scale`` unless ``settings`` names its own) or ``nerfstudio`` (an external
+    nerfstudio, ``NerfstudioConfig`` fields)."""
     from pun_lightning.avs.radiance_field import RadianceFieldBackbone, RadianceFieldConfig
 
     settings = dict(settings or {})
@@ -341,6 +344,10 @@ def make_backbone(name: str, settings: dict | None = None, object_scale: float |
         if unknown:
             raise ValueError(f"radiance_field: unknown key(s) {unknown}; the keys are {sorted(known)}")
         return RadianceFieldBackbone(RadianceFieldConfig(**settings))
+    if name == "nerfstudio":
+        from pun_lightning.avs.nerfstudio import NerfstudioBackbone, nerfstudio_config
+
+        return NerfstudioBackbone(nerfstudio_config(settings))
     raise ValueError(f"backbone: {name!r} is not one of {list(BACKBONES)}")
 
 
@@ -405,13 +412,20 @@ class Scorer:
         results = {}
         for k in prefixes:
             with self.stopwatch("fit"):
-                reconstruction = self.backbone.fit(views[np.arange(k)])
+                # A backbone scored by an external tool (nerfstudio's ns-eval) needs the evaluation views.
+                extra = {"eval_views": self.eval_views} if getattr(self.backbone, "needs_eval_views", False) else {}
+                reconstruction = self.backbone.fit(views[np.arange(k)], **extra)
             with self.stopwatch("score"):
                 results[k] = self._score(reconstruction, seen_by[k - 1])
         return results
 
     def _score(self, reconstruction: Reconstruction, seen: np.ndarray) -> dict[str, float]:
-        """Image metrics at the evaluation views, mesh metrics, and coverage of the faces ``seen``."""
+        """Image metrics at the evaluation views, mesh metrics, and coverage of the faces ``seen``.
+
+        A reconstruction with ``image_scores()`` (an external run that scored itself) gives its own
+        image metrics and no mesh metrics."""
+        if hasattr(reconstruction, "image_scores"):
+            return {**reconstruction.image_scores(), **self.coverage.scores(seen)}
         eval_height, eval_width = self.eval_views.rgba.shape[1:3]
         distinct = reconstruction.render(self._distinct_c2w, self.eval_views.intrinsics, eval_height, eval_width)
         images = distinct[self._pose_of_view.reshape(-1)]

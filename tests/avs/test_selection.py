@@ -357,3 +357,35 @@ def test_evaluate_with_the_radiance_field_backbone_and_the_wd_baseline(tiny_chec
     assert len(failed) == 2 and {entry["method"] for entry in failed} == {"random"}
     assert all("the loss is" in entry["reason"] for entry in failed)
     assert "2 objects or cells failed" in (broken / "table.md").read_text()
+
+
+def test_evaluate_suites_run_each_object_set_and_gather_the_protocol_table(tiny_banks, tmp_path):
+    """The paper's protocol from one command: two named object sets (NUM-inst / NUM-cat), each in its
+    own folder, a method capped to fewer objects, and protocol.md with the paper's PSNR beside ours."""
+    from pun_lightning.app.avs_cli import main
+    from pun_lightning.app.evaluate import EvaluateConfig
+
+    out = tmp_path / "protocol"
+    suites = {"num-inst": {"banks": str(tiny_banks), "max_objects": 2}, "num-cat": {"banks": str(tiny_banks),
+                                                                                    "max_objects": 1}}  # fmt: skip
+    args = ["evaluate", "--methods", "[random,uniform,all-eval]", "--seeds", "[0]", "--num_views", "3",
+            "--num_candidates", "8", "--score_at", "[3]", "--coverage_px", "32", "--surface_samples", "500",
+            "--max_objects_per_method", '{"uniform": 1}', "--suites", json.dumps(suites),
+            "--out_dir", str(out)]  # fmt: skip
+    assert main(args) == 0
+    for name, objects in (("num-inst", 2), ("num-cat", 1)):
+        rows = (out / name / "scores.csv").read_text().splitlines()[1:]
+        names = [bank.name.replace("__", "/") for bank in find_banks(tiny_banks)][:objects]
+        assert {row.split(",")[0] for row in rows if ",random," in row} == set(names)
+        assert len([row for row in rows if ",uniform," in row]) == 1  # capped to its first object
+    table = (out / "num-inst" / "table.md").read_text()
+    assert "On fewer objects (max_objects_per_method): uniform on 1" in table
+    protocol = (out / "protocol.md").read_text()
+    assert "## num-inst: 2 objects" in protocol and "## num-cat: 1 objects" in protocol
+    assert "| uniform | 3 | 1 | " in protocol and "| 31.14 |" in protocol  # the paper's NUM-inst uniform PSNR
+    assert "| random | 3 | 2 | " in protocol and "| random | uniform |" in protocol
+    # bad suites are refused before anything runs, naming the suite and key
+    with pytest.raises(ValueError, match=r"suites: num-cat: unknown key\(s\) \['methods'\]"):
+        EvaluateConfig(methods=["random"], suites={"num-cat": {"banks": str(tiny_banks), "methods": ["pun"]}})
+    with pytest.raises(ValueError, match="max_objects_per_method: 'wd' is not one of the methods"):
+        EvaluateConfig(methods=["random"], banks=str(tiny_banks), max_objects_per_method={"wd": 1})

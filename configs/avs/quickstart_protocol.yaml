@@ -1,0 +1,25 @@
+# The paper's evaluation protocol on the quickstart data, CPU tier: NUM-inst (novel instances: the test
+# split) and NUM-cat (novel categories: the held-out car and chair), every method scored with a radiance
+# field trained from scratch on the chosen views. One command, after fit:
+#   python -m pun_lightning fit --config configs/quickstart.yaml        # first (the model)
+#   python -m pun_lightning evaluate --config configs/avs/quickstart_protocol.yaml
+# Writes runs/avs/quickstart_protocol/protocol.md (both tables at 20 views next to the paper's PSNR, the
+# paired differences with bootstrap intervals, the PUN-to-WD/ActiveNeRF speed ratios of this run) and
+# one folder per suite. The retraining baselines cost minutes an object on 2 cores, so they run on each
+# suite's first object only (max_objects_per_method). Measured time: docs/avs.md.
+# The GPU tier at the paper's scale: configs/avs/paper.yaml.
+out_dir: runs/avs/quickstart_protocol
+ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
+suites:
+  num-inst: {banks: data/banks/quickstart-test, bank_config: configs/bank/quickstart_test.yaml, max_objects: 3}
+  num-cat: {banks: data/banks/quickstart-heldout, bank_config: configs/bank/quickstart_heldout.yaml, max_objects: 3}
+methods: [pun, random, uniform, farthest, wd, activenerf, all-eval]
+max_objects_per_method: {wd: 1, activenerf: 1}
+seeds: [0]
+num_views: 20
+num_candidates: 512
+score_at: [10, 20]
+policy: {filter: small, aggregation: all, threshold: 0.1}
+coverage_px: 512
+backbone: radiance-field
+radiance_field: {}  # RadianceFieldConfig defaults: 64³ grid (32³ coarse), 300 Adam steps from scratch, 40 a view warm

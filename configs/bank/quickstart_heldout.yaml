@@ -1,0 +1,10 @@
+# View banks of the quickstart's held-out categories (NUM-cat: car and chair, never trained on), for the paper's protocol:
+#   python -m data_gen bank --config configs/bank/quickstart_heldout.yaml
+# (evaluate renders the ones it uses: configs/avs/quickstart_protocol.yaml). Objects, render settings and
+# camera radius come from the data config (what the model saw).
+out_dir: data/banks/quickstart-heldout
+data_config: configs/data/quickstart.yaml
+split: heldout
+max_objects: null
+num_views: 512
+seed: 0

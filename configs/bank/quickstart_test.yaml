@@ -1,0 +1,10 @@
+# View banks of the quickstart's test objects (NUM-inst: novel instances of the training categories), for the paper's protocol:
+#   python -m data_gen bank --config configs/bank/quickstart_test.yaml
+# (evaluate renders the ones it uses: configs/avs/quickstart_protocol.yaml). Objects, render settings and
+# camera radius come from the data config (what the model saw).
+out_dir: data/banks/quickstart-test
+data_config: configs/data/quickstart.yaml
+split: test
+max_objects: null
+num_views: 512
+seed: 0
