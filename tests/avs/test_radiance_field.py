@@ -171,3 +171,63 @@ def test_too_few_steps_to_leave_empty_space_is_an_error_not_an_empty_reconstruct
     views = _env(tiny_banks).observe(fibonacci_sphere(3))
     with pytest.raises(RadianceFieldError, match="after 10 steps the field is still empty"):
         RadianceFieldBackbone(dataclasses.replace(TINY, iterations=10)).fit(views)  # density starts at softplus(−8)
+
+
+def _textured_sphere(c2w: np.ndarray, size: int = 32, radius: float = 0.5, supersample: int = 3) -> Views:
+    """Exact renders of a sphere with a smooth 3D colour texture, worked out per ray (no Blender): straight
+    colour and alpha averaged over ``supersample``² rays a pixel, z-depth at the pixel centre."""
+    from pun_lightning.avs.scoring import camera_rays
+    from pun_lightning.geometry import intrinsics
+
+    k = intrinsics(30.0, size)
+    fine = intrinsics(30.0, size * supersample)
+    rgba, depth = [], []
+    for pose in c2w:
+        origins, directions = camera_rays(pose, fine, size * supersample, size * supersample)
+        b = (origins * directions).sum(-1)
+        disc = b**2 - ((origins**2).sum(-1) - radius**2)
+        hit = disc > 0
+        t = np.where(hit, -b - np.sqrt(np.maximum(disc, 0)), np.inf)
+        points = origins + directions * np.where(hit, t, 0)[:, None]
+        colour = 0.5 + 0.35 * np.sin(4 * points + np.array([0.0, 1.0, 2.0]))
+        tiles = lambda a: a.reshape(size, supersample, size, supersample, -1).mean((1, 3))  # noqa: E731
+        alpha = tiles(hit[:, None].astype(np.float64))
+        summed = tiles(colour * hit[:, None])
+        rgba.append(np.concatenate([np.where(alpha > 0, summed / np.maximum(alpha, 1e-9), 0), alpha], -1))
+        centre = camera_rays(pose, k, size, size)
+        b0 = (centre[0] * centre[1]).sum(-1)
+        d0 = b0**2 - ((centre[0] ** 2).sum(-1) - radius**2)
+        t0 = np.where(d0 > 0, -b0 - np.sqrt(np.maximum(d0, 0)), np.inf)
+        depth.append((t0 * -(centre[1] @ pose[:3, 2])).reshape(size, size))  # along the camera's −Z
+    return Views(np.asarray(c2w), np.asarray(rgba, np.float32), np.asarray(depth, np.float32), k)
+
+
+@pytest.mark.slow  # five small fits: about 10 s on an idle 2-core machine
+def test_on_a_textured_sphere_psnr_rises_with_views_and_a_warm_start_continues():
+    """The backbone on an object whose every pixel is known exactly: more views reconstruct it better
+    at held-out poses, and a warm start continues the previous field rather than training anew."""
+    from pun_lightning.avs.radiance_field import RadianceFieldError
+    from pun_lightning.geometry import look_at_directions
+    from pun_lightning.metrics import ImageMetrics
+
+    config = dataclasses.replace(SMALL, iterations=60, iterations_per_view=10, rays_per_step=512)
+    views = _textured_sphere(look_at_directions(fibonacci_sphere(12), 2.732))
+    held_out = _textured_sphere(look_at_directions(-fibonacci_sphere(7)[1:], 2.732))  # other directions
+    truth = torch.from_numpy(held_out.on_white)
+
+    def score(field) -> float:
+        images = field.render(held_out.c2w, held_out.intrinsics, 32, 32)
+        return float(ImageMetrics()(torch.from_numpy(images), truth)["psnr"].mean())
+
+    backbone = RadianceFieldBackbone(config)
+    first = backbone.fit(views[np.arange(6)])
+    two, six, twelve = score(backbone.fit(views[np.arange(2)])), score(first), score(backbone.fit(views))
+    assert twelve > six > two and twelve > two + 3, (two, six, twelve)  # measured: 19.9, 25.8, 26.8 dB
+
+    warm = backbone.fit(views[np.arange(7)], init=first)
+    assert warm.steps == first.steps + config.iterations_per_view
+    try:  # the same 10 steps from scratch: nowhere near (or not even out of empty space)
+        restart = score(RadianceFieldBackbone(dataclasses.replace(config, iterations=10)).fit(views[np.arange(7)]))
+    except RadianceFieldError:
+        restart = -np.inf
+    assert score(warm) > six - 0.5 and score(warm) > restart + 3, (six, score(warm), restart)
