@@ -43,6 +43,14 @@ class BankConfig:
         max_objects: at most this many objects (None: all of the split).
         num_views: dense Fibonacci directions per object.
         seed: Cycles sampling seed of the bank renders.
+        eval_samples: Cycles samples of the 40 evaluation views only (None: the data config's). They are
+            the ground truth every reconstruction is scored against, so their sampling noise caps the
+            score of a perfect one: at the quickstart's 4 samples a 4-sample render is only 31.2 dB
+            (26.7–37.2 over six validation objects) from a 256-sample render of the same pose (docs/avs.md).
+            The candidate views keep the data config's samples: they are what UPNet sees.
+        resolution_px: render the bank at this resolution instead of the data config's (the paper
+            scores its reconstructions at 512 px; UPNet still sees each view resized to its input, by
+            its own transform). None: the resolution the model was trained on.
     """
 
     out_dir: str
@@ -51,8 +59,14 @@ class BankConfig:
     max_objects: int | None = None
     num_views: int = 1024
     seed: int = 0
+    resolution_px: int | None = None
+    eval_samples: int | None = None
 
     def __post_init__(self) -> None:
+        if self.eval_samples is not None and self.eval_samples < 1:
+            raise ValueError(f"eval_samples must be a positive sample count or null, got {self.eval_samples}")
+        if self.resolution_px is not None and self.resolution_px < 1:
+            raise ValueError(f"resolution_px must be a positive pixel count or null, got {self.resolution_px}")
         if self.split not in SPLITS:
             raise ValueError(f"split: unknown split {self.split!r}; expected one of {SPLITS}")
         if self.num_views < 1:
@@ -89,6 +103,8 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
     from data_gen.render import BlenderRenderer  # bpy only where rendering happens
 
     data = read_data_config(config.data_config)
+    if config.resolution_px is not None:
+        data = dataclasses.replace(data, render=dataclasses.replace(data.render, resolution_px=config.resolution_px))
     refs = [ref for chunk in plan_chunks(data) if chunk.split == config.split for ref in chunk.refs]
     if not refs:
         raise ValueError(f"{config.data_config}: split {config.split!r} has no objects")
@@ -118,6 +134,8 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
                 "sampler": {"name": "fibonacci", "count": config.num_views},
                 "seed": config.seed,
             }  # fmt: skip
+            if config.eval_samples is not None:  # recorded only when set: older banks stay reusable
+                settings["eval_samples"] = config.eval_samples
             if is_bank(path) and _check_reusable(path, json.loads(json.dumps(settings)), overwrite):
                 banks.append(path.name)
                 continue
@@ -129,7 +147,7 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
                 failures.append({"object": ref.name, "reason": str(error)})
                 continue
             views = renderer.render(dense, seed=config.seed)
-            eval_views = renderer.render(eval_poses, seed=config.seed)
+            eval_views = renderer.render(eval_poses, seed=config.seed, samples=config.eval_samples)
             vertices, faces = renderer.mesh_arrays()
             meta = {**settings, "data_config": str(config.data_config),
                     "render_s": round(time.perf_counter() - clock, 3)}  # fmt: skip

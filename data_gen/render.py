@@ -338,14 +338,29 @@ class BlenderRenderer:
         """(3, 3) ``K`` of every render."""
         return intrinsics(self.settings.fov_deg, self.settings.resolution_px)
 
-    def render(self, c2w: np.ndarray, seed: int = 0) -> Views:
+    def render(self, c2w: np.ndarray, seed: int = 0, samples: int | None = None) -> Views:
         """Render the loaded object at (N, 4, 4) or (4, 4) camera-to-world poses.
 
         ``seed`` is Cycles' sampling seed: the same pose, object and seed give the same pixels; another
-        seed gives an independent render (other sampling noise) of the same view.
+        seed gives an independent render (other sampling noise) of the same view. ``samples`` renders
+        these poses with another sample count than the settings' (a cleaner ground truth).
+
+        Cycles' persistent data silently ignores a change of ``cycles.samples`` (or ``cycles.seed``)
+        once the scene is synced: the frames come out bit for bit as before. So another sample count
+        is rendered with persistent data off (every frame syncs the scene again), and both are restored
+        afterwards; the next renders at the settings' samples are identical to those before.
         """
         if self._object_ref is None:
             raise RuntimeError("no object is loaded; call load(ref) first")
+        if samples is not None and samples != self.settings.samples:
+            if samples < 1:
+                raise ValueError(f"samples must be positive, got {samples}")
+            render = self.scene.render
+            self.scene.cycles.samples, render.use_persistent_data = samples, False
+            try:
+                return self.render(c2w, seed)
+            finally:
+                self.scene.cycles.samples, render.use_persistent_data = self.settings.samples, True
         # Persistent data ignores changes of cycles.seed; the animated seed follows the frame number.
         if self.scene.frame_current != seed + 1:
             self.scene.frame_set(seed + 1)

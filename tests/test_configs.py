@@ -22,8 +22,14 @@ def test_there_are_data_configs():
 @pytest.mark.parametrize("path", DATA_CONFIGS, ids=lambda p: p.name)
 def test_data_config_instantiates_and_plans(path, monkeypatch, capsys):
     config = config_from_dict(yaml.safe_load(path.read_text()))
-    chunks = plan_chunks(config)
-    assert chunks and {chunk.split for chunk in chunks} == {"train", "val", "test", "heldout"}
+    root = config.objects.root
+    if config.objects.source == "shapenet" and not (REPO / root).is_dir() and not Path(root).is_dir():
+        # ShapeNet is not here (it cannot be downloaded): planning must fail naming the folder
+        with pytest.raises(FileNotFoundError, match=str(Path(root).name)):
+            plan_chunks(config)
+    else:
+        chunks = plan_chunks(config)
+        assert chunks and {chunk.split for chunk in chunks} == {"train", "val", "test", "heldout"}
     # ``python -m data_gen`` run in this process (runpy, as ``-m`` does): the parser and the entry module
     # are what is tested, and a subprocess would spend 15 s importing torch and torchmetrics again.
     monkeypatch.setenv("OMP_WAIT_POLICY", os.environ.get("OMP_WAIT_POLICY", "PASSIVE"))  # the entry module sets it
@@ -51,7 +57,10 @@ def test_selection_configs_parse_into_their_dataclasses():
 
     for path in sorted((REPO / "configs" / "avs").glob("*.yaml")):
         namespace = _parser().parse_args(["evaluate", "--config", str(path)])
-        assert namespace.evaluate.methods and namespace.evaluate.banks
+        options = namespace.evaluate
+        assert options.methods and (options.banks or options.suites)
+        for name, suite in (options.suites or {}).items():  # each suite names its own banks and bank config
+            assert suite["banks"] and (REPO / suite["bank_config"]).is_file(), (path.name, name)
     for path in sorted((REPO / "configs" / "bank").glob("*.yaml")):
         config = bank_config_from_yaml(path)
         assert (REPO / config.data_config).is_file()
