@@ -4,8 +4,8 @@
 
 A bank config names the NUM data config its objects come from, so the objects, the split
 assignment, the render settings (resolution, samples, lighting, colour space) and the camera radius
-are those the model was trained on. For each object of ``split`` (the first ``max_objects`` in the
-data plan's order) it renders ``num_views`` Fibonacci directions and the 40 evaluation views, and
+are those the model was trained on. For each object of ``split`` (at most ``max_objects``, one
+category at a time) it renders ``num_views`` Fibonacci directions and the 40 evaluation views, and
 stores the normalised mesh, in ``<out_dir>/<category>__<instance_id>/``. Existing banks are kept, so
 a killed run resumes; a broken object is reported in ``<out_dir>/banks.json`` and skipped.
 """
@@ -25,7 +25,7 @@ from data_gen.config import config_from_dict as dataset_config_from_dict
 from data_gen.objects.sources import ObjectLoadError
 from data_gen.plan import plan_chunks
 from data_gen.shards import FolderInUseError
-from pun_lightning.formats.banks import BANK_JSON, bank_folder_name, is_bank, save_bank
+from pun_lightning.formats.banks import BANK_JSON, across_categories, bank_folder_name, is_bank, save_bank
 from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
 
@@ -40,7 +40,8 @@ class BankConfig:
         out_dir: folder of the banks.
         data_config: the NUM data config (YAML) whose objects, splits, render settings and radius are used.
         split: which split's objects (``val``, ``test``, ``heldout``, ``train``).
-        max_objects: at most this many objects (None: all of the split).
+        max_objects: at most this many objects (None: all of the split), taken one category at a time
+            (``pun_lightning.formats.banks.across_categories``), as ``evaluate`` takes them.
         num_views: dense Fibonacci directions per object.
         seed: Cycles sampling seed of the bank renders.
         eval_samples: Cycles samples of the 40 evaluation views only (None: the data config's). They are
@@ -108,7 +109,9 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
     refs = [ref for chunk in plan_chunks(data) if chunk.split == config.split for ref in chunk.refs]
     if not refs:
         raise ValueError(f"{config.data_config}: split {config.split!r} has no objects")
-    refs = refs[: config.max_objects] if config.max_objects is not None else refs
+    if config.max_objects is not None:  # one category at a time, as evaluate takes them
+        chosen = set(across_categories([ref.name for ref in refs])[: config.max_objects])
+        refs = [ref for ref in refs if ref.name in chosen]
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     dense = look_at_directions(fibonacci_sphere(config.num_views), data.radius_m)

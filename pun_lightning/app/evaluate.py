@@ -47,7 +47,7 @@ from pun_lightning.avs.radiance_field import RadianceFieldError
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
 from pun_lightning.avs.scoring import BACKBONES, COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS, Scorer, make_backbone
 from pun_lightning.avs.selectors import METHODS, make_selector, parse_method
-from pun_lightning.formats.banks import BankError, find_banks
+from pun_lightning.formats.banks import BankError, across_categories, find_banks
 from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, nside_for_num_anchors
 from pun_lightning.geometry.samplers import SamplerName
 from pun_lightning.metrics import ImageMetrics
@@ -73,7 +73,8 @@ class EvaluateConfig:
         num_views: views per selection.
         num_candidates: candidates per step.
         score_at: numbers of views at which to score.
-        max_objects: use at most this many objects.
+        max_objects: use at most this many objects, one category at a time (``across_categories``:
+            three held-out objects are a car, a chair and a car), whatever else the bank folder holds.
         policy: PUN policy settings every ``pun`` method starts from (``PolicyConfig`` fields).
         oracle_nside: anchors of the oracle's UMaps (default: the model's).
         cr_threshold: completion-ratio distance.
@@ -196,7 +197,8 @@ def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progre
             index = make_banks(bank_config, progress=progress)
             failures.extend({"object": failure["object"], "reason": f"bank: {failure['reason']}"}
                             for failure in index["failures"])  # fmt: skip
-        targets = find_banks(root)[: config.max_objects]
+        banks = {path.name: path for path in find_banks(root)}
+        targets = [banks[name] for name in across_categories(list(banks))][: config.max_objects]
     else:
         targets = [Path(path) for path in config.objects[: config.max_objects]]
     for path in targets:

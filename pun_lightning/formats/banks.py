@@ -142,6 +142,20 @@ def load_bank(path: str | Path) -> ViewBank:
     return bank
 
 
+def across_categories(names: list[str]) -> list[str]:
+    """Object names (``category/instance`` or bank folders ``category__instance``) reordered one
+    category at a time: the first instance of every category (categories in name order), then the
+    second, and so on. The first N of this order are what ``max_objects: N`` takes, in ``bank`` and in
+    ``evaluate`` alike, so a few objects span the categories (three held-out objects: car, chair, car)
+    and the choice does not depend on which other banks a folder already holds."""
+    by_category: dict[str, list[str]] = {}
+    for name in sorted(names):
+        category = name.replace("__", "/", 1).split("/", 1)[0]
+        by_category.setdefault(category, []).append(name)
+    rounds = max((len(group) for group in by_category.values()), default=0)
+    return [group[i] for i in range(rounds) for group in by_category.values() if i < len(group)]
+
+
 def find_banks(root: str | Path) -> list[Path]:
     """Bank folders at or directly under ``root`` (sorted); raises ``BankError`` when there are none."""
     root = Path(root)

@@ -389,3 +389,12 @@ def test_evaluate_suites_run_each_object_set_and_gather_the_protocol_table(tiny_
         EvaluateConfig(methods=["random"], suites={"num-cat": {"banks": str(tiny_banks), "methods": ["pun"]}})
     with pytest.raises(ValueError, match="max_objects_per_method: 'wd' is not one of the methods"):
         EvaluateConfig(methods=["random"], banks=str(tiny_banks), max_objects_per_method={"wd": 1})
+
+
+def test_a_few_objects_span_the_categories_whatever_the_folder_holds():
+    from pun_lightning.formats.banks import across_categories
+
+    names = ["chair__proc-0001", "car__proc-0006", "car__proc-0000", "chair__proc-0000", "car__proc-0001"]
+    assert across_categories(names)[:3] == ["car__proc-0000", "chair__proc-0000", "car__proc-0001"]
+    assert across_categories(["mug/proc-0002", "airplane/proc-0003"]) == ["airplane/proc-0003", "mug/proc-0002"]
+    assert sorted(across_categories(names)) == sorted(names) and across_categories([]) == []
