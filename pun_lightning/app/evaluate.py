@@ -279,7 +279,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 for k, values in scores.items():
                     rows.append({"object": env.name, "method": spec, "seed": seed, "views": k, **values})
                 timing[spec].append({**log.timings, **log.resources, "score_s": score_s,
-                                     "fallbacks": log.fallbacks})  # fmt: skip
+                                     "fallbacks": log.fallbacks, "object": env.name, "seed": seed})  # fmt: skip
                 if progress:
                     at = scores[max(scores)]
                     print(f"{env.name} seed {seed} {spec:>24}: {max(scores)} views  PSNR {at['psnr']:.2f}  "
@@ -477,18 +477,24 @@ _BACKBONE_NOTES = {
 
 
 def _speed_ratios(timing: dict[str, list[dict[str, float]]]) -> str:
-    """How many times faster each PUN variant selects than each retraining baseline, per object and
-    seed (the ratio of mean ``total_s``), for timing.md."""
+    """How many times faster each PUN variant selects than each retraining baseline (the ratio of mean
+    ``total_s``) on the objects and seeds both ran, for timing.md: a baseline capped to fewer objects
+    (``max_objects_per_method``) is compared on those objects only."""
     lines = []
     for baseline in ("wd", "activenerf"):
         if baseline not in timing:
             continue
-        slow = float(np.mean([entry["total_s"] for entry in timing[baseline]]))
+        slow_by = {(entry.get("object"), entry.get("seed")): entry["total_s"] for entry in timing[baseline]}
         for method, entries in timing.items():
-            if parse_method(method)[0] == "pun":
-                fast = float(np.mean([entry["total_s"] for entry in entries]))
-                lines.append(f"- {method} is {slow / fast:.0f}× faster than {baseline} ({fast:.1f} s against "
-                             f"{slow:.1f} s a selection)")  # fmt: skip
+            if parse_method(method)[0] != "pun":
+                continue
+            pairs = [(entry["total_s"], slow_by[key]) for entry in entries
+                     if (key := (entry.get("object"), entry.get("seed"))) in slow_by]  # fmt: skip
+            if not pairs:
+                continue
+            fast, slow = (float(np.mean(values)) for values in zip(*pairs, strict=True))
+            lines.append(f"- {method} is {slow / fast:.0f}× faster than {baseline} ({fast:.2f} s against "
+                         f"{slow:.1f} s a selection, on the {len(pairs)} object-seed pairs both ran)")  # fmt: skip
     return (
         "\nSpeed (the paper reports about 400× against its NeRF baselines):\n\n" + "\n".join(lines) + "\n"
         if lines

@@ -25,3 +25,14 @@ def test_paired_difference_resamples_objects_not_seeds():
     assert text == "+0.00 [-1.00, +1.00]"
     # Vis differences are printed with four decimals
     assert _paired_difference(_pairs({"a": [0.001], "b": [0.003]}, "vis"), "vis").startswith("+0.0020 [+0.0010, ")
+
+
+def test_speed_ratios_compare_only_the_objects_both_methods_ran():
+    from pun_lightning.app.evaluate import _speed_ratios
+
+    timing = {
+        "pun": [{"object": "a", "seed": 0, "total_s": 1.0}, {"object": "b", "seed": 0, "total_s": 3.0}],
+        "wd": [{"object": "a", "seed": 0, "total_s": 200.0}],  # capped to the first object
+    }
+    text = _speed_ratios(timing)
+    assert "pun is 200× faster than wd (1.00 s against 200.0 s a selection, on the 1 object-seed pairs" in text
