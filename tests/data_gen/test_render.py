@@ -280,23 +280,24 @@ def test_gpu_request_without_a_gpu_is_an_error():
                 assert instance.render(look_at_directions(np.array([[0.0, -1.0, 0.0]]))).mask.any()
 
 
-def test_another_sample_count_is_really_rendered_and_the_settings_come_back(renderer):
+def test_another_sample_count_is_really_rendered_and_the_settings_come_back():
     """Persistent data ignores a change of cycles.samples (the frames stay bit for bit the same), so
     ``render(samples=...)`` must drop it for those frames, and the next default renders must equal the
-    earlier ones."""
+    earlier ones. (A renderer of its own: the tests above built others, and bpy has one scene.)"""
     from data_gen.objects.sources import procedural_objects
     from pun_lightning.geometry import eval_c2w
 
-    renderer.load(procedural_objects(["bench"], instances_per_category=1)[0])
     poses = eval_c2w(2.732)[:3]
-    before = renderer.render(poses).on_white
-    clean = renderer.render(poses, samples=64).on_white
-    cleaner = renderer.render(poses, samples=256).on_white
-    np.testing.assert_array_equal(renderer.render(poses).on_white, before)  # back to the settings' 4 samples
+    with render.BlenderRenderer(render.RenderSettings(resolution_px=32, samples=4)) as renderer:
+        renderer.load(procedural_objects(["bench"], instances_per_category=1)[0])
+        before = renderer.render(poses).on_white
+        clean = renderer.render(poses, samples=64).on_white
+        cleaner = renderer.render(poses, samples=256).on_white
+        np.testing.assert_array_equal(renderer.render(poses).on_white, before)  # back to the settings' 4 samples
+        with pytest.raises(ValueError, match="samples must be positive"):
+            renderer.render(poses, samples=0)
 
     def error(a, b):
         return float(np.mean((a - b) ** 2))
 
     assert error(clean, cleaner) < error(before, cleaner) / 4  # 16× the samples: much less noise
-    with pytest.raises(ValueError, match="samples must be positive"):
-        renderer.render(poses, samples=0)
