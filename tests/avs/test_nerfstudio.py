@@ -92,6 +92,7 @@ def _on_white_uint8(views):
     return rgba[..., :3] * rgba[..., 3:] + 1 - rgba[..., 3:]
 
 
+@pytest.mark.slow  # an evaluate run with two subprocess "trainings"
 @pytest.mark.blender
 def test_the_adapter_trains_and_reads_ns_eval_back_into_the_table(stand_ins, tiny_banks, tmp_path):
     from pun_lightning.app.avs_cli import main
@@ -131,6 +132,7 @@ def test_the_adapter_trains_and_reads_ns_eval_back_into_the_table(stand_ins, tin
     env.close()
 
 
+@pytest.mark.slow  # evaluate runs whose commands fail
 @pytest.mark.blender
 def test_failing_commands_fail_their_cell_by_name_and_missing_ones_are_refused(stand_ins, tiny_banks, tmp_path,
                                                                                monkeypatch):  # fmt: skip

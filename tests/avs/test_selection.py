@@ -359,6 +359,7 @@ def test_evaluate_with_the_radiance_field_backbone_and_the_wd_baseline(tiny_chec
     assert "2 objects or cells failed" in (broken / "table.md").read_text()
 
 
+@pytest.mark.slow  # two suites of evaluate runs
 def test_evaluate_suites_run_each_object_set_and_gather_the_protocol_table(tiny_banks, tmp_path):
     """The paper's protocol from one command: two named object sets (NUM-inst / NUM-cat), each in its
     own folder, a method capped to fewer objects, and protocol.md with the paper's PSNR beside ours."""
