@@ -100,7 +100,10 @@ class NerfstudioConfig:
 
 @dataclasses.dataclass
 class NerfstudioReconstruction:
-    """A finished nerfstudio run: its folder and ns-eval's scores at the evaluation views."""
+    """A finished nerfstudio run: its folder and ns-eval's scores at the evaluation views.
+
+    It has no ``render``: nerfstudio renders the evaluation views itself, in ns-eval, and ``Scorer``
+    takes ``image_scores`` from any reconstruction that has them."""
 
     folder: Path
     results: dict[str, float]
@@ -108,9 +111,6 @@ class NerfstudioReconstruction:
     def image_scores(self) -> dict[str, float]:
         """The table's image columns from ns-eval (``NS_EVAL_COLUMNS``)."""
         return {column: float(self.results[name]) for name, column in NS_EVAL_COLUMNS.items() if name in self.results}
-
-    def render(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> np.ndarray:
-        raise NotImplementedError("a nerfstudio run is scored by ns-eval (image_scores), not rendered here")
 
     def points(self) -> np.ndarray:
         return np.zeros((0, 3), np.float32)  # no surface from ns-eval: the mesh metrics stay empty
