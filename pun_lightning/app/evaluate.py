@@ -192,8 +192,9 @@ def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progre
             # with these settings and renders the missing ones, so an interrupted bank run is completed
             # (it used to be taken as done, and evaluate scored the banks that happened to exist).
             bank_config = bank_config_from_yaml(config.bank_config, out_dir=str(root))
-            if config.max_objects is not None and (bank_config.max_objects or config.max_objects) >= config.max_objects:
-                bank_config = dataclasses.replace(bank_config, max_objects=config.max_objects)  # only what is used
+            if config.max_objects is not None:  # render only what is used
+                limits = [n for n in (bank_config.max_objects, config.max_objects) if n is not None]
+                bank_config = dataclasses.replace(bank_config, max_objects=min(limits))
             index = make_banks(bank_config, progress=progress)
             failures.extend({"object": failure["object"], "reason": f"bank: {failure['reason']}"}
                             for failure in index["failures"])  # fmt: skip
