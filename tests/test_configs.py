@@ -66,6 +66,29 @@ def test_selection_configs_parse_into_their_dataclasses():
         assert (REPO / config.data_config).is_file()
 
 
+def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_config(monkeypatch):
+    from pun_lightning.app.evaluate import EvaluateConfig
+    from pun_lightning.app.sweep import load_sweep_config, plan
+
+    monkeypatch.chdir(REPO)  # config paths are relative to the repository root
+    paths = sorted((REPO / "configs" / "sweeps").rglob("*.yaml"))
+    assert {path.stem for path in paths} >= {"threshold", "policy", "coverage", "metric", "anchors", "data"}
+    counts = {}
+    for path in paths:
+        config = load_sweep_config(path)
+        work = plan(config)
+        counts[str(path.relative_to(REPO / "configs" / "sweeps"))] = (len(work.datasets), len(work.models),
+                                                                       len(work.evaluations))  # fmt: skip
+        for task in work.evaluations.values():
+            EvaluateConfig(**{**task["evaluate"], "ckpt": task["evaluate"].get("ckpt") or "unused"})
+        config.reference_variant()
+    assert counts["threshold.yaml"] == (0, 0, 6) and counts["policy.yaml"] == (0, 0, 7)
+    assert counts["metric.yaml"] == (1, 9, 9)  # one dataset (the quickstart's own), a model per metric and seed
+    assert counts["anchors.yaml"] == (1, 9, 9) and counts["data.yaml"] == (3, 9, 9)
+    metric = plan(load_sweep_config(REPO / "configs" / "sweeps" / "metric.yaml"))
+    assert [task["config"]["out_dir"] for task in metric.datasets.values()] == ["data/quickstart"]
+
+
 def test_bad_bank_and_evaluate_keys_are_named(tmp_path):
     import pytest
 

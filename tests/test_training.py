@@ -395,3 +395,14 @@ def test_images_are_read_with_their_mode_and_bit_depth_and_a_shared_stem_is_an_e
     Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(tmp_path / "grey16.jpg")
     with pytest.raises(DatasetError, match=r"share a name.*\['grey16.jpg', 'grey16.png'\]"):
         image_paths(tmp_path)
+
+
+def test_per_map_correlation_without_the_input_anchor():
+    from pun_lightning.training.upnet import PerMapCorrelation
+
+    target = torch.tensor([[40.0, 1.0, 2.0, 3.0], [40.0, 3.0, 2.0, 1.0]])  # anchor 0: the input view, most certain
+    prediction = torch.tensor([[40.0, 3.0, 2.0, 1.0], [40.0, 1.0, 2.0, 3.0]])  # the others ranked backwards
+    with_input, without = PerMapCorrelation("pearson"), PerMapCorrelation("pearson", skip_input_anchor=True)
+    with_input.update(prediction, target)
+    without.update(prediction, target)
+    assert float(with_input.compute()) > 0.9 and float(without.compute()) == pytest.approx(-1.0)

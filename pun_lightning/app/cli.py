@@ -1,5 +1,6 @@
-"""``python -m pun_lightning``: ``fit|validate|test|predict`` (UPNet training, ``pun_lightning.app.train``)
-and ``select|evaluate`` (active view selection, ``pun_lightning.app.avs_cli``)."""
+"""``python -m pun_lightning``: ``fit|validate|test|predict`` (UPNet training, ``pun_lightning.app.train``),
+``select|evaluate`` (active view selection, ``pun_lightning.app.avs_cli``) and ``sweep``
+(ablation grids, ``pun_lightning.app.sweep``)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,10 @@ def main(args: Sequence[str] | None = None) -> int:
         from pun_lightning.app.avs_cli import main as avs_main  # the selection stack, loaded only when used
 
         return avs_main(args)
+    if first == ["sweep"]:
+        from pun_lightning.app.sweep.cli import main as sweep_main
+
+        return sweep_main((sys.argv[1:] if args is None else list(args))[1:])
     from pun_lightning.app.train import main as train_main
 
     train_main(args)  # None: LightningCLI reads sys.argv itself

@@ -182,22 +182,30 @@ def resolve_checkpoint(pattern: str) -> str:
     return max(matches, key=os.path.getmtime)
 
 
+def prepare_banks(config: EvaluateConfig, failures: list[dict[str, str]], progress: bool = True) -> None:
+    """Render the view banks of ``bank_config`` into ``banks`` that are missing (objects that fail are
+    appended to ``failures``); nothing without a ``bank_config``.
+
+    Every run, not only when the folder is missing: make_banks keeps the complete banks made with these
+    settings and renders the missing ones, so an interrupted bank run is completed (it used to be taken
+    as done, and evaluate scored the banks that happened to exist)."""
+    if config.banks is None or config.bank_config is None:
+        return
+    bank_config = bank_config_from_yaml(config.bank_config, out_dir=config.banks)
+    if config.max_objects is not None:  # render only what is used
+        limits = [n for n in (bank_config.max_objects, config.max_objects) if n is not None]
+        bank_config = dataclasses.replace(bank_config, max_objects=min(limits))
+    index = make_banks(bank_config, progress=progress)
+    failures.extend({"object": failure["object"], "reason": f"bank: {failure['reason']}"}
+                    for failure in index["failures"])  # fmt: skip
+
+
 def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progress: bool = True):
     """The objects' environments; one that cannot be opened (a broken bank or mesh) is appended to
     ``failures`` with the reason, and the run goes on with the next."""
     if config.banks is not None:
         root = Path(config.banks)
-        if config.bank_config is not None:
-            # Every run, not only when the folder is missing: make_banks keeps the complete banks made
-            # with these settings and renders the missing ones, so an interrupted bank run is completed
-            # (it used to be taken as done, and evaluate scored the banks that happened to exist).
-            bank_config = bank_config_from_yaml(config.bank_config, out_dir=str(root))
-            if config.max_objects is not None:  # render only what is used
-                limits = [n for n in (bank_config.max_objects, config.max_objects) if n is not None]
-                bank_config = dataclasses.replace(bank_config, max_objects=min(limits))
-            index = make_banks(bank_config, progress=progress)
-            failures.extend({"object": failure["object"], "reason": f"bank: {failure['reason']}"}
-                            for failure in index["failures"])  # fmt: skip
+        prepare_banks(config, failures, progress)
         banks = {path.name: path for path in find_banks(root)}
         targets = [banks[name] for name in across_categories(list(banks))][: config.max_objects]
     else:
@@ -289,7 +297,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     return write_reports(out, rows, timing, config, failures)
 
 
-def _mean_std_over_seeds(rows: list[dict[str, Any]], column: str) -> tuple[float, float]:
+def mean_std_over_seeds(rows: list[dict[str, Any]], column: str) -> tuple[float, float]:
     by_seed = defaultdict(list)
     for row in rows:
         if column in row and np.isfinite(row[column]):
@@ -308,7 +316,7 @@ def _win_tie_loss(pairs: list[tuple[dict, dict]], column: str) -> str:
     return f"{wins} / {ties} / {len(differences) - wins - ties}"
 
 
-def _paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: int = 10_000) -> str:
+def paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: int = 10_000) -> str:
     """Mean of (first − second) over the pairs, and its 95 % bootstrap interval over objects.
 
     Objects are resampled with all their seeds (the seeds of one object are not independent), from a
@@ -345,7 +353,7 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
     for method in config.methods:
         picked = final(method)
         table[method] = {"views": picked[0]["views"] if picked else 0,
-                         **{column: _mean_std_over_seeds(picked, column) for column in columns}}  # fmt: skip
+                         **{column: mean_std_over_seeds(picked, column) for column in columns}}  # fmt: skip
     objects = len({row["object"] for row in rows})
     arrow = {column: "↑" if HIGHER_IS_BETTER[column] else "↓" for column in columns}
     header = ["method", "views", *[f"{column} {arrow[column]}" for column in columns]]
@@ -388,7 +396,7 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             pairs = [(row, base[(row["object"], row["seed"])]) for row in final(method)
                      if (row["object"], row["seed"]) in base]  # fmt: skip
             if pairs:
-                cells = [_win_tie_loss(pairs, c) for c in compared] + [_paired_difference(pairs, c) for c in compared]
+                cells = [_win_tie_loss(pairs, c) for c in compared] + [paired_difference(pairs, c) for c in compared]
                 wins.append(f"| {method} | {reference} | " + " | ".join(cells) + " |")
     wins.append(
         "\nPer object and seed (same candidates and first view); a tie is an equal score (Vis saturates "

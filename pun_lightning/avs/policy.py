@@ -12,7 +12,13 @@ At each step, with past views v_1..v_T and their UMaps U_1..U_T (one value per a
 3. aggregate (``aggregation``) and pick the most uncertain: ``all`` is the product of the raw
    interpolated values over past maps, ``add`` their sum, ``last`` only U_T (argmin for PSNR/SSIM,
    argmax for MSE/LPIPS, from ``pun_lightning.metrics``); ``diff`` picks the largest |ΔU_T| / angle to
-   another candidate within ``diff_deg``.
+   another candidate within ``diff_deg``, or to its nearest other candidate when none is that close
+   (512 random candidates are about 9° apart, so most have no neighbour within 5°, and without
+   that rule every score was 0 and the first kept candidate was chosen);
+4. with ``coverage_weight`` λ > 0 (beyond the paper, which names geometry-aware terms as future work),
+   the aggregated score and each candidate's angle to its nearest past view are both min-max
+   normalised over the kept candidates and the policy picks the largest score + λ · angle; λ = 0 is
+   plain PUN.
 
 When a filter removes every candidate, the step falls back to the unfiltered candidates; the
 returned ``StepInfo.fallback`` says so (and selection logs count it).
@@ -47,6 +53,7 @@ class PolicyConfig:
         single_deg: radius of the ``single`` filter.
         radius_deg: interpolation neighbourhood.
         diff_deg: neighbourhood of the ``diff`` aggregation.
+        coverage_weight: λ of the coverage term (0: the paper's PUN).
     """
 
     metric: str = "psnr"
@@ -57,6 +64,7 @@ class PolicyConfig:
     single_deg: float = 5.0
     radius_deg: float = 30.0
     diff_deg: float = 5.0
+    coverage_weight: float = 0.0
 
     def __post_init__(self) -> None:
         check_metric(self.metric)
@@ -68,6 +76,8 @@ class PolicyConfig:
             )
         if not 0.0 <= self.threshold < 1.0:
             raise ValueError(f"policy.threshold must be in [0, 1), got {self.threshold}")
+        if not (math.isfinite(self.coverage_weight) and self.coverage_weight >= 0.0):
+            raise ValueError(f"policy.coverage_weight must be a finite λ ≥ 0, got {self.coverage_weight}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,11 +159,19 @@ def scores(values: torch.Tensor, candidates: torch.Tensor, config: PolicyConfig)
         return sign * values.double().sum(dim=0)
     if config.aggregation == "last":
         return sign * values[-1].double()
-    # diff: the steepest change of the last map towards a nearby candidate
+    # diff: the steepest change of the last map towards a nearby candidate (the nearest one at least)
     angle = angles_rad(candidates, candidates)
-    close = (angle <= math.radians(config.diff_deg)) & (angle > 0)
+    angle.fill_diagonal_(torch.inf)
+    close = angle <= math.radians(config.diff_deg)
+    close[torch.arange(len(angle), device=angle.device), angle.argmin(dim=1)] = True
     slope = (values[-1][:, None] - values[-1][None, :]).abs() / angle.clamp_min(1e-9)
     return torch.where(close, slope, torch.zeros_like(slope)).amax(dim=1).double()
+
+
+def _normalised(values: torch.Tensor, kept: torch.Tensor) -> torch.Tensor:
+    """(C,) values min-max normalised over the kept candidates (0 where they are all equal)."""
+    low, high = values[kept].min(), values[kept].max()
+    return (values.double() - low) / (high - low).clamp_min(1e-12)
 
 
 def select(
@@ -193,6 +211,11 @@ def select(
     fallback = not bool(kept.any())
     if fallback:
         kept = torch.ones_like(kept)
-    score = torch.where(kept, scores(values, candidates, config), torch.tensor(-torch.inf, dtype=torch.float64))
+    aggregated = scores(values, candidates, config)
+    if config.coverage_weight > 0:
+        aggregated = _normalised(aggregated, kept) + config.coverage_weight * _normalised(
+            angles_rad(candidates, past).amin(dim=1), kept
+        )
+    score = torch.where(kept, aggregated, torch.tensor(-torch.inf, dtype=torch.float64))
     index = int(score.argmax())
     return StepInfo(index=index, kept=int(kept.sum()), fallback=fallback, score=float(score[index]))

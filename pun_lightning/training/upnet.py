@@ -28,13 +28,18 @@ LOGGER_VERSION_KEY = "logger_version"
 
 
 class PerMapCorrelation(MeanMetric):
-    """Mean over samples of the correlation between a predicted and a true map (Pearson or Spearman)."""
+    """Mean over samples of the correlation between a predicted and a true map (Pearson or Spearman).
 
-    def __init__(self, kind: str = "pearson", **kwargs: Any):
+    ``skip_input_anchor``: leave out anchor 0, the input view itself (``view_anchors``), which is always
+    the most certain anchor and so inflates a per-map correlation."""
+
+    def __init__(self, kind: str = "pearson", skip_input_anchor: bool = False, **kwargs: Any):
         super().__init__(**kwargs)
         self.correlation = pearson_corrcoef if kind == "pearson" else spearman_corrcoef
+        self.first = 1 if skip_input_anchor else 0
 
     def update(self, prediction: torch.Tensor, target: torch.Tensor) -> None:  # (B, K) each
+        prediction, target = prediction[:, self.first :], target[:, self.first :]
         values = self.correlation(prediction.T.float(), target.T.float())  # one value per map
         super().update(values[torch.isfinite(values)])
 
@@ -53,6 +58,7 @@ def _split_metrics() -> MetricCollection:
             "rmse": MeanSquaredError(squared=False),
             "pearson": PooledPearson(),
             "pearson_per_map": PerMapCorrelation("pearson"),
+            "pearson_per_map_no_input": PerMapCorrelation("pearson", skip_input_anchor=True),
             "spearman_per_map": PerMapCorrelation("spearman"),
         }
     )

@@ -108,6 +108,33 @@ def test_diff_aggregation_prefers_the_steepest_change():
     assert int(score.argmax()) in (2, 3) and float(score.max()) == pytest.approx(5.0 / 0.02, rel=1e-6)
 
 
+def test_diff_on_a_bank_spacing_uses_the_nearest_candidate_when_none_is_within_the_radius():
+    candidates = torch.as_tensor(fibonacci_sphere(512))  # a view bank's spacing: about 9° apart
+    angle = angles_rad(candidates, candidates).fill_diagonal_(torch.inf)
+    lonely = (angle > math.radians(5.0)).all(dim=1)
+    assert lonely.float().mean() > 0.9  # most bank views have no other view within 5°
+    values = (20 + 3 * candidates[:, 2] + candidates[:, 0] ** 2)[None]  # a smooth last map
+    score = scores(values, candidates, PolicyConfig("psnr", aggregation="diff", diff_deg=5.0))
+    assert bool((score > 0).all())  # every candidate has a slope, not 0
+    nearest = angle.argmin(dim=1)
+    expected = (values[0] - values[0][nearest]).abs() / angle.min(dim=1).values
+    torch.testing.assert_close(score[lonely], expected[lonely].double())
+
+
+def test_coverage_weight_zero_is_pun_and_a_large_weight_picks_the_view_farthest_from_the_past():
+    rng = np.random.default_rng(3)
+    past = canonical_anchors(2)[[0, 20, 33]]
+    umaps = torch.as_tensor(15 + 5 * rng.random((3, 48)))
+    candidates = sample_area_uniform(512, seed=2)
+    plain = select(past, umaps, candidates, PolicyConfig())
+    assert select(past, umaps, candidates, PolicyConfig(coverage_weight=0.0)).index == plain.index
+    far = select(past, umaps, candidates, PolicyConfig(filter="disable", coverage_weight=1e6))
+    distance = angles_rad(torch.as_tensor(candidates), torch.as_tensor(past)).amin(dim=1)
+    assert far.index == int(distance.argmax()) != plain.index
+    with pytest.raises(ValueError, match="coverage_weight must be a finite λ ≥ 0"):
+        PolicyConfig(coverage_weight=-1.0)
+
+
 def test_select_end_to_end_and_fallback_when_the_filter_removes_everything():
     rng = np.random.default_rng(0)
     past = canonical_anchors(2)[[0, 20]]

@@ -1,6 +1,6 @@
 """The evaluate command's paired comparisons (wins.md), on hand-made scores."""
 
-from pun_lightning.app.evaluate import _paired_difference, _win_tie_loss
+from pun_lightning.app.evaluate import _win_tie_loss, paired_difference
 
 
 def _pairs(differences: dict[str, list[float]], column: str = "psnr"):
@@ -16,15 +16,15 @@ def test_win_tie_loss_follows_the_metric_direction():
     assert _win_tie_loss(pairs, "mse") == "1 / 0 / 0"  # lower MSE wins
 
 
-def test_paired_difference_resamples_objects_not_seeds():
+def testpaired_difference_resamples_objects_not_seeds():
     # every object and seed 0.5 dB better: the interval is the point
-    assert _paired_difference(_pairs({"a": [0.5, 0.5], "b": [0.5]}), "psnr") == "+0.50 [+0.50, +0.50]"
+    assert paired_difference(_pairs({"a": [0.5, 0.5], "b": [0.5]}), "psnr") == "+0.50 [+0.50, +0.50]"
     # one object +1, one −1 (each on three seeds): the mean is 0 and resampling the two objects spans ±1;
     # treating the six rows as independent would give a far narrower interval
-    text = _paired_difference(_pairs({"a": [1.0] * 3, "b": [-1.0] * 3}), "psnr")
+    text = paired_difference(_pairs({"a": [1.0] * 3, "b": [-1.0] * 3}), "psnr")
     assert text == "+0.00 [-1.00, +1.00]"
     # Vis differences are printed with four decimals
-    assert _paired_difference(_pairs({"a": [0.001], "b": [0.003]}, "vis"), "vis").startswith("+0.0020 [+0.0010, ")
+    assert paired_difference(_pairs({"a": [0.001], "b": [0.003]}, "vis"), "vis").startswith("+0.0020 [+0.0010, ")
 
 
 def test_speed_ratios_compare_only_the_objects_both_methods_ran():

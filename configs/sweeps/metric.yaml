@@ -1,0 +1,19 @@
+# Ablation: the UMap metric UPNet learns (psnr, ssim, mse; lpips needs local LPIPS-VGG weights in the
+# data config, which this machine cannot download), 3 training seeds each, CPU tier: 3-epoch fits on
+# the quickstart dataset (generated once, shared by all 9 models), PUN on 2 validation objects.
+#   python -m pun_lightning sweep run --config configs/sweeps/metric.yaml
+name: metric
+out_dir: runs/sweeps/metric
+fit: configs/quickstart.yaml
+evaluate: configs/avs/quickstart_rf.yaml
+test_after_fit: true
+fixed:
+  fit.trainer.max_epochs: 3
+  evaluate.methods: [pun]
+  evaluate.score_at: [20]
+  evaluate.max_objects: 2
+grid:
+  fit.data.metric: [psnr, ssim, mse]
+  fit.seed_everything: [0, 1, 2]
+reference: {fit.data.metric: psnr}
+executor: {name: local, workers: 1}

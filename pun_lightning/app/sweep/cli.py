@@ -1,0 +1,64 @@
+"""``python -m pun_lightning sweep {run,status,table} --config FILE [--set KEY=VALUE ...]``.
+
+``run`` runs every unfinished job and then writes the table; ``status`` counts finished jobs;
+``table`` writes ``table.{md,csv,png}`` from the finished cells. ``--set executor='{name: local,
+workers: 2}'`` (YAML values) changes one key of the sweep config for this call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import yaml
+
+from pun_lightning.app.sweep.config import SweepError, load_sweep_config
+from pun_lightning.app.sweep.runner import FAILURES, run, status
+from pun_lightning.app.sweep.table import write_table
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m pun_lightning sweep", description=__doc__.splitlines()[0])
+    parser.add_argument("action", choices=("run", "status", "table"))
+    parser.add_argument("--config", required=True, help="a sweep config (configs/sweeps/*.yaml)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one top-level key of the sweep config (YAML value)",
+    )
+    return parser
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    options = _parser().parse_args(list(args) if args is not None else None)
+    overrides = {}
+    for item in options.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"sweep: --set {item!r}: expected KEY=VALUE")
+        overrides[key] = yaml.safe_load(value)
+    try:
+        config = load_sweep_config(options.config, **overrides)
+    except SweepError as error:
+        raise SystemExit(str(error)) from error
+    if options.action == "status":
+        for kind, (done, total) in status(config).items():
+            print(f"{kind}: {done} / {total} finished")
+        return 0
+    if options.action == "table":
+        print(write_table(config).read_text())
+        return 0
+    result = run(config)
+    if any(status(config)[kind][0] for kind in ("cells", "models")):
+        path = write_table(config)
+        print(path.read_text())
+    if result["failures"]:
+        print(
+            f"sweep: {len(result['failures'])} jobs failed ({config.out_dir}/{FAILURES}); a rerun runs them again",
+            file=sys.stderr,
+        )
+        return 1
+    return 0

@@ -1,0 +1,194 @@
+"""Plan a sweep into its datasets, models and cells, and run what is missing, wave by wave.
+
+    python -m pun_lightning sweep run --config configs/sweeps/threshold.yaml
+    python -m pun_lightning sweep status --config configs/sweeps/threshold.yaml
+    python -m pun_lightning sweep table --config configs/sweeps/threshold.yaml
+
+The waves: the datasets the unfinished models need, then those models, then the view banks the
+unfinished cells evaluate on (rendered once here, so parallel cells never render the same bank), then
+the cells. A rerun skips every finished job (its result file exists) and submits only the others;
+a model that was killed mid-fit resumes from its ``last.ckpt``. A failed job is listed in
+``failures.json`` and its dependants are not run; the others go on, and ``run`` exits 1.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pun_lightning.app.sweep.config import (
+    SweepConfig,
+    config_text,
+    fit_value,
+    set_dotted,
+    split_overrides,
+    stable_hash,
+)
+from pun_lightning.app.sweep.executors import run_wave
+from pun_lightning.app.sweep.stages import CELL_DONE, DATASET_DONE, MODEL_DONE, run_cell, run_dataset, run_model
+
+FAILURES = "failures.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One cell: its overrides and the names of its dataset, model and result (None where the sweep has none)."""
+
+    overrides: dict[str, Any]
+    data: str | None
+    model: str | None
+    name: str | None
+
+
+@dataclasses.dataclass
+class Plan:
+    config: SweepConfig
+    cells: list[Cell]
+    datasets: dict[str, dict[str, Any]]  # name → run_dataset task
+    models: dict[str, dict[str, Any]]  # name → run_model task
+    evaluations: dict[str, dict[str, Any]]  # name → run_cell task
+
+    @property
+    def out(self) -> Path:
+        return Path(self.config.out_dir)
+
+    def done(self, kind: str, name: str) -> bool:
+        if kind == "data":
+            return (Path(self.datasets[name]["config"]["out_dir"]) / DATASET_DONE).is_file()
+        folder, marker = {"models": ("models", MODEL_DONE), "cells": ("cells", CELL_DONE)}[kind]
+        return (self.out / folder / name / marker).is_file()
+
+
+def _uses_wandb_logger(fit: Path) -> bool:
+    logger = fit_value(fit, ("trainer", "logger"))
+    return isinstance(logger, dict) and "Wandb" in str(logger.get("class_path", ""))
+
+
+def plan(config: SweepConfig) -> Plan:
+    """Every cell of the grid, with the one dataset, model and evaluation task each name stands for."""
+    out = Path(config.out_dir)
+    generate_path = config.generate_config()
+    generate_base = yaml.safe_load(Path(generate_path).read_text()) if generate_path is not None else None
+    fit_text = config_text(Path(config.fit)) if config.fit is not None else None
+    evaluate_base = yaml.safe_load(Path(config.evaluate).read_text()) if config.evaluate is not None else None
+    data_root = str(fit_value(Path(config.fit), ("data", "root"))) if config.fit is not None else None
+    wandb_fit = config.wandb and config.fit is not None and _uses_wandb_logger(Path(config.fit))
+    cells, datasets, models, evaluations = [], {}, {}, {}
+    for overrides in config.variants():
+        parts = split_overrides({**config.fixed, **overrides})
+        data_name = model_name = cell_name = None
+        if generate_base is not None:
+            resolved = copy.deepcopy(generate_base)
+            for key, value in parts["generate"].items():
+                resolved = set_dotted(resolved, key, value)
+            resolved.pop("out_dir", None)
+            data_name = stable_hash(resolved)
+            # unchanged, it is the fit config's own dataset (the quickstart's data/quickstart is not made
+            # again); changed, it goes into the sweep's folder
+            root = str(out / "data" / data_name) if parts["generate"] else data_root
+            datasets[data_name] = {"name": data_name, "workers": config.generate_workers,
+                                   "config": {**resolved, "out_dir": root}}  # fmt: skip
+        if fit_text is not None:
+            model_name = stable_hash({"fit": fit_text, "overrides": parts["fit"], "data": data_name})
+            models[model_name] = {
+                "name": model_name,
+                "fit": config.fit,
+                "overrides": parts["fit"],
+                "data_root": datasets[data_name]["config"]["out_dir"] if data_name else None,
+                "dir": str(out / "models" / model_name),
+                "test": config.test_after_fit,
+                "wandb": config.name if wandb_fit else None,
+                "data": data_name,
+            }
+        if evaluate_base is not None:
+            settings = copy.deepcopy(evaluate_base)
+            for key, value in parts["evaluate"].items():
+                settings = set_dotted(settings, key, value)
+            cell_name = stable_hash(
+                {"evaluate": Path(config.evaluate).read_text(), "overrides": parts["evaluate"], "model": model_name}
+            )
+            evaluations[cell_name] = {
+                "name": cell_name,
+                "evaluate": settings,
+                "evaluate_path": config.evaluate,
+                "overrides": overrides,
+                "dir": str(out / "cells" / cell_name),
+                "model_dir": str(out / "models" / model_name) if model_name else None,
+                "wandb": config.name if config.wandb else None,
+                "model": model_name,
+            }
+        cells.append(Cell(overrides, data_name, model_name, cell_name))
+    return Plan(config, cells, datasets, models, evaluations)
+
+
+def _prepare_banks(settings: list[dict[str, Any]]) -> None:
+    """Render the view banks the evaluations read, once per (folder, bank config, object count)."""
+    from pun_lightning.app.evaluate import EvaluateConfig, prepare_banks
+
+    seen = set()
+    for entry in settings:
+        config = EvaluateConfig(**{**entry, "ckpt": entry.get("ckpt") or "unused"})
+        for suite in [config.suite(name) for name in config.suites] if config.suites else [config]:
+            key = (suite.banks, suite.bank_config, suite.max_objects)
+            if suite.banks is not None and suite.bank_config is not None and key not in seen:
+                seen.add(key)
+                prepare_banks(suite, [], progress=False)
+
+
+def run(config: SweepConfig) -> dict[str, Any]:
+    """Run every unfinished job; returns ``{"submitted": {wave: [names]}, "failures": [...]}``."""
+    work = plan(config)
+    out = work.out
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.yaml").write_text(yaml.safe_dump(dataclasses.asdict(config), sort_keys=False))
+    failures: list[dict[str, str]] = []
+    submitted: dict[str, list[str]] = {}
+    pending_cells = [cell for cell in work.cells if cell.name is None or not work.done("cells", cell.name)]
+    pending_models = sorted(
+        {cell.model for cell in pending_cells if cell.model is not None}
+        | {cell.model for cell in work.cells if cell.name is None and cell.model}
+    )
+    pending_models = [name for name in pending_models if not work.done("models", name)]
+    pending_data = sorted({work.models[name]["data"] for name in pending_models if work.models[name]["data"]})
+    pending_data = [name for name in pending_data if not work.done("data", name)]
+    broken: set[str] = set()
+
+    def wave(kind: str, function, names: list[str], tasks: dict[str, dict[str, Any]]) -> None:
+        runnable = [
+            name for name in names if tasks[name].get("data") not in broken and tasks[name].get("model") not in broken
+        ]
+        submitted[kind] = runnable
+        print(f"sweep {config.name}: {kind}: {len(runnable)} to run", flush=True)
+        errors = run_wave(config.executor, function, [tasks[name] for name in runnable], out, kind)
+        for name, error in zip(runnable, errors, strict=True):
+            if error is not None:
+                broken.add(name)
+                failures.append(
+                    {"wave": kind, "name": name, "overrides": tasks[name].get("overrides"), "reason": error}
+                )
+
+    wave("data", run_dataset, pending_data, work.datasets)
+    wave("models", run_model, pending_models, work.models)
+    names = [cell.name for cell in pending_cells if cell.name is not None]
+    if names:
+        _prepare_banks([work.evaluations[name]["evaluate"] for name in names])
+    wave("cells", run_cell, names, work.evaluations)
+    if failures:
+        (out / FAILURES).write_text(json.dumps(failures, indent=2))
+    elif (out / FAILURES).is_file():
+        (out / FAILURES).unlink()  # the failures of an earlier run have all been run again
+    return {"submitted": submitted, "failures": failures}
+
+
+def status(config: SweepConfig) -> dict[str, tuple[int, int]]:
+    """Finished / total per kind of job."""
+    work = plan(config)
+    return {
+        kind: (sum(work.done(kind, name) for name in tasks), len(tasks))
+        for kind, tasks in (("data", work.datasets), ("models", work.models), ("cells", work.evaluations))
+    }

@@ -1,0 +1,131 @@
+"""Ablation sweeps (``python -m pun_lightning sweep``): grids of real evaluate and fit cells at tiny size."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pun_lightning.app.sweep import SweepError, load_sweep_config, plan, run, status, write_table
+
+pytestmark = pytest.mark.blender  # the view banks are rendered with bpy
+
+EVALUATE = {
+    "methods": ["random"],
+    "seeds": [0],
+    "num_views": 3,
+    "num_candidates": 16,
+    "score_at": [2, 3],
+    "coverage_px": 32,
+    "surface_samples": 2000,
+}
+
+
+def _write(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _evaluate_sweep(tmp_path: Path, banks: Path, out: str, **keys) -> Path:
+    evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(banks)})
+    sweep = {"name": "tiny", "out_dir": str(tmp_path / out), "evaluate": str(evaluate), "wandb": False,
+             "grid": {"evaluate.num_views": [2, 3], "evaluate.methods": [["random"], ["uniform"]]},
+             "reference": {"evaluate.num_views": 3, "evaluate.methods": ["uniform"]}, **keys}  # fmt: skip
+    return _write(tmp_path / f"{out}.yaml", sweep)
+
+
+def test_a_killed_sweep_finishes_only_its_missing_cells_and_tabulates_as_an_uninterrupted_one(tiny_banks, tmp_path):
+    killed = _evaluate_sweep(tmp_path, tiny_banks, "killed")
+    cells = Path(load_sweep_config(killed).out_dir) / "cells"
+    command = [sys.executable, "-m", "pun_lightning", "sweep", "run", "--config", str(killed)]
+    process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while not list(cells.glob("*/result.json")) and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    finished = len(list(cells.glob("*/result.json")))
+    assert 0 < finished < 4, "the kill should land between the first and the last cell"
+    config = load_sweep_config(killed)
+    assert status(config)["cells"] == (finished, 4)
+    result = run(config)
+    assert len(result["submitted"]["cells"]) == 4 - finished and not result["failures"]
+    assert status(config)["cells"] == (4, 4)
+
+    whole = load_sweep_config(_evaluate_sweep(tmp_path, tiny_banks, "whole"))
+    assert len(run(whole)["submitted"]["cells"]) == 4
+    assert write_table(config).read_text() == write_table(whole).read_text()
+    table = (Path(whole.out_dir) / "table.md").read_text()
+    assert '| uniform · methods=["uniform"] · num_views=3 | 3 | ' in table and "| reference | reference |" in table
+    assert (Path(whole.out_dir) / "table.png").stat().st_size > 0
+    assert len((Path(whole.out_dir) / "table.csv").read_text().splitlines()) == 1 + 4
+    assert run(whole)["submitted"]["cells"] == []  # everything is finished: nothing runs again
+
+
+def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_the_unfinished(
+    tiny_banks, tiny_dataset, tmp_path
+):
+    fit = yaml.safe_load(Path("tests/conf/tiny_upnet.yaml").read_text())
+    fit["data"]["root"] = str(tiny_dataset)
+    fit["trainer"].update(enable_checkpointing=True, callbacks=[
+        {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint", "init_args": {"save_last": True}}])  # fmt: skip
+    fit = _write(tmp_path / "fit.yaml", fit)
+    evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(tiny_banks), "methods": ["pun"]})
+    sweep = {"name": "fits", "out_dir": str(tmp_path / "fits"), "fit": str(fit), "evaluate": str(evaluate),
+             "grid": {"fit.seed_everything": [0, 1], "evaluate.policy.threshold": [0.0, 0.2]},
+             "reference": {"evaluate.policy.threshold": 0.2}, "wandb": True,
+             "executor": {"name": "slurm", "cluster": "debug", "parameters": {"timeout_min": 10}}}  # fmt: skip
+    config = load_sweep_config(_write(tmp_path / "sweep.yaml", sweep))
+    work = plan(config)
+    assert len(work.cells) == 4 and len(work.models) == 2 and len(work.evaluations) == 4 and not work.datasets
+    result = run(config)
+    assert not result["failures"] and len(result["submitted"]["models"]) == 2
+    out = Path(config.out_dir)
+    submissions = [json.loads(line) for line in (out / "submissions.jsonl").read_text().splitlines()]
+    assert sorted(s["wave"] for s in submissions) == ["cells"] * 4 + ["models"] * 2
+    # each cell evaluated its own model's checkpoint
+    for cell in work.cells:
+        record = json.loads((out / "cells" / cell.name / "result.json").read_text())
+        assert record["ckpt"].startswith(str(out / "models" / cell.model))
+        assert list((out / "cells" / cell.name).glob("wandb/offline-run-*"))  # one offline W&B run per cell
+    table = write_table(config).read_text()
+    assert "pun · policy.threshold=0.0" in table and "seed_everything" not in table.split("Mean ±")[0]
+    # a lost cell result: the rerun submits that one cell, and no model
+    (out / "cells" / work.cells[1].name / "result.json").unlink()
+    again = run(config)
+    assert again["submitted"] == {"data": [], "models": [], "cells": [work.cells[1].name]}
+    submissions = (out / "submissions.jsonl").read_text().splitlines()
+    assert len(submissions) == 7 and json.loads(submissions[-1])["wave"] == "cells"
+    assert write_table(config).read_text() == table
+
+
+def test_sweep_configs_are_checked_before_anything_runs(tiny_banks, tmp_path):
+    evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(tiny_banks)})
+    base = {"name": "bad", "out_dir": str(tmp_path / "bad"), "evaluate": str(evaluate)}
+    cases = {
+        "policy.threshold: a key starts with one of": {"grid": {"policy.threshold": [0.1]}},
+        "evaluate.polcy.threshold: 'polcy' is not an evaluate key": {"grid": {"evaluate.polcy.threshold": [0.1]}},
+        "the sweep has no fit config": {"grid": {"fit.data.metric": ["ssim"]}},
+        "lists of different lengths": {"zip": [{"evaluate.num_views": [2, 3], "evaluate.seeds": [[0]]}]},
+        "expected a non-empty list": {"grid": {"evaluate.num_views": 3}},
+        "matches 0 variants": {"grid": {"evaluate.num_views": [2, 3]}, "reference": {"evaluate.num_views": 4}},
+        "executor.name: 'pbs'": {"executor": {"name": "pbs"}},
+        "unknown key(s) ['grids']": {"grids": {}},
+    }
+    for message, keys in cases.items():
+        with pytest.raises(SweepError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
+            load_sweep_config(_write(tmp_path / "sweep.yaml", {**base, **keys}))
+    zipped = load_sweep_config(_write(tmp_path / "zip.yaml", {**base, "grid": {"evaluate.seeds": [[0], [1]]},
+                                                              "zip": [{"evaluate.num_views": [2, 3],
+                                                                       "evaluate.score_at": [[2], [3]]}]}))  # fmt: skip
+    assert [cell["evaluate.num_views"] for cell in zipped.variants()] == [2, 3, 2, 3]
+    assert all(cell["evaluate.score_at"] == [cell["evaluate.num_views"]] for cell in zipped.variants())
