@@ -5,6 +5,7 @@
 - middle, three rooms side by side: ``data_gen`` (Blender, generation), ``pun_lightning.training``
   (DataModule, UPNet) and ``pun_lightning.avs`` (selection). Each imports the bottom and itself.
 - top: ``pun_lightning.app`` (commands, wiring), ``pun_lightning.__main__`` and ``callbacks``. Anything.
+  The package root's own imports count as the top's: it re-exports the public API lazily, on first use.
 
 Every import statement counts, those inside functions too (a lazy import does not hide an edge).
 """
@@ -69,7 +70,8 @@ def project_files() -> list[Path]:
 def violations() -> list[str]:
     problems = []
     for path in project_files():
-        source = room(module_name(path))
+        # the package root is the public façade: it may load the top layer's API lazily (pun_lightning.NextBestView)
+        source = "top" if module_name(path) == "pun_lightning" else room(module_name(path))
         for line, target in imports(path):
             where = f"{path.relative_to(REPO)}:{line} imports {target}"
             top_level = target.split(".")[0]

@@ -1,5 +1,5 @@
 # The built-in quickstart dataset: procedural objects of all 16 categories, small enough to generate
-# on a 2-core laptop CPU in under 10 minutes, big enough to train a small UPNet on.
+# on a 2-core laptop CPU in about 10 minutes (measured idle, 2026-12-17), big enough to train a small UPNet on.
 #   python -m data_gen generate --config configs/data/quickstart.yaml --workers 2
 out_dir: data/quickstart
 objects:

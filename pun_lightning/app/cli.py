@@ -1,6 +1,6 @@
 """``python -m pun_lightning``: ``fit|validate|test|predict`` (UPNet training, ``pun_lightning.app.train``),
-``select|evaluate`` (active view selection, ``pun_lightning.app.avs_cli``) and ``sweep``
-(ablation grids, ``pun_lightning.app.sweep``)."""
+``select|evaluate`` (active view selection, ``pun_lightning.app.avs_cli``) , ``sweep``
+(ablation grids, ``pun_lightning.app.sweep``) and ``next-view`` (your own camera, ``pun_lightning.app.next_view``)."""
 
 from __future__ import annotations
 
@@ -17,6 +17,10 @@ def main(args: Sequence[str] | None = None) -> int:
         from pun_lightning.app.avs_cli import main as avs_main  # the selection stack, loaded only when used
 
         return avs_main(args)
+    if first == ["next-view"]:
+        from pun_lightning.app.next_view import main as next_view_main
+
+        return next_view_main((sys.argv[1:] if args is None else list(args))[1:])
     if first == ["sweep"]:
         from pun_lightning.app.sweep.cli import main as sweep_main
 

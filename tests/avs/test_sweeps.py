@@ -41,6 +41,7 @@ def _evaluate_sweep(tmp_path: Path, banks: Path, out: str, **keys) -> Path:
     return _write(tmp_path / f"{out}.yaml", sweep)
 
 
+@pytest.mark.slow  # a subprocess killed mid-run, then 8 evaluations
 def test_a_killed_sweep_finishes_only_its_missing_cells_and_tabulates_as_an_uninterrupted_one(tiny_banks, tmp_path):
     killed = _evaluate_sweep(tmp_path, tiny_banks, "killed")
     cells = Path(load_sweep_config(killed).out_dir) / "cells"
@@ -71,6 +72,7 @@ def test_a_killed_sweep_finishes_only_its_missing_cells_and_tabulates_as_an_unin
     assert run(whole)["submitted"]["cells"] == []  # everything is finished: nothing runs again
 
 
+@pytest.mark.slow  # two tiny fits and four evaluations
 def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_the_unfinished(
     tiny_banks, tiny_dataset, tmp_path
 ):

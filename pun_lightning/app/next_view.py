@@ -1,0 +1,263 @@
+"""Next-best-view for your own camera: ``NextBestView`` (Python) and ``python -m pun_lightning next-view``.
+
+    from pun_lightning import NextBestView
+    nbv = NextBestView.from_checkpoint(ckpt, method="pun", centre=(x, y, z), radius=r, seed=0)
+    nbv.observe(image, c2w)        # an RGB(A) array or file path, any size; c2w in your frame
+    c2w_next = nbv.next_pose()     # (4, 4) camera-to-world in your frame, looking at the centre
+    nbv.save("session/"); nbv = NextBestView.load("session/")   # resume a capture session
+
+    python -m pun_lightning next-view --ckpt runs/quickstart/**/last.ckpt --captures DIR --out next.json
+
+Poses use the OpenGL / nerfstudio camera axes (+X right, +Y up, looking along −Z) in your world
+frame; ``centre``, ``radius`` and ``up`` (or a full ``rotation``) map that frame onto the model's
+(``pun_lightning.geometry.frames``). Images are reframed to the training camera
+(``pun_lightning.avs.next_view.capture_views``). docs/own_captures.md has a worked example.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from PIL import Image
+
+from pun_lightning.app.sources import load_model_umaps
+from pun_lightning.avs.next_view import CaptureEnvironment, CaptureSession, capture_views
+from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS
+from pun_lightning.avs.selectors import make_selector, parse_method
+from pun_lightning.geometry import DEFAULT_FOV_DEG, intrinsics, look_at_directions, read_transforms
+from pun_lightning.geometry.frames import LOOK_AT_TOLERANCE_DEG, PoseError, WorldFrame
+from pun_lightning.views import Views
+
+#: Methods that choose step by step from captures (``pun`` includes its variants, ``pun:F+A@τ``).
+NEXT_VIEW_METHODS = ("pun", "random", "uniform", "farthest")
+SESSION_FILE = "session.json"
+CAPTURES_FILE = "captures.npz"
+
+
+def _read_image(image: Any, where: str) -> np.ndarray:
+    if isinstance(image, (str, os.PathLike)):
+        try:
+            with Image.open(image) as opened:
+                return np.asarray(opened.convert("RGBA" if "A" in opened.getbands() else "RGB"))
+        except (OSError, ValueError) as error:
+            raise ValueError(f"{where}: {image} cannot be read as an image ({error})") from error
+    return np.asarray(image)
+
+
+class NextBestView:
+    """A capture session (module docstring). Build it with ``from_checkpoint`` or ``load``."""
+
+    def __init__(self, session: CaptureSession, frame: WorldFrame, settings: dict[str, Any],
+                 image_size_px: int, tolerance_deg: float = LOOK_AT_TOLERANCE_DEG):  # fmt: skip
+        self.session, self.frame, self.settings = session, frame, settings
+        self.image_size_px, self.tolerance_deg = image_size_px, tolerance_deg
+        self.poses: list[np.ndarray] = []  # the captures' poses, in the user's frame
+
+    @classmethod
+    def from_checkpoint(cls, ckpt: str | None, method: str = "pun", centre=(0.0, 0.0, 0.0), radius: float = 1.0,
+                        up=(0.0, 0.0, 1.0), rotation=None, seed: int = 0, num_views: int = NUM_VIEWS,
+                        num_candidates: int = NUM_CANDIDATES, name: str = "capture", candidate_pool=None,
+                        sampler: str = "area_uniform", policy: dict[str, Any] | None = None,
+                        metric: str | None = None, num_anchors: int | None = None,
+                        tolerance_deg: float = LOOK_AT_TOLERANCE_DEG) -> NextBestView:  # fmt: skip
+        """A new session.
+
+        Args:
+            ckpt: a UPNet ``fit`` checkpoint (``pun`` needs one; the others use it only for the image size).
+            method: ``pun`` (or a variant, ``pun:small+all@0.1``), ``random``, ``uniform`` or ``farthest``.
+            centre, radius: the object's centre and the cameras' distance in your frame.
+            up: your frame's up axis (the model's +Z), or ``rotation``: (3, 3) your axes → the model's.
+            seed: the selection seed (candidates), as ``select --seed``.
+            name: the object's name; with the seed it keys the candidate draws.
+            candidate_pool: (P, 3) model-frame directions to draw candidates from (a view bank's); None:
+                fresh directions from ``sampler``.
+            policy: PUN policy settings over the checkpoint's defaults.
+            metric, num_anchors: what your configuration expects of the checkpoint; a checkpoint with
+                another metric or anchor count is refused, naming both.
+        """
+        base, _ = parse_method(method)
+        if base not in NEXT_VIEW_METHODS:
+            raise ValueError(f"method {method!r}: next-view chooses with one of {list(NEXT_VIEW_METHODS)} "
+                             "(pun-oracle needs ground truth, all-eval is not a choice, wd and activenerf "
+                             "retrain on rendered views)")  # fmt: skip
+        model = None
+        image_size = 64
+        if ckpt is not None:
+            model = load_model_umaps(ckpt)
+            for key, expected, actual in (("metric", metric, model.metric),
+                                          ("num_anchors", num_anchors, model.num_anchors)):  # fmt: skip
+                if expected is not None and expected != actual:
+                    raise ValueError(f"{ckpt}: the checkpoint's {key} is {actual!r}, the configuration asks "
+                                     f"for {expected!r}")  # fmt: skip
+            image_size = int(model.data_hparams.get("image_size") or image_size)
+        elif base == "pun":
+            raise ValueError(f"method {method!r} needs a checkpoint (ckpt)")
+        frame = (WorldFrame(centre, radius, rotation) if rotation is not None
+                 else WorldFrame.from_up(centre, radius, up))  # fmt: skip
+        selector = make_selector(method, model, None, policy or {})
+        env = CaptureEnvironment(name, candidate_pool, sampler)
+        settings = {"ckpt": ckpt, "method": method, "centre": frame.centre.tolist(), "radius": radius,
+                    "rotation": frame.rotation.tolist(), "seed": seed, "num_views": num_views,
+                    "num_candidates": num_candidates, "name": name, "sampler": sampler, "policy": policy or {},
+                    "tolerance_deg": tolerance_deg}  # fmt: skip
+        settings["candidate_pool"] = None if candidate_pool is None else np.asarray(candidate_pool).tolist()
+        session = CaptureSession(selector, env, seed, num_views, num_candidates)
+        return cls(session, frame, settings, image_size, tolerance_deg)
+
+    def observe(self, image: Any, c2w: np.ndarray, intrinsics_px: np.ndarray | None = None,
+                fov_deg: float | None = None) -> None:  # fmt: skip
+        """Add a capture: an RGB(A) array or image file, and its (4, 4) pose in your frame.
+
+        ``intrinsics_px`` is the capture's pinhole ``K``; else ``fov_deg``, its horizontal field of view
+        with a centred principal point; else the training camera's 30°. Nothing changes when the image
+        or pose is refused (``ValueError`` / ``PoseError`` naming it)."""
+        where = f"capture {len(self.poses)}"
+        pixels = _read_image(image, where)
+        c2w = np.asarray(c2w, np.float64)
+        if c2w.shape != (4, 4):
+            raise PoseError(f"{where}: a pose is a 4×4 camera-to-world matrix, got shape {c2w.shape}")
+        self.frame.check_poses(c2w[None], self.tolerance_deg, names=[where])
+        if pixels.ndim != 3:
+            raise ValueError(f"{where}: an image must be (H, W, 3) or (H, W, 4), got shape {pixels.shape}")
+        height, width = pixels.shape[:2]
+        if intrinsics_px is None:
+            k = intrinsics(fov_deg if fov_deg is not None else DEFAULT_FOV_DEG, width, height)
+        else:
+            k = np.asarray(intrinsics_px, np.float64)
+        try:
+            views = capture_views(pixels, self.frame.to_model(c2w), k, self.image_size_px)
+        except ValueError as error:
+            raise ValueError(f"{where}: {error}") from error
+        self._add(views, c2w)
+
+    def _add(self, views: Views, c2w_user: np.ndarray) -> None:
+        self.session.observe(views)
+        self.poses.append(np.asarray(c2w_user, np.float64))
+
+    def next_pose(self) -> np.ndarray:
+        """(4, 4) the next camera pose in your frame: at ``radius`` from the centre, looking at it, upright
+        about your up axis (the same until the next ``observe``)."""
+        direction = self.session.next_direction()
+        return self.frame.from_model(look_at_directions(direction, self.frame.model_radius_m))
+
+    def save(self, folder: str | Path) -> Path:
+        """Write the session (settings, and every capture as the model saw it) to ``folder``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        observed = Views.concatenate(self.session.observed) if self.session.observed else None
+        arrays = {"c2w_user": np.asarray(self.poses).reshape(-1, 4, 4)}
+        if observed is not None:
+            arrays.update(rgba=observed.rgba, c2w_model=observed.c2w, image=observed.image)
+        tmp = folder / (CAPTURES_FILE + ".tmp.npz")
+        np.savez_compressed(tmp, **arrays)
+        os.replace(tmp, folder / CAPTURES_FILE)
+        record = {**self.settings, "image_size_px": self.image_size_px, "captures": len(self.poses)}
+        (folder / (SESSION_FILE + ".tmp")).write_text(json.dumps(record, indent=2))
+        os.replace(folder / (SESSION_FILE + ".tmp"), folder / SESSION_FILE)
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path) -> NextBestView:
+        """The session ``save`` wrote, with its captures observed again (the same next pose)."""
+        folder = Path(folder)
+        path = folder / SESSION_FILE
+        if not path.is_file():
+            raise FileNotFoundError(f"{folder}: no {SESSION_FILE} (write one with NextBestView.save)")
+        settings = json.loads(path.read_text())
+        pool = settings.pop("candidate_pool")
+        count = settings.pop("captures")
+        settings.pop("image_size_px")
+        nbv = cls.from_checkpoint(**settings, up=None, candidate_pool=None if pool is None else np.asarray(pool))
+        arrays = np.load(folder / CAPTURES_FILE)
+        if len(arrays["c2w_user"]) != count:
+            raise ValueError(f"{folder}: {SESSION_FILE} lists {count} captures, {CAPTURES_FILE} holds "
+                             f"{len(arrays['c2w_user'])}")  # fmt: skip
+        for index in range(count):
+            one = slice(index, index + 1)
+            depth = np.full(arrays["rgba"].shape[1:3], np.inf, np.float32)[None]
+            k = intrinsics(DEFAULT_FOV_DEG, nbv.image_size_px)
+            views = Views(arrays["c2w_model"][one], arrays["rgba"][one], depth, k, arrays["image"][one])
+            nbv._add(views, arrays["c2w_user"][index])
+        return nbv
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m pun_lightning next-view", description=__doc__.splitlines()[0])
+    parser.add_argument("--ckpt", default=None, help="UPNet checkpoint (path or glob; pun needs one)")
+    parser.add_argument("--captures", required=True, help="a folder with transforms.json and its images")
+    parser.add_argument("--count", type=int, default=1, help="poses to write (more than 1: model-free methods)")
+    parser.add_argument("--out", default=None, help="where to write the poses (default: print them)")
+    parser.add_argument("--method", default="pun")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--centre", type=float, nargs=3, default=None, help="object centre (default: the origin)")
+    parser.add_argument("--radius", type=float, default=None,
+                        help="camera distance (default: the captures' mean distance to the centre)")  # fmt: skip
+    parser.add_argument("--up", type=float, nargs=3, default=(0.0, 0.0, 1.0), help="your frame's up axis")
+    parser.add_argument("--num-candidates", "--num_candidates", dest="num_candidates", type=int, default=NUM_CANDIDATES)
+    parser.add_argument("--name", default=None, help="object name keying the candidate draws (default: the folder's)")
+    return parser
+
+
+def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
+    """The next poses for the captures in ``options.captures``; returns the transforms-style JSON."""
+    from pun_lightning.app.evaluate import resolve_checkpoint
+
+    folder = Path(options.captures)
+    cameras = read_transforms(folder / "transforms.json")
+    centre = np.asarray(options.centre if options.centre is not None else (0.0, 0.0, 0.0), np.float64)
+    radius = options.radius or float(np.linalg.norm(cameras.positions - centre, axis=1).mean())
+    ckpt = resolve_checkpoint(options.ckpt) if options.ckpt is not None else None
+    count = options.count
+    if count < 1:
+        raise ValueError(f"--count {count}: ask for at least one pose")
+    if count > 1 and parse_method(options.method)[0] == "pun":
+        raise ValueError("--count > 1 with pun: PUN's next choice depends on the image taken at the one before, "
+                         "so it chooses one pose per capture; run next-view after each capture")  # fmt: skip
+    nbv = NextBestView.from_checkpoint(ckpt, options.method, centre, radius, up=options.up, seed=options.seed,
+                                       num_candidates=options.num_candidates,
+                                       name=options.name or folder.resolve().name)  # fmt: skip
+    missing = [path for path in cameras.file_paths if not (folder / path).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{folder / 'transforms.json'}: {len(missing)} of {len(cameras)} images are "
+                                f"missing, first {folder / missing[0]}")  # fmt: skip
+    for index, path in enumerate(cameras.file_paths):
+        try:
+            nbv.observe(folder / path, cameras.c2w[index], cameras.intrinsics)
+        except ValueError as error:
+            raise ValueError(f"{folder / 'transforms.json'}: frame {index} ({path}): {error}") from error
+    poses = []
+    for _ in range(count):
+        pose = nbv.next_pose()
+        poses.append(pose)
+        if len(poses) < count:
+            nbv.session.assume(nbv.session.next_direction())
+    return {"camera_angle_x": float(np.radians(DEFAULT_FOV_DEG)), "centre": centre.tolist(), "radius": radius,
+            "method": options.method, "seed": options.seed, "captures": len(cameras),
+            "frames": [{"file_path": f"next_{i:02d}.png", "transform_matrix": pose.tolist()}
+                       for i, pose in enumerate(poses)]}  # fmt: skip
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    options = _parser().parse_args(list(args) if args is not None else None)
+    try:
+        result = next_view_command(options)
+    except (ValueError, FileNotFoundError, KeyError) as error:
+        raise SystemExit(f"next-view: {error}") from error
+    text = json.dumps(result, indent=2)
+    if options.out is None:
+        print(text)
+    else:
+        Path(options.out).write_text(text + "\n")
+        print(f"next-view: {len(result['frames'])} pose(s) written to {options.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
