@@ -35,7 +35,7 @@ def test_fit_fast_dev_run(tiny_dataset, tmp_path):
 
 EXPERIMENTS = sorted((REPO / "configs").glob("*.yaml"))  # experiment configs (each includes configs/base/)
 OVERLAYS = sorted((REPO / "configs" / "debug").glob("*.yaml"))  # debug overlays, layered after an experiment
-CONFIG_KINDS = {"base", "debug", "data", "avs", "bank"}  # folders of configs/, each with its own tests
+CONFIG_KINDS = {"base", "debug", "data", "avs", "bank", "sweeps"}  # folders of configs/, each with its own tests
 
 
 @pytest.mark.parametrize(

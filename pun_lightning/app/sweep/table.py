@@ -98,6 +98,7 @@ def write_table(config: SweepConfig) -> Path:
         f"{finished} of {planned} cells finished. Reference: {_label(reference_variant, reference_method)}.",
         "",
     ]
+    swept_seeds = [key for key in config.seed_keys if key in config.variants()[0]]
     csv_rows = []
     figure_rows = []
     for suite in suites:
@@ -138,7 +139,7 @@ def write_table(config: SweepConfig) -> Path:
             figure_rows.append((f"{suite + ': ' if suite else ''}{label}", *stats["psnr"], same))
         lines.append("")
     lines += [
-        f"Mean ± std over repetitions ({', '.join(config.seed_keys)} × selection seeds) of the mean over "
+        f"Mean ± std over repetitions ({' × '.join([*swept_seeds, 'selection seeds'])}) of the mean over "
         "objects. Δ ref: this row minus the reference, paired on object, selection seed and training "
         "seed, with a 95 % bootstrap interval that resamples objects (an interval containing 0: no "
         "difference shown). Each cell's files: cells/<hash>/evaluate/."
