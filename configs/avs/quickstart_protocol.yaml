@@ -22,4 +22,7 @@ score_at: [10, 20]
 policy: {filter: small, aggregation: all, threshold: 0.1}
 coverage_px: 512
 backbone: radiance-field
-radiance_field: {}  # RadianceFieldConfig defaults: 64³ grid (32³ coarse), 300 Adam steps from scratch, 40 a view warm
+# A 96³ grid (32³ coarse), 300 Adam steps from scratch, 40 a view warm-started. Chosen on 2 validation
+# objects with 64-sample ground truth (configs/sweeps/upper_bound.yaml): the upper bound is 29.9 dB at the
+# default 64³ and 31.1 dB at 96³, for about 1.5× the time; more steps add under 0.1 dB (docs/avs.md).
+radiance_field: {resolution: 96, hull_resolution: 96}
