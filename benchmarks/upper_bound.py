@@ -49,7 +49,10 @@ def uniform_curves() -> dict[str, dict[tuple[str, int], float]]:
             values = collections.defaultdict(list)
             for row in csv.DictReader(path.open()):
                 values[row["method"], int(row["views"])].append(float(row["psnr"]))
-            curves[cell.overrides["evaluate.backbone"]] = {key: float(np.mean(v)) for key, v in values.items()}
+            backbone = cell.overrides["evaluate.backbone"]
+            if backbone == "radiance-field":
+                backbone += f" {cell.overrides[GRID]}³"
+            curves[backbone] = {key: float(np.mean(v)) for key, v in values.items()}
     return curves
 
 
@@ -75,7 +78,7 @@ def main() -> None:
     left.legend(fontsize=6)
     left.set_title("upper bound (all-eval) against the grid", fontsize=9)
     for backbone, curve in curves.items():
-        colour = "tab:green" if backbone == "radiance-field" else "tab:purple"
+        colour = {"radiance-field 64³": "tab:green", "radiance-field 96³": "tab:red"}.get(backbone, "tab:purple")
         views = sorted(v for method, v in curve if method == "uniform")
         right.plot(views, [curve["uniform", v] for v in views], "o-", color=colour, label=f"{backbone}: uniform")
         right.axhline(curve["all-eval", 40], color=colour, ls="--", lw=1, label=f"{backbone}: all-eval (40)")
@@ -85,7 +88,7 @@ def main() -> None:
     right.set_xlabel("uniform views")
     right.set_ylabel("PSNR (dB), mean of 2 objects")
     right.legend(fontsize=6)
-    right.set_title("per backbone (64³ field)", fontsize=9)
+    right.set_title("uniform views per backbone", fontsize=9)
     figure.tight_layout()
     print("written:", save_figure(figure, "docs/images/upper_bound.png"))
 

@@ -11,7 +11,9 @@ fixed:
   evaluate.methods: [uniform, all-eval]
   evaluate.score_at: [2, 5, 10, 20]
   evaluate.max_objects: 2
-grid:
-  evaluate.backbone: [fused-points, radiance-field]
-reference: {evaluate.backbone: radiance-field, method: uniform}
+zip:  # the field at the 64³ of quickstart_rf.yaml and at the 96³ of quickstart_protocol.yaml
+  - evaluate.backbone: [fused-points, radiance-field, radiance-field]
+    evaluate.radiance_field.resolution: [64, 64, 96]
+    evaluate.radiance_field.hull_resolution: [64, 64, 96]
+reference: {evaluate.backbone: radiance-field, evaluate.radiance_field.resolution: 64, method: uniform}
 executor: {name: local, workers: 1}
