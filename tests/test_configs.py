@@ -82,7 +82,8 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
         for task in work.evaluations.values():
             EvaluateConfig(**{**task["evaluate"], "ckpt": task["evaluate"].get("ckpt") or "unused"})
         config.reference_variant()
-    assert counts["backbones.yaml"] == (0, 0, 3) and counts["threshold.yaml"] == (0, 0, 6) and counts["policy.yaml"] == (0, 0, 7)
+    assert counts["backbones.yaml"] == (0, 0, 3)
+    assert counts["threshold.yaml"] == (0, 0, 6) and counts["policy.yaml"] == (0, 0, 7)
     assert counts["metric.yaml"] == (1, 9, 9)  # one dataset (the quickstart's own), a model per metric and seed
     assert counts["anchors.yaml"] == (1, 9, 9) and counts["data.yaml"] == (3, 9, 9)
     metric = plan(load_sweep_config(REPO / "configs" / "sweeps" / "metric.yaml"))
