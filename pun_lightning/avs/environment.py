@@ -103,6 +103,11 @@ class EnvironmentBase(abc.ABC):
         return None
 
 
+def draw_from_pool(pool: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` distinct directions of a (P, 3) pool, uniformly at random (a bank's area-uniform candidates)."""
+    return pool[rng.choice(len(pool), size=count, replace=False)]
+
+
 class BankEnvironment(EnvironmentBase):
     """An environment backed by a view bank (no rendering).
 
@@ -139,7 +144,7 @@ class BankEnvironment(EnvironmentBase):
             raise ValueError(f"{self.bank.path}: {count} candidates requested but the bank has only "
                              f"{len(self._directions)} views")  # fmt: skip
         if self.sampler == "area_uniform":
-            return self._directions[rng.choice(len(self._directions), size=count, replace=False)]
+            return draw_from_pool(self._directions, count, rng)
         chosen: dict[int, None] = {}  # insertion-ordered set of bank indices
         while len(chosen) < count:
             for index in self.nearest(sample_polar_uniform(count, rng)):

@@ -15,10 +15,10 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image
 
-from pun_lightning.avs.environment import EnvironmentBase
+from pun_lightning.avs.environment import EnvironmentBase, draw_from_pool
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, candidate_set
 from pun_lightning.avs.selectors import PUNSelector, Selector
-from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, intrinsics, look_at_directions, normalize
+from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, intrinsics, look_at, look_at_directions, normalize
 from pun_lightning.geometry.frames import roll_correction
 from pun_lightning.geometry.samplers import SamplerName, sample_directions
 from pun_lightning.views import Views
@@ -43,7 +43,7 @@ class CaptureEnvironment(EnvironmentBase):
             return sample_directions(self.sampler, count, rng)
         if count > len(self.pool):
             raise ValueError(f"{self.name}: {count} candidates requested but the pool has {len(self.pool)}")
-        return self.pool[rng.choice(len(self.pool), size=count, replace=False)]  # as BankEnvironment draws
+        return draw_from_pool(self.pool, count, rng)  # as BankEnvironment draws
 
     def observe(self, directions: np.ndarray) -> Views:
         raise RuntimeError(f"{self.name}: a capture session renders nothing; observations come from observe()")
@@ -96,7 +96,7 @@ def capture_views(image: np.ndarray, c2w_model: np.ndarray, intrinsics_px: np.nd
     rgba = _as_rgba(image)
     target_k = intrinsics(fov_deg, size_px)
     correction = roll_correction(c2w_model)  # look-at axes ← capture axes
-    pose = look_at_directions(np.asarray(c2w_model)[:3, 3], float(np.linalg.norm(np.asarray(c2w_model)[:3, 3])))
+    pose = look_at(np.asarray(c2w_model)[:3, 3])
     k = np.asarray(intrinsics_px, np.float64)
     upright = np.allclose(correction, np.eye(3), atol=1e-9)
     if rgba.shape[:2] == (size_px, size_px) and np.allclose(k, target_k) and upright:

@@ -64,7 +64,6 @@ def run_model(task: dict[str, Any]) -> str:
     if (out / MODEL_DONE).is_file():
         return str(out)
     out.mkdir(parents=True, exist_ok=True)
-    logger = []
     if task["wandb"] is not None:
         logger = [
             f"--trainer.logger.init_args.save_dir={out}",
