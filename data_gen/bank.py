@@ -24,6 +24,7 @@ import yaml
 from data_gen.config import config_from_dict as dataset_config_from_dict
 from data_gen.objects.sources import ObjectLoadError
 from data_gen.plan import plan_chunks
+from data_gen.settings import LIGHTING_PRESETS
 from data_gen.shards import FolderInUseError
 from pun_lightning.formats.banks import BANK_JSON, across_categories, bank_folder_name, is_bank, save_bank
 from pun_lightning.formats.shards import SPLITS
@@ -52,6 +53,12 @@ class BankConfig:
         resolution_px: render the bank at this resolution instead of the data config's (the paper
             scores its reconstructions at 512 px; UPNet still sees each view resized to its input, by
             its own transform). None: the resolution the model was trained on.
+        lighting: render the bank under this ``data_gen.settings.LIGHTING_PRESETS`` preset instead of
+            the data config's: ``num_light`` is the paper's NUM-light test variant (PROTOCOL §5), an
+            evaluation the model was not trained for. None: the data config's.
+        radius_m: put the cameras at this distance instead of the data config's: 1.8213 (2.732 / 1.5)
+            is the paper's NUM-cam-dist variant. Candidates and evaluation views move together; the
+            object, its scale and the field of view stay. None: the data config's.
     """
 
     out_dir: str
@@ -62,8 +69,15 @@ class BankConfig:
     seed: int = 0
     resolution_px: int | None = None
     eval_samples: int | None = None
+    lighting: str | None = None
+    radius_m: float | None = None
 
     def __post_init__(self) -> None:
+        if self.lighting is not None and self.lighting not in LIGHTING_PRESETS:
+            raise ValueError(f"lighting: unknown preset {self.lighting!r}; known: {', '.join(LIGHTING_PRESETS)} "
+                             "(or null for the data config's)")  # fmt: skip
+        if self.radius_m is not None and not self.radius_m > 0:
+            raise ValueError(f"radius_m must be a positive distance or null, got {self.radius_m}")
         if self.eval_samples is not None and self.eval_samples < 1:
             raise ValueError(f"eval_samples must be a positive sample count or null, got {self.eval_samples}")
         if self.resolution_px is not None and self.resolution_px < 1:
@@ -106,6 +120,10 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
     data = read_data_config(config.data_config)
     if config.resolution_px is not None:
         data = dataclasses.replace(data, render=dataclasses.replace(data.render, resolution_px=config.resolution_px))
+    if config.lighting is not None:
+        data = dataclasses.replace(data, render=dataclasses.replace(data.render, lighting=config.lighting))
+    if config.radius_m is not None:
+        data = dataclasses.replace(data, radius_m=config.radius_m)
     refs = [ref for chunk in plan_chunks(data) if chunk.split == config.split for ref in chunk.refs]
     if not refs:
         raise ValueError(f"{config.data_config}: split {config.split!r} has no objects")

@@ -72,7 +72,8 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
 
     monkeypatch.chdir(REPO)  # config paths are relative to the repository root
     paths = sorted((REPO / "configs" / "sweeps").rglob("*.yaml"))
-    assert {path.stem for path in paths} >= {"threshold", "policy", "coverage", "metric", "anchors", "data"}
+    ablations = {"threshold", "policy", "coverage", "metric", "anchors", "data", "generalisation"}
+    assert {path.stem for path in paths} >= ablations
     counts = {}
     for path in paths:
         config = load_sweep_config(path)
@@ -86,6 +87,7 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
     assert counts["threshold.yaml"] == (0, 0, 6) and counts["policy.yaml"] == (0, 0, 7)
     assert counts["metric.yaml"] == (1, 9, 9)  # one dataset (the quickstart's own), a model per metric and seed
     assert counts["anchors.yaml"] == (1, 9, 9) and counts["data.yaml"] == (3, 9, 9)
+    assert counts["generalisation.yaml"] == (0, 0, 3)  # default, NUM-light and NUM-cam-dist banks
     metric = plan(load_sweep_config(REPO / "configs" / "sweeps" / "metric.yaml"))
     assert [task["config"]["out_dir"] for task in metric.datasets.values()] == ["data/quickstart"]
 

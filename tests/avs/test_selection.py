@@ -399,3 +399,42 @@ def test_a_few_objects_span_the_categories_whatever_the_folder_holds():
     assert across_categories(names)[:3] == ["car__proc-0000", "chair__proc-0000", "car__proc-0001"]
     assert across_categories(["mug/proc-0002", "airplane/proc-0003"]) == ["airplane/proc-0003", "mug/proc-0002"]
     assert sorted(across_categories(names)) == sorted(names) and across_categories([]) == []
+
+
+def test_the_num_light_and_num_cam_dist_banks_change_only_the_light_and_the_camera_distance(
+    tiny_data_config, tiny_banks, tmp_path
+):
+    """The paper's test variants of one bank: the same object and poses' directions, another light or radius."""
+    from data_gen.bank import BankConfig, make_banks
+    from data_gen.shards import FolderInUseError
+
+    default = load_bank(find_banks(tiny_banks)[0])
+    variants = {}
+    for name, change in {"light": {"lighting": "num_light"}, "near": {"radius_m": 1.8213}}.items():
+        config = BankConfig(str(tmp_path / name), str(tiny_data_config), "test", max_objects=1, num_views=96, **change)
+        assert make_banks(config, progress=False)["banks"] == [default.path.name]
+        variants[name] = load_bank(find_banks(tmp_path / name)[0])
+    light, near = variants["light"], variants["near"]
+    assert light.meta["render"]["lighting"] == "num_light" and light.meta["radius_m"] == default.meta["radius_m"]
+    assert near.meta["radius_m"] == 1.8213 and near.meta["render"] == default.meta["render"]
+    assert BankEnvironment(near.path).radius_m == 1.8213
+    for bank in (light, near):
+        assert bank.name == default.name and np.array_equal(bank.vertices, default.vertices)
+    # The same directions from the centre; the near cameras at 1.8213.
+    np.testing.assert_allclose(light.views.c2w, default.views.c2w)
+    np.testing.assert_allclose(np.linalg.norm(near.eval_views.c2w[:, :3, 3], axis=1), 1.8213, rtol=1e-6)
+    np.testing.assert_allclose(near.eval_views.c2w[:, :3, :3], default.eval_views.c2w[:, :3, :3], atol=1e-9)
+    # The point light brightens the object; the near camera makes it cover more of the frame (1.5² ≈ 2.25×,
+    # less where it leaves the frame).
+    on_object = default.eval_views.rgba[..., 3] > 0.5
+    assert light.eval_views.rgba[..., :3][on_object].mean() > default.eval_views.rgba[..., :3][on_object].mean() + 0.02
+    coverage = (near.eval_views.rgba[..., 3] > 0.5).mean() / on_object.mean()
+    assert 1.5 < coverage < 2.4, coverage
+    # A variant is not written over the default bank, and bad values are refused by key.
+    with pytest.raises(FolderInUseError, match=r"\(keys \['render'\] differ\)"):
+        make_banks(BankConfig(str(tiny_banks), str(tiny_data_config), "test", max_objects=1, num_views=96,
+                              lighting="num_light"), progress=False)  # fmt: skip
+    with pytest.raises(ValueError, match="lighting: unknown preset 'neon'"):
+        BankConfig(str(tmp_path), str(tiny_data_config), lighting="neon")
+    with pytest.raises(ValueError, match="radius_m must be a positive distance or null, got -1"):
+        BankConfig(str(tmp_path), str(tiny_data_config), radius_m=-1)

@@ -72,6 +72,24 @@ def test_a_killed_sweep_finishes_only_its_missing_cells_and_tabulates_as_an_unin
     assert run(whole)["submitted"]["cells"] == []  # everything is finished: nothing runs again
 
 
+@pytest.mark.slow  # two evaluations
+def test_a_method_reference_compares_each_variant_with_its_own_method(tiny_banks, tmp_path):
+    """``reference: {method: uniform}``: every row against uniform in its own variant (generalisation.yaml)."""
+    config = load_sweep_config(_evaluate_sweep(
+        tmp_path, tiny_banks, "within", grid={"evaluate.num_views": [2, 3]}, reference={"method": "uniform"},
+        fixed={"evaluate.methods": ["random", "uniform"]},
+    ))  # fmt: skip
+    assert not run(config)["failures"]
+    table = write_table(config).read_text()
+    assert "Reference: uniform of each variant." in table
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines() if "num_views=" in line}
+    assert set(rows) == {f"{m} · num_views={n}" for m in ("random", "uniform") for n in (2, 3)}
+    for views in (2, 3):
+        assert rows[f"uniform · num_views={views}"].endswith("| reference | reference |")
+        assert "reference" not in rows[f"random · num_views={views}"]  # a paired difference with an interval
+        assert " [" in rows[f"random · num_views={views}"]
+
+
 @pytest.mark.slow  # two tiny fits and four evaluations
 def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_the_unfinished(
     tiny_banks, tiny_dataset, tmp_path

@@ -59,7 +59,8 @@ class SweepConfig:
         zip: groups of keys that change together (``{fit.data.nside: [1, 2], fit.model.num_anchors:
             [12, 48]}``); the values of one group are zipped, the groups crossed with ``grid``.
         reference: the variant the table compares every row with (a mapping of its grid keys, and
-            ``method``: one of the evaluate methods); None: the first variant and its first method.
+            ``method``: one of the evaluate methods); only ``method`` (``{method: uniform}``): each row
+            is compared with that method of its own variant; None: the first variant and its first method.
         seed_keys: grid keys that repeat a variant rather than change it (training seeds): the table
             gives mean ± std over them.
         test_after_fit: run ``test`` on each trained model (its metrics go into ``models/<hash>/model.json``).
@@ -177,10 +178,17 @@ class SweepConfig:
             for combination in itertools.product(*axes)
         ]
 
-    def reference_variant(self) -> tuple[dict[str, Any], str | None]:
-        """The reference's overrides (without seed keys) and method."""
+    @property
+    def reference_per_variant(self) -> bool:
+        """Whether the reference names only a method, compared within each variant."""
+        return self.reference is not None and set(self.reference) == {"method"}
+
+    def reference_variant(self) -> tuple[dict[str, Any] | None, str | None]:
+        """The reference's overrides (without seed keys; None when ``reference_per_variant``) and method."""
         reference = dict(self.reference or {})
         method = reference.pop("method", None)
+        if self.reference_per_variant:
+            return None, method
         variants = []  # distinct, in grid order
         for cell in self.variants():
             variant = variant_of(cell, self.seed_keys)

@@ -88,14 +88,18 @@ def write_table(config: SweepConfig) -> Path:
         config.reference_variant() if config.reference is not None else (json.loads(next(iter(groups))[1]), None)
     )
     suites = sorted({key[0] for key in groups})
+    per_variant = reference_variant is None  # {method: X}: each variant against its own X
     if reference_method is None:  # the reference variant's first PUN method, else its first method
         methods = [key[2] for key in groups if key[1] == json.dumps(reference_variant)]
         reference_method = next((m for m in methods if m.split(":")[0] == "pun"), methods[0] if methods else None)
+    reference_text = (
+        f"{reference_method} of each variant" if per_variant else _label(reference_variant, reference_method)
+    )
     arrow = {column: "↑" if HIGHER_IS_BETTER[column] else "↓" for column in columns}
     lines = [
         f"# Sweep {config.name}",
         "",
-        f"{finished} of {planned} cells finished. Reference: {_label(reference_variant, reference_method)}.",
+        f"{finished} of {planned} cells finished. Reference: {reference_text}.",
         "",
     ]
     swept_seeds = [key for key in config.seed_keys if key in config.variants()[0]]
@@ -111,11 +115,12 @@ def write_table(config: SweepConfig) -> Path:
             *[f"{c} Δ ref [95 % CI]" for c in COMPARED],
         ]
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        reference_rows = groups.get((suite, json.dumps(reference_variant), reference_method), [])
-        by_pair = {(r["object"], r["seed"]): r for r in reference_rows}
         for (row_suite, variant_json, method), members in groups.items():
             if row_suite != suite:
                 continue
+            reference_json = variant_json if per_variant else json.dumps(reference_variant)
+            reference_rows = groups.get((suite, reference_json, reference_method), [])
+            by_pair = {(r["object"], r["seed"]): r for r in reference_rows}
             label = _label(json.loads(variant_json), method)
             stats = {column: mean_std_over_seeds(members, column) for column in columns}
             pairs = [(r, by_pair[(r["object"], r["seed"])]) for r in members if (r["object"], r["seed"]) in by_pair]
