@@ -102,7 +102,7 @@ def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_t
     evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(tiny_banks), "methods": ["pun"]})
     sweep = {"name": "fits", "out_dir": str(tmp_path / "fits"), "fit": str(fit), "evaluate": str(evaluate),
              "grid": {"fit.seed_everything": [0, 1], "evaluate.policy.threshold": [0.0, 0.2]},
-             "reference": {"evaluate.policy.threshold": 0.2}, "wandb": True,
+             "reference": {"evaluate.policy.threshold": 0.2}, "wandb": True, "test_after_fit": True,
              "executor": {"name": "slurm", "cluster": "debug", "parameters": {"timeout_min": 10}}}  # fmt: skip
     config = load_sweep_config(_write(tmp_path / "sweep.yaml", sweep))
     work = plan(config)
@@ -119,6 +119,10 @@ def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_t
         assert list((out / "cells" / cell.name).glob("wandb/offline-run-*"))  # one offline W&B run per cell
     table = write_table(config).read_text()
     assert "pun · policy.threshold=0.0" in table and "seed_everything" not in table.split("Mean ±")[0]
+    # the models' test metrics beside it: one row, each of the 2 models counted once (4 cells share them)
+    models = (out / "models.md").read_text().splitlines()
+    models = [line for line in models if line.startswith("| ") and "---" not in line]
+    assert len(models) == 2 and " | 2 | " in models[1] and "pearson" in models[0], models
     # a lost cell result: the rerun submits that one cell, and no model
     (out / "cells" / work.cells[1].name / "result.json").unlink()
     again = run(config)

@@ -155,21 +155,26 @@ def write_table(config: SweepConfig) -> Path:
         writer.writerows(csv_rows)
     (out / "table.md").write_text("\n".join(lines) + "\n")
     _plot(figure_rows, out / "table.png", f"{config.name}: PSNR at the final view count")
+    if config.fit is not None and config.test_after_fit:  # the models' own test metrics beside the cells'
+        _write_model_table(config, "models")
     return out / "table.md"
 
 
-def _write_model_table(config: SweepConfig) -> Path:
-    """A training-only sweep: each variant's ``test`` metrics, mean ± std over its seed keys."""
+def _write_model_table(config: SweepConfig, stem: str = "table") -> Path:
+    """Each variant's model ``test`` metrics, mean ± std over its seed keys, in ``<stem>.{md,csv,png}``
+    (``table`` for a training-only sweep, ``models`` beside a sweep's evaluate table)."""
     out = Path(config.out_dir)
     work = plan(config)
     groups: dict[str, list[dict[str, float]]] = {}
+    seen: set[str] = set()  # cells that differ only in evaluate keys share a model: count it once
     for cell in work.cells:
         path = work.out / "models" / cell.model / MODEL_DONE
-        if path.is_file():
-            record = json.loads(path.read_text())
-            groups.setdefault(json.dumps(variant_of(cell.overrides, config.seed_keys)), []).append(
-                record.get("test", {})
-            )
+        if cell.model in seen or not path.is_file():
+            continue
+        seen.add(cell.model)
+        variant = variant_of(cell.overrides, config.seed_keys)
+        variant = {key: value for key, value in variant.items() if not key.startswith("evaluate.")}
+        groups.setdefault(json.dumps(variant), []).append(json.loads(path.read_text()).get("test", {}))
     if not groups:
         raise FileNotFoundError(f"{out}: no finished models yet (python -m pun_lightning sweep run --config ...)")
     keys = sorted({key for members in groups.values() for record in members for key in record})
@@ -206,14 +211,14 @@ def _write_model_table(config: SweepConfig) -> Path:
         "",
         f"Mean ± std over {', '.join(config.seed_keys)} of each model's `test` metrics (models/<hash>/model.json).",
     ]
-    with open(out / "table.csv", "w", newline="") as handle:
+    with open(out / f"{stem}.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(csv_rows[0]))
         writer.writeheader()
         writer.writerows(csv_rows)
-    (out / "table.md").write_text("\n".join(lines) + "\n")
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     if figure_rows:
-        _plot(figure_rows, out / "table.png", f"{config.name}: {pearson}")
-    return out / "table.md"
+        _plot(figure_rows, out / f"{stem}.png", f"{config.name}: {pearson}")
+    return out / f"{stem}.md"
 
 
 def _plot(rows: list[tuple[str, float, float, bool]], path: Path, title: str) -> None:
