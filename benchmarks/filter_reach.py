@@ -8,7 +8,8 @@ The ``small`` filter drops a candidate whose min-max normalised uncertainty is �
 (``pun_lightning.avs.policy.keep_mask``). The pick's *margin* is the lowest normalised uncertainty it
 has over the past maps: every τ below the margin leaves the pick, and so the whole selection, as it is.
 The rollouts are those of ``evaluate`` (the same candidates, seed and policy with the filter disabled;
-the picks are the same for every τ below every margin). Prints the margins and the dropped shares.
+the picks are the same for every τ below every margin). Prints the margins and the dropped shares, and
+how often the sum of the maps (the ``add`` aggregation) would pick the product's candidate.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ class RecordingPUN(PUNSelector):
     def reset(self, env, num_views):
         super().reset(env, num_views)
         self.records: list[tuple[np.ndarray, int]] = []
+        self.values: list[np.ndarray] = []  # (T, C) raw interpolated values, for the aggregation check
 
     def choose(self, candidates):
         choice = super().choose(candidates)
@@ -47,6 +49,7 @@ class RecordingPUN(PUNSelector):
         normalised = (uncertainty - low) / (uncertainty.max(dim=1, keepdim=True).values - low).clamp_min(1e-12)
         index = int(np.flatnonzero(np.all(candidates == choice.direction, axis=1))[0])
         self.records.append((normalised.numpy(), index))
+        self.values.append(values.numpy())
         return choice
 
 
@@ -63,6 +66,7 @@ def main() -> None:
     selector = RecordingPUN("pun", source, PolicyConfig(metric=source.metric, filter="disable"))
     names = across_categories([path.name for path in find_banks(options.banks)])[: options.max_objects]
     margins, dropped, steps = [], {tau: [] for tau in THRESHOLDS}, []
+    same_as_sum, spans = [], []  # whether the sum's pick is the product's; each step's value range
     for name in names:
         rollout(BankEnvironment(f"{options.banks}/{name}"), selector, num_views=20, seed=options.seed)
         for step, (normalised, index) in enumerate(selector.records, start=1):
@@ -71,6 +75,10 @@ def main() -> None:
             lowest = normalised.min(axis=0)  # each candidate's lowest normalised uncertainty over past maps
             for tau in THRESHOLDS:
                 dropped[tau].append(float(np.mean(lowest <= tau)))
+        for values, (_, index) in zip(selector.values, selector.records, strict=True):
+            sign = uncertainty_sign(source.metric)
+            same_as_sum.append(int(np.argmax(sign * values.sum(axis=0))) == index)
+            spans.append((float(values.min()), float(values.max())))
         picks = [float(n[:, i].min()) for n, i in selector.records]
         print(f"{name}: pick margins min {min(picks):.3f}, median {np.median(picks):.3f}")
     margins, steps = np.array(margins), np.array(steps)
@@ -80,6 +88,9 @@ def main() -> None:
         share = np.array(dropped[tau])
         print(f"τ = {tau:.2f}: drops {share.mean():.1%} of the candidates on average, {share[steps >= 15].mean():.1%} "
               f"at steps 15-19; picks it would drop: {int(np.sum(margins <= tau))} of {len(margins)}")  # fmt: skip
+    low, high = np.min([a for a, _ in spans]), np.max([b for _, b in spans])
+    print(f"the sum of the maps (add) picks the product's candidate at {np.sum(same_as_sum)} of {len(same_as_sum)} "
+          f"steps; interpolated values span {low:.1f}..{high:.1f} ({source.metric})")  # fmt: skip
     figure = new_figure(figsize=(9, 3.2))
     left = figure.add_subplot(1, 2, 1)
     left.scatter(steps + np.random.default_rng(0).uniform(-0.2, 0.2, len(steps)), margins, s=10)
