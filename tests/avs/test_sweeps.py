@@ -102,6 +102,7 @@ def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_t
     evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(tiny_banks), "methods": ["pun"]})
     sweep = {"name": "fits", "out_dir": str(tmp_path / "fits"), "fit": str(fit), "evaluate": str(evaluate),
              "grid": {"fit.seed_everything": [0, 1], "evaluate.policy.threshold": [0.0, 0.2]},
+             "fixed": {"fit.data.metric": "psnr"},  # a string override reaches the fit as the string
              "reference": {"evaluate.policy.threshold": 0.2}, "wandb": True, "test_after_fit": True,
              "executor": {"name": "slurm", "cluster": "debug", "parameters": {"timeout_min": 10}}}  # fmt: skip
     config = load_sweep_config(_write(tmp_path / "sweep.yaml", sweep))

@@ -47,7 +47,10 @@ def _fit_args(task: dict[str, Any]) -> list[str]:
     args = ["--config", task["fit"]]
     if task["data_root"] is not None:
         args += ["--data.root", task["data_root"], "--data.generate_config=null"]
-    args += [f"--{key}={json.dumps(value)}" for key, value in task["overrides"].items()]
+    # A string goes as it is: jsonargparse keeps the quotes of a JSON string for a str parameter
+    # (--data.metric='"ssim"' is the metric '"ssim"'); numbers, lists and mappings go as JSON.
+    for key, value in task["overrides"].items():
+        args.append(f"--{key}={value if isinstance(value, str) else json.dumps(value)}")
     return args
 
 
