@@ -90,6 +90,10 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
     assert counts["generalisation.yaml"] == (0, 0, 3)  # default, NUM-light and NUM-cam-dist banks
     metric = plan(load_sweep_config(REPO / "configs" / "sweeps" / "metric.yaml"))
     assert [task["config"]["out_dir"] for task in metric.datasets.values()] == ["data/quickstart"]
+    # data.yaml's 8 instances per category are the quickstart's own: that dataset is reused, not made again
+    data = plan(load_sweep_config(REPO / "configs" / "sweeps" / "data.yaml"))
+    roots = sorted(task["config"]["out_dir"] for task in data.datasets.values())
+    assert roots[0] == "data/quickstart" and all(root.startswith("runs/sweeps/data/data/") for root in roots[1:])
 
 
 def test_bad_bank_and_evaluate_keys_are_named(tmp_path):

@@ -88,9 +88,11 @@ def plan(config: SweepConfig) -> Plan:
                 resolved = set_dotted(resolved, key, value)
             resolved.pop("out_dir", None)
             data_name = stable_hash(resolved)
-            # unchanged, it is the fit config's own dataset (the quickstart's data/quickstart is not made
-            # again); changed, it goes into the sweep's folder
-            root = str(out / "data" / data_name) if parts["generate"] else data_root
+            # unchanged (no generate. override, or each equal to the data config's own value), it is the
+            # fit config's own dataset (the quickstart's data/quickstart is not made again); changed, it
+            # goes into the sweep's folder
+            unchanged = resolved == {key: value for key, value in generate_base.items() if key != "out_dir"}
+            root = data_root if unchanged else str(out / "data" / data_name)
             datasets[data_name] = {"name": data_name, "workers": config.generate_workers,
                                    "config": {**resolved, "out_dir": root}}  # fmt: skip
         if fit_text is not None:
