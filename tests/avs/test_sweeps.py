@@ -97,7 +97,9 @@ def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_t
     fit = yaml.safe_load(Path("tests/conf/tiny_upnet.yaml").read_text())
     fit["data"]["root"] = str(tiny_dataset)
     fit["trainer"].update(enable_checkpointing=True, callbacks=[
-        {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint", "init_args": {"save_last": True}}])  # fmt: skip
+        {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint", "init_args": {"save_last": True}}],
+        logger={"class_path": "lightning.pytorch.loggers.WandbLogger",
+                "init_args": {"project": "pun-lightning", "offline": True}})  # fmt: skip
     fit = _write(tmp_path / "fit.yaml", fit)
     evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(tiny_banks), "methods": ["pun"]})
     sweep = {"name": "fits", "out_dir": str(tmp_path / "fits"), "fit": str(fit), "evaluate": str(evaluate),
@@ -118,6 +120,8 @@ def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_t
         record = json.loads((out / "cells" / cell.name / "result.json").read_text())
         assert record["ckpt"].startswith(str(out / "models" / cell.model))
         assert list((out / "cells" / cell.name).glob("wandb/offline-run-*"))  # one offline W&B run per cell
+    for model in work.models:  # and one per fit, though both fits ran in this process
+        assert len(list((out / "models" / model).glob("wandb/offline-run-*"))) == 1, model
     table = write_table(config).read_text()
     assert "pun · policy.threshold=0.0" in table and "seed_everything" not in table.split("Mean ±")[0]
     # the models' test metrics beside it: one row, each of the 2 models counted once (4 cells share them)

@@ -77,7 +77,10 @@ def run_model(task: dict[str, Any]) -> str:
     else:
         logger = ["--trainer.logger=false"]
     started = time.perf_counter()
-    main(["fit", *_fit_args(task), f"--trainer.default_root_dir={out}", *logger, "--ckpt_path=last"])
+    try:
+        main(["fit", *_fit_args(task), f"--trainer.default_root_dir={out}", *logger, "--ckpt_path=last"])
+    finally:
+        _finish_wandb()  # else the next fit in this process logs into this fit's W&B run
     checkpoint = latest_last_checkpoint([out])
     if checkpoint is None:
         raise RuntimeError(
@@ -97,6 +100,17 @@ def run_model(task: dict[str, Any]) -> str:
         record["test"] = {key: float(value) for key, value in cli.trainer.callback_metrics.items()}
     write_json_atomic(out / MODEL_DONE, record)
     return str(out)
+
+
+def _finish_wandb() -> None:
+    """End the W&B run a fit's WandbLogger left open. Lightning's logger reuses ``wandb.run`` when one
+    exists, so without this every later fit in the process (in-process and debug executors) would log
+    into the first fit's run and folder."""
+    import sys
+
+    wandb = sys.modules.get("wandb")  # imported only if a logger used it
+    if wandb is not None and wandb.run is not None:
+        wandb.finish()
 
 
 def run_cell(task: dict[str, Any]) -> str:
