@@ -66,7 +66,7 @@ def test_selection_configs_parse_into_their_dataclasses():
         assert (REPO / config.data_config).is_file()
 
 
-def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_config(monkeypatch):
+def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_config(monkeypatch, tmp_path):
     from pun_lightning.app.evaluate import EvaluateConfig
     from pun_lightning.app.sweep import load_sweep_config, plan
 
@@ -94,6 +94,14 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
     data = plan(load_sweep_config(REPO / "configs" / "sweeps" / "data.yaml"))
     roots = sorted(task["config"]["out_dir"] for task in data.datasets.values())
     assert roots[0] == "data/quickstart" and all(root.startswith("runs/sweeps/data/data/") for root in roots[1:])
+    # 2 instances per category leave the categories no val or test objects: refused before anything runs
+    from pun_lightning.app.sweep import SweepError
+
+    two = tmp_path / "two.yaml"
+    two.write_text(yaml.safe_dump({"name": "two", "out_dir": str(tmp_path / "two"), "fit": "configs/quickstart.yaml",
+                                   "grid": {"generate.objects.instances_per_category": [2, 4]}}))  # fmt: skip
+    with pytest.raises(SweepError, match=r"instances_per_category=2: 2 instances per category split 2 / 0 / 0"):
+        plan(load_sweep_config(two))
 
 
 def test_bad_bank_and_evaluate_keys_are_named(tmp_path):

@@ -23,6 +23,7 @@ import yaml
 
 from pun_lightning.app.sweep.config import (
     SweepConfig,
+    SweepError,
     config_text,
     fit_value,
     set_dotted,
@@ -69,6 +70,25 @@ def _uses_wandb_logger(fit: Path) -> bool:
     return isinstance(logger, dict) and "Wandb" in str(logger.get("class_path", ""))
 
 
+def _check_splits(data: dict[str, Any], overrides: dict[str, Any], test: bool) -> None:
+    """Refuse a procedural dataset whose categories get no val objects (every fit validates) or, with
+    ``test_after_fit``, no test objects: the split rule gives a 2-instance category 2 / 0 / 0."""
+    from data_gen.splits import SplitConfig, split_counts
+
+    objects = data.get("objects") or {}
+    count = objects.get("instances_per_category")
+    if objects.get("source", "procedural") != "procedural" or not isinstance(count, int):
+        return  # a ShapeNet or mesh folder's counts are known only from the files
+    train, val, test_count = split_counts(count, SplitConfig(**(data.get("splits") or {})))
+    if val == 0 or (test and test_count == 0):
+        changed = ", ".join(f"generate.{key}={value}" for key, value in overrides.items()) or "the data config"
+        raise SweepError(
+            f"sweep: {changed}: {count} instances per category split {train} / {val} / {test_count} into train "
+            f"/ val / test, so the fits would have no {'val' if val == 0 else 'test'} objects; use at least 3 "
+            "instances per category (or change generate.splits)"
+        )
+
+
 def plan(config: SweepConfig) -> Plan:
     """Every cell of the grid, with the one dataset, model and evaluation task each name stands for."""
     out = Path(config.out_dir)
@@ -87,6 +107,8 @@ def plan(config: SweepConfig) -> Plan:
             for key, value in parts["generate"].items():
                 resolved = set_dotted(resolved, key, value)
             resolved.pop("out_dir", None)
+            if fit_text is not None:
+                _check_splits(resolved, parts["generate"], config.test_after_fit)
             data_name = stable_hash(resolved)
             # unchanged (no generate. override, or each equal to the data config's own value), it is the
             # fit config's own dataset (the quickstart's data/quickstart is not made again); changed, it
