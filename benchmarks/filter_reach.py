@@ -22,7 +22,7 @@ import torch
 
 from pun_lightning.app.sources import load_model_umaps
 from pun_lightning.avs.environment import BankEnvironment
-from pun_lightning.avs.policy import PolicyConfig, interpolate
+from pun_lightning.avs.policy import PolicyConfig, interpolate, normalised_uncertainty
 from pun_lightning.avs.rollout import rollout
 from pun_lightning.avs.selectors import PUNSelector
 from pun_lightning.formats.banks import across_categories, find_banks
@@ -44,9 +44,7 @@ class RecordingPUN(PUNSelector):
         choice = super().choose(candidates)
         values = interpolate(torch.as_tensor(np.stack(self.anchors)), torch.stack(self.umaps),
                              torch.as_tensor(candidates, dtype=torch.float64), self.policy.radius_deg)  # fmt: skip
-        uncertainty = uncertainty_sign(self.policy.metric) * values
-        low = uncertainty.min(dim=1, keepdim=True).values
-        normalised = (uncertainty - low) / (uncertainty.max(dim=1, keepdim=True).values - low).clamp_min(1e-12)
+        normalised = normalised_uncertainty(values, self.policy.metric)
         index = int(np.flatnonzero(np.all(candidates == choice.direction, axis=1))[0])
         self.records.append((normalised.numpy(), index))
         self.values.append(values.numpy())

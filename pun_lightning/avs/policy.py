@@ -132,15 +132,21 @@ def interpolate(
     return result.T
 
 
+def normalised_uncertainty(values: torch.Tensor, metric: str) -> torch.Tensor:
+    """(T, C) interpolated values → each past map's uncertainty min-max normalised over the candidates
+    (0: that map's most certain candidate, 1: its least certain), what the ``small`` filter compares with τ."""
+    uncertainty = uncertainty_sign(metric) * values  # higher = more uncertain, in every metric
+    low = uncertainty.min(dim=1, keepdim=True).values
+    return (uncertainty - low) / (uncertainty.max(dim=1, keepdim=True).values - low).clamp_min(1e-12)
+
+
 def keep_mask(values: torch.Tensor, candidates: torch.Tensor, past: torch.Tensor, config: PolicyConfig) -> torch.Tensor:
     """(T, C) interpolated values → (C,) candidates the redundancy filter keeps."""
-    uncertainty = uncertainty_sign(config.metric) * values  # higher = more uncertain, in every metric
     if config.filter == "disable":
         return torch.ones(values.shape[1], dtype=torch.bool, device=values.device)
     if config.filter == "small":
-        low = uncertainty.min(dim=1, keepdim=True).values
-        span = (uncertainty.max(dim=1, keepdim=True).values - low).clamp_min(1e-12)
-        return ~(((uncertainty - low) / span) <= config.threshold).any(dim=0)
+        return ~(normalised_uncertainty(values, config.metric) <= config.threshold).any(dim=0)
+    uncertainty = uncertainty_sign(config.metric) * values  # higher = more uncertain, in every metric
     if config.filter == "top-k":
         k = min(config.top_k, values.shape[1])
         dropped = torch.zeros_like(uncertainty, dtype=torch.bool)
