@@ -166,7 +166,10 @@ def main(args: Sequence[str] | None = None) -> int:
             raise SystemExit(f"select: {error}") from error
     data = options.as_dict()
     config = EvaluateConfig(**{field.name: data[field.name] for field in dataclasses.fields(EvaluateConfig)})
-    result = evaluate(config)
+    try:
+        result = evaluate(config)
+    except (ValueError, FileNotFoundError) as error:  # bad input (a checkpoint, a bank, a training object)
+        raise SystemExit(f"evaluate: {error}") from error
     files = "{scores.csv,table.csv,table.md,wins.md,timing.md,metric_vs_views.png,logs/}"
     if config.suites is not None:
         print((Path(config.out_dir) / "protocol.md").read_text())

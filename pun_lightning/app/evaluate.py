@@ -40,7 +40,7 @@ from data_gen.bank import bank_config_from_yaml, make_banks
 from data_gen.objects.sources import ObjectLoadError
 from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import BlenderEnvironment
-from pun_lightning.app.sources import load_model_umaps, make_oracle
+from pun_lightning.app.sources import load_model_umaps, make_oracle, training_objects
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.nerfstudio import NerfstudioError, nerfstudio_config
 from pun_lightning.avs.radiance_field import RadianceFieldError
@@ -245,9 +245,17 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     (out / "logs").mkdir(parents=True, exist_ok=True)
     model = None
     checkpoint = None
+    trained_on = None
     if config.logs is None and any(parse_method(spec)[0] == "pun" for spec in config.methods):
         checkpoint = resolve_checkpoint(config.ckpt)
         model = load_model_umaps(checkpoint, fuse_cpu=config.fuse_cpu)
+        trained_on = training_objects(model)
+        if trained_on is None:
+            print(
+                f"evaluate: the dataset {model.data_hparams.get('root')} that {checkpoint} was fitted on is not "
+                "here, so nothing checks that the evaluated objects were not its training objects",
+                flush=True,
+            )
     metric = model.metric if model is not None else config.policy.get("metric", "psnr")
     nside = config.oracle_nside or (nside_for_num_anchors(model.num_anchors) if model is not None else 2)
     oracle = make_oracle(metric, nside, lpips_weights=config.lpips_weights)
@@ -258,6 +266,12 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     started = time.perf_counter()
     field_config = make_backbone("radiance-field", config.radiance_field, config.object_scale).config
     for position, env in enumerate(_environments(config, failures, progress)):
+        if trained_on is not None and env.name in trained_on[0]:
+            raise ValueError(
+                f"{env.name} is a training object of {checkpoint} (the train split of {trained_on[1]}): "
+                "a score on it measures memory, not selection; evaluate on val, test or held-out objects "
+                "(the bank config's split)"
+            )
         settings = {"radiance-field": config.radiance_field, "nerfstudio": config.nerfstudio}.get(config.backbone, {})
         backbone = make_backbone(config.backbone, settings, config.object_scale)
         scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,

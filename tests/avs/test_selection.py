@@ -1,6 +1,7 @@
 """Selectors, rollouts and logs, the select/evaluate commands and the rollout callback, on real banks."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -257,6 +258,32 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     again = tmp_path / "again"
     assert main([*args[:-1], str(again), "--logs", str(out / "logs")]) == 0
     assert (again / "scores.csv").read_text() == (out / "scores.csv").read_text()
+
+
+def test_evaluate_refuses_an_object_the_model_was_trained_on(tiny_checkpoint, tiny_banks, tmp_path, capsys):
+    from pun_lightning.app.avs_cli import main
+
+    checkpoint, _ = tiny_checkpoint
+    state = torch.load(checkpoint, weights_only=False)
+    evaluated = json.loads((find_banks(tiny_banks)[1] / "bank.json").read_text())["object"]["name"]
+    manifest = json.loads((Path(state["datamodule_hyper_parameters"]["root"]) / "manifest.json").read_text())
+    manifest["splits"]["train"]["objects"].append(evaluated)  # a dataset whose train split has that object
+    trained_on = tmp_path / "dataset"
+    trained_on.mkdir()
+    (trained_on / "manifest.json").write_text(json.dumps(manifest))
+    state["datamodule_hyper_parameters"]["root"] = str(trained_on)
+    torch.save(state, tmp_path / "leaky.ckpt")
+    args = ["evaluate", "--ckpt", str(tmp_path / "leaky.ckpt"), "--banks", str(tiny_banks), "--methods", "[pun]",
+            "--seeds", "[0]", "--num_views", "2", "--num_candidates", "8", "--score_at", "[2]", "--coverage_px", "32",
+            "--out_dir", str(tmp_path / "eval")]  # fmt: skip
+    with pytest.raises(SystemExit, match=rf"{evaluated} is a training object of .*leaky\.ckpt \(the train split of "
+                                         rf".*dataset/manifest\.json\)"):  # fmt: skip
+        main(args)
+    # a model whose dataset is not on this machine is evaluated, and the run says that nothing was checked
+    state["datamodule_hyper_parameters"]["root"] = str(tmp_path / "elsewhere")
+    torch.save(state, tmp_path / "leaky.ckpt")
+    assert main([*args[:-1], str(tmp_path / "eval2")]) == 0
+    assert "elsewhere that" in capsys.readouterr().out and (tmp_path / "eval2" / "scores.csv").is_file()
 
 
 @pytest.mark.slow  # renders a bank and runs evaluate
