@@ -4,7 +4,8 @@ Checks: the manifest reads (``read_manifest``); every shard in the manifest exis
 and sample count; each sample decodes (a truncated or corrupt tar is reported with the shard); the
 image is (S, S, 3) at the manifest's size; every UMap listed by the manifest is present, has
 12·nside² finite values within the metric's range; the pose is a rigid 4×4 matrix; the metadata
-names the sample's category and instance; no sample key occurs twice. The first problem raises
+names the sample's category and instance, one of the objects the manifest lists for its shard; no
+sample key occurs twice. The first problem raises
 ``VerificationError`` naming the shard, the sample and the key. ``generate`` runs it before it
 reports success.
 """
@@ -80,10 +81,14 @@ def verify(out_dir: str | Path) -> str:
                 f"{path}: SHA-256 {digest[:12]}… differs from the manifest's {entry['sha256'][:12]}…"
             )
         count = 0
+        listed = {shards.object_key(*name.split("/", 1)) for name in entry.get("objects", [])}
         for key, members in _samples(path):
             if key in seen:
                 raise VerificationError(f"{path}: sample key {key!r} also in {seen[key]} (two samples with one key)")
             seen[key] = path
+            if "objects" in entry and shards.object_of_sample_key(key) not in listed:
+                raise VerificationError(f"{path}: sample {key!r} is of none of the {len(entry['objects'])} objects "
+                                        "the manifest lists for this shard")  # fmt: skip
             _check_sample(path, key, members, size, metrics, nsides, manifest.get("frame"))
             count += 1
         if count != entry["samples"]:

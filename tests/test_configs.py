@@ -86,14 +86,13 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
     assert counts["backbones.yaml"] == (0, 0, 3)
     assert counts["threshold.yaml"] == (0, 0, 6) and counts["policy.yaml"] == (0, 0, 7)
     assert counts["metric.yaml"] == (1, 9, 9)  # one dataset (the quickstart's own), a model per metric and seed
-    assert counts["anchors.yaml"] == (1, 9, 9) and counts["data.yaml"] == (3, 9, 9)
+    assert counts["anchors.yaml"] == (1, 9, 9) and counts["data.yaml"] == (1, 12, 12)
+    assert counts["paper/data.yaml"] == (0, 12, 12)  # the paper's dataset is made by data_gen beforehand
     assert counts["generalisation.yaml"] == (0, 0, 3)  # default, NUM-light and NUM-cam-dist banks
-    metric = plan(load_sweep_config(REPO / "configs" / "sweeps" / "metric.yaml"))
-    assert [task["config"]["out_dir"] for task in metric.datasets.values()] == ["data/quickstart"]
-    # data.yaml's 8 instances per category are the quickstart's own: that dataset is reused, not made again
-    data = plan(load_sweep_config(REPO / "configs" / "sweeps" / "data.yaml"))
-    roots = sorted(task["config"]["out_dir"] for task in data.datasets.values())
-    assert roots[0] == "data/quickstart" and all(root.startswith("runs/sweeps/data/data/") for root in roots[1:])
+    # every size of data.yaml trains on the quickstart's own dataset (the sizes are train subsets of it)
+    for name in ("metric.yaml", "data.yaml"):
+        work = plan(load_sweep_config(REPO / "configs" / "sweeps" / name))
+        assert [task["config"]["out_dir"] for task in work.datasets.values()] == ["data/quickstart"], name
     # 2 instances per category leave the categories no val or test objects: refused before anything runs
     from pun_lightning.app.sweep import SweepError
 

@@ -283,6 +283,61 @@ def test_an_epoch_that_reads_fewer_samples_than_the_manifest_lists_is_an_error(t
               "--trainer.max_epochs=4", f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
 
 
+def test_train_objects_per_category_trains_on_nested_subsets_and_leaves_the_other_splits(tiny_dataset):
+    """The training-set-size ablation's knob: the first N train objects of each category (by name), so a
+    smaller set is part of every larger one; every view of each, once per epoch; val and test untouched."""
+    common = dict(root=str(tiny_dataset), image_size=32, batch_size=4, num_workers=0, shuffle_buffer=1)
+    everything = NUMDataModule(**common)
+    subsets = {count: NUMDataModule(**common, train_objects_per_category=count) for count in (1, 2, 4, 6)}
+    names = {count: data.train_objects() for count, data in subsets.items()}
+    assert sorted(names[6]) == sorted(everything.train_objects()) and len(names[1]) == 1
+    assert set(names[1]) < set(names[2]) < set(names[4]) < set(names[6])
+    two = subsets[2]
+    assert names[2] == ["mug/train00", "mug/train01"] and two.train_size() == 2 * 4  # 4 views each
+    assert len(two._train_urls()) == 1  # the one shard that holds them
+    keys = [key for batch in two.train_dataloader() for key in batch["key"]]
+    assert sorted(keys) == sorted(schema.sample_key("mug", name.split("/")[1], view) for name in names[2]
+                                  for view in range(4))  # fmt: skip
+    assert [two.split_urls(split) for split in ("val", "test", "heldout")] == [
+        everything.split_urls(split) for split in ("val", "test", "heldout")]  # fmt: skip
+    mean, _ = two.target_statistics()  # standardised on the objects it trains on, not the whole split
+    kept = [schema.decode_npy(sample[schema.umap_key("psnr", 2)]) for url in everything.split_urls("train")
+            for sample in _shard_samples(url) if sample["__key__"] in keys]  # fmt: skip
+    torch.testing.assert_close(mean, torch.from_numpy(np.mean(kept, axis=0).astype(np.float32)))
+    with pytest.raises(DatasetError, match=r"train_objects_per_category=7, but these categories have fewer train "
+                                           r"objects: \{'mug': 6\}"):  # fmt: skip
+        NUMDataModule(**common, train_objects_per_category=7).train_dataloader()
+    with pytest.raises(ValueError, match=r"data.train_objects_per_category: 0; expected a positive number"):
+        NUMDataModule(**common, train_objects_per_category=0)
+
+
+def _shard_samples(url: str):
+    """A shard's samples as {member key: bytes} with ``__key__``."""
+    samples: dict[str, dict] = {}
+    with tarfile.open(url) as archive:
+        for member in archive:
+            base, _, key = member.name.partition(".")
+            samples.setdefault(base, {"__key__": base})[key] = archive.extractfile(member).read()
+    return list(samples.values())
+
+
+def test_a_sample_of_an_object_its_shard_does_not_list_is_an_error_in_loading_and_verify(tiny_dataset, tmp_path):
+    """What selects the train objects by name is held to the manifest: a shard's samples must be of its objects."""
+    from data_gen.verify import VerificationError, verify
+
+    root = tmp_path / "renamed"
+    shutil.copytree(tiny_dataset, root)
+    manifest = json.loads((root / "manifest.json").read_text())
+    manifest["shards"]["val-000000.tar"]["objects"][0] = "mug/someone-else"
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(DatasetError, match=r"val-000000\.tar: sample mug__val00__v000 is of none of the objects "
+                                           r".*manifest\.json lists for this shard"):  # fmt: skip
+        list(NUMDataModule(str(root), image_size=32, batch_size=4, num_workers=0).val_dataloader())
+    with pytest.raises(VerificationError, match=r"val-000000\.tar: sample 'mug__val00__v000' is of none of the 2 "
+                                                r"objects the manifest lists for this shard"):  # fmt: skip
+        verify(root)
+
+
 @pytest.mark.slow  # a fit and a test
 def test_test_runs_on_an_imported_official_object_that_sits_in_heldout_alone(tiny_dataset, tmp_path):
     """The official NUM fixture, imported with its category held out, has only a heldout split: `test`

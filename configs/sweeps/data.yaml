@@ -1,8 +1,10 @@
-# Ablation: training-set size, instances per category 3 / 4 / 8 (1 / 2 / 6 of them in train; 2 leave
-# a category no val or test object, which the sweep refuses), 3 training
-# seeds each, CPU tier: one dataset per size, 3-epoch fits, the held-out Pearson of `test`
-# (models/<hash>/model.json) and PUN on 2 validation objects (the same objects for every size: the
-# banks come from configs/data/quickstart.yaml).
+# Ablation: training-set size, CPU tier. UPNet trained on 1 / 2 / 3 / 6 of the 6 train objects of each
+# quickstart category (`data.train_objects_per_category`: the first by name, so each set is part of
+# the next), 3 training seeds each, on one dataset (data/quickstart, the README's main job): the val,
+# test and held-out objects are the same for every size, so the test and held-out Pearson of `test`
+# (models.md) and PUN on 2 validation objects compare like with like. The epochs grow as the set
+# shrinks (18 / 9 / 6 / 3), so every size gets about the same optimiser steps (72 / 63 / 66 / 63 at
+# batch 32): the axis is the data, not the compute.
 #   python -m pun_lightning sweep run --config configs/sweeps/data.yaml
 name: data
 out_dir: runs/sweeps/data
@@ -10,12 +12,13 @@ fit: configs/quickstart.yaml
 evaluate: configs/avs/quickstart_rf.yaml
 test_after_fit: true
 fixed:
-  fit.trainer.max_epochs: 3
   evaluate.methods: [pun]
   evaluate.score_at: [20]
   evaluate.max_objects: 2
+zip:
+  - fit.data.train_objects_per_category: [1, 2, 3, 6]
+    fit.trainer.max_epochs: [18, 9, 6, 3]
 grid:
-  generate.objects.instances_per_category: [3, 4, 8]  # 3: the fewest that give each category val and test objects
   fit.seed_everything: [0, 1, 2]
-reference: {generate.objects.instances_per_category: 8}
+reference: {fit.data.train_objects_per_category: 6, fit.trainer.max_epochs: 3}
 executor: {name: local, workers: 1}

@@ -15,7 +15,7 @@ import torch
 
 from data_gen.labels import UMapLabeler
 from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps
-from pun_lightning.formats.shards import MANIFEST_FILE, read_manifest
+from pun_lightning.formats.shards import MANIFEST_FILE
 from pun_lightning.metrics import ImageMetrics
 from pun_lightning.training import NUMDataModule, UPNet
 
@@ -52,14 +52,15 @@ def load_model_umaps(path: str | Path, device: str = "cpu", fuse_cpu: bool = Fal
 
 
 def training_objects(model: ModelUMaps) -> tuple[frozenset[str], Path] | None:
-    """The objects (``category/instance_id``, as shards and banks name them) of the train split of the
-    dataset the model was fitted on, with that dataset's manifest; None when the dataset (its
-    ``data.root``, as the checkpoint records it) is not on this machine."""
+    """The objects (``category/instance_id``, as shards and banks name them) the model was fitted on
+    (``NUMDataModule.train_objects``: its dataset's train split, or the part of it that
+    ``data.train_objects_per_category`` kept), with that dataset's manifest; None when the dataset
+    (its ``data.root``, as the checkpoint records it) is not on this machine."""
     root = model.data_hparams.get("root")
     if root is None or not (Path(root) / MANIFEST_FILE).is_file():
         return None
-    train = read_manifest(root)["splits"].get("train", {})
-    return frozenset(train.get("objects", [])), Path(root) / MANIFEST_FILE
+    data = NUMDataModule(**_init_args(NUMDataModule, model.data_hparams))
+    return frozenset(data.train_objects()), Path(root) / MANIFEST_FILE
 
 
 def make_oracle(metric: str = "psnr", nside: int = 2, lpips_weights: str | None = None) -> OracleUMaps:

@@ -63,12 +63,24 @@ def parse_umap_key(key: str) -> tuple[str, int] | None:
     return (match["metric"], int(match["nside"])) if match else None
 
 
-def sample_key(category: str, instance_id: str, view_index: int) -> str:
-    """A WebDataset base name (no dots or slashes) unique per (category, instance, view)."""
+def object_key(category: str, instance_id: str) -> str:
+    """The part of a sample key that names its object: ``<category>__<instance_id>`` (the id with
+    other characters than letters, digits, ``_`` and ``-`` replaced, plus a hash of it to stay unique)."""
     safe = re.sub(r"[^A-Za-z0-9_-]", "-", instance_id)
     if safe != instance_id:  # keep sanitised ids unique
         safe += "-" + hashlib.sha1(instance_id.encode()).hexdigest()[:8]
-    return f"{category}__{safe}__v{view_index:03d}"
+    return f"{category}__{safe}"
+
+
+def sample_key(category: str, instance_id: str, view_index: int) -> str:
+    """A WebDataset base name (no dots or slashes) unique per (category, instance, view):
+    ``<object_key>__v<view:03d>``."""
+    return f"{object_key(category, instance_id)}__v{view_index:03d}"
+
+
+def object_of_sample_key(key: str) -> str:
+    """The ``object_key`` part of a ``sample_key``."""
+    return key.rsplit("__v", 1)[0]
 
 
 def shard_name(split: str, chunk: int) -> str:

@@ -37,6 +37,8 @@ from pun_lightning.formats.shards import (
     DatasetError,
     decode_npy,
     file_sha256,
+    object_key,
+    object_of_sample_key,
     read_manifest,
     umap_key,
 )
@@ -146,6 +148,10 @@ class _ImageFolder(torch.utils.data.Dataset):
         return {"image": upnet_input(read_image(self.paths[index]), self.transform), "key": self.paths[index].stem}
 
 
+def _keep_all(sample: dict[str, Any]) -> bool:
+    return True
+
+
 def _every_shard(urls):
     """A node/worker splitter that keeps every shard (for reads every rank must do in full)."""
     yield from urls
@@ -164,9 +170,11 @@ class _CountedShards:
     never ends; one cut at the epoch's batch count stops mid-run and is not checked there.
     """
 
-    def __init__(self, expected: dict[str, int], urls: list[str], repeat: bool, worker_split: bool, where: Path):
+    def __init__(self, expected: dict[str, int], urls: list[str], repeat: bool, worker_split: bool, where: Path,
+                 objects: dict[str, frozenset[str]] | None = None):  # fmt: skip
         self.expected, self.urls, self.repeat = expected, urls, repeat
         self.worker_split, self.where = worker_split, where
+        self.objects = objects or {}
 
     def _check_run(self, url: str, count: int) -> None:
         expected = self.expected[url]
@@ -183,6 +191,10 @@ class _CountedShards:
                 url, count = sample["__url__"], 0
                 seen.add(url)
             count += 1
+            listed = self.objects.get(url)
+            if listed is not None and object_of_sample_key(sample["__key__"]) not in listed:
+                raise DatasetError(f"{url}: sample {sample['__key__']} is of none of the objects {self.where} lists "
+                                   "for this shard (python -m data_gen verify checks the whole dataset)")  # fmt: skip
             yield sample
         if url is not None:
             self._check_run(url, count)
@@ -194,6 +206,16 @@ class _CountedShards:
             mine = self.urls[info.id :: info.num_workers]  # what wds.split_by_worker gave this worker
         for unread in [u for u in mine if u not in seen and self.expected[u] > 0]:
             raise DatasetError(f"{unread}: no samples read, {self.where} lists {self.expected[unread]}")
+
+
+class _KeepObjects:
+    """A ``select`` predicate: the samples of the named objects (``object_key``s) only."""
+
+    def __init__(self, keys: frozenset[str]):
+        self.keys = keys
+
+    def __call__(self, sample: dict[str, Any]) -> bool:
+        return object_of_sample_key(sample["__key__"]) in self.keys
 
 
 class NUMDataModule(pl.LightningDataModule):
@@ -215,6 +237,10 @@ class NUMDataModule(pl.LightningDataModule):
         check: how a shard is checked against the manifest the first time this process reads it:
             ``full`` (its size and SHA-256: 5.7 s per GB on a 2-core CPU without SHA instructions,
             ``benchmarks/shard_checks.py``) or ``size`` (its byte count only).
+        train_objects_per_category: train on only this many of each category's train objects (the
+            first by name, so a smaller set is part of every larger one; ``train_objects``); val, test
+            and held-out are unchanged. None: every train object. The training-set-size ablation
+            (configs/sweeps/data.yaml) varies this, so every size is measured on the same objects.
     """
 
     def __init__(
@@ -232,6 +258,7 @@ class NUMDataModule(pl.LightningDataModule):
         seed: int = 0,
         predict_source: str = "test",
         check: Literal["full", "size"] = "full",
+        train_objects_per_category: int | None = None,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -239,6 +266,11 @@ class NUMDataModule(pl.LightningDataModule):
         self.num_anchors = num_anchors(nside)
         if check not in ("full", "size"):
             raise ValueError(f"data.check: {check!r}; expected 'full' (size and SHA-256) or 'size'")
+        per_category = train_objects_per_category
+        if per_category is not None and (isinstance(per_category, bool) or not isinstance(per_category, int)
+                                         or per_category < 1):  # fmt: skip
+            raise ValueError(f"data.train_objects_per_category: {per_category!r}; expected a positive number of "
+                             "objects, or null for all")  # fmt: skip
         self.root = Path(root)
         self._manifest: dict[str, Any] | None = None
         self._verified: set[tuple[str, int, int]] = set()  # (shard, size, mtime) checked in this process
@@ -303,8 +335,12 @@ class NUMDataModule(pl.LightningDataModule):
 
     def _counted(self, urls: list[str], repeat: bool) -> _CountedShards:
         """The stage that holds each shard read to the manifest's sample count (``_CountedShards``)."""
-        expected = {str(self.root / name): entry["samples"] for name, entry in self.manifest["shards"].items()}
-        return _CountedShards(expected, urls, repeat, worker_split=True, where=self.root / MANIFEST_FILE)
+        shards = self.manifest["shards"]
+        expected = {str(self.root / name): entry["samples"] for name, entry in shards.items()}
+        objects = {str(self.root / name): frozenset(object_key(*obj.split("/", 1)) for obj in entry["objects"])
+                   for name, entry in shards.items() if "objects" in entry}  # fmt: skip
+        return _CountedShards(expected, urls, repeat, worker_split=True, where=self.root / MANIFEST_FILE,
+                              objects=objects)  # fmt: skip
 
     def split_size(self, split: str) -> int:
         return self.manifest["splits"].get(split, {}).get("samples", 0)
@@ -327,11 +363,53 @@ class NUMDataModule(pl.LightningDataModule):
     def _world(self) -> int:
         return self.trainer.world_size if self.trainer is not None else 1
 
+    def train_objects(self) -> list[str]:
+        """The objects ``fit`` trains on (``category/instance_id``): the train split's, or with
+        ``train_objects_per_category`` the first that many of each category by name. A category with
+        fewer train objects than that is an error naming it (never a smaller set in silence)."""
+        objects = list(self.manifest["splits"].get("train", {}).get("objects", []))
+        count = self.hparams.train_objects_per_category
+        if count is None:
+            return objects
+        by_category: dict[str, list[str]] = {}
+        for name in objects:
+            by_category.setdefault(name.split("/", 1)[0], []).append(name)
+        short = {category: len(names) for category, names in sorted(by_category.items()) if len(names) < count}
+        if short:
+            raise DatasetError(f"{self.root / MANIFEST_FILE}: data.train_objects_per_category={count}, but these "
+                               f"categories have fewer train objects: {short}")  # fmt: skip
+        return [name for category in sorted(by_category) for name in sorted(by_category[category])[:count]]
+
+    def _kept(self) -> _KeepObjects | None:
+        """The filter of the train stream to ``train_objects`` (None: the whole split is trained on)."""
+        if self.hparams.train_objects_per_category is None:
+            return None
+        return _KeepObjects(frozenset(object_key(*name.split("/", 1)) for name in self.train_objects()))
+
+    def train_size(self) -> int:
+        """Samples per training epoch: the split's, or its share for ``train_objects`` (objects have the
+        same number of views)."""
+        samples = self.split_size("train")
+        everything = len(self.manifest["splits"].get("train", {}).get("objects", []))
+        if self.hparams.train_objects_per_category is None or not everything:
+            return samples
+        return round(samples * len(self.train_objects()) / everything)
+
     def _train_urls(self) -> list[str]:
-        """The train shards (``fit`` needs some; ``test`` and ``predict`` do not)."""
+        """The train shards (``fit`` needs some; ``test`` and ``predict`` do not); with
+        ``train_objects_per_category``, those that hold one of ``train_objects``."""
         if self.split_size("train") == 0:
             raise DatasetError(f"{self.root / MANIFEST_FILE}: the train split is empty")
-        return self.split_urls("train")
+        if self.hparams.train_objects_per_category is None:
+            return self.split_urls("train")
+        kept = set(self.train_objects())
+        shards = self.manifest["splits"]["train"]["shards"]
+        urls = [self._checked(shard) for shard in shards
+                if kept & set(self.manifest["shards"].get(shard, {}).get("objects", []))]  # fmt: skip
+        if not urls:
+            raise DatasetError(f"{self.root / MANIFEST_FILE}: no train shard lists any of the objects that "
+                               "data.train_objects_per_category keeps")  # fmt: skip
+        return urls
 
     def train_dataloader(self):
         urls = self._train_urls()
@@ -351,11 +429,12 @@ class NUMDataModule(pl.LightningDataModule):
                 empty_check=False,
             )
             .compose(self._counted(urls, repeat=True))
+            .select(self._kept() or _keep_all)
             .shuffle(self.hparams.shuffle_buffer, seed=self.hparams.seed)
             .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform()))
             .batched(batch_size, partial=False)
         )
-        batches_per_rank = max(1, math.ceil(self.split_size("train") / (batch_size * world)))
+        batches_per_rank = max(1, math.ceil(self.train_size() / (batch_size * world)))
         return wds.WebLoader(dataset, batch_size=None, num_workers=self.hparams.num_workers).with_epoch(
             batches_per_rank
         )
@@ -418,9 +497,12 @@ class NUMDataModule(pl.LightningDataModule):
         """Per-anchor mean and std of the train targets (for standardisation), from at most ``max_samples``."""
         key = umap_key(self.hparams.metric, self.hparams.nside)
         values = []
+        kept = self._kept() or _keep_all
         # Every rank reads the same shards here, so that all ranks standardise alike.
         for sample in wds.WebDataset(self._train_urls(), shardshuffle=False, nodesplitter=_every_shard,
                                      workersplitter=_every_shard, empty_check=False):  # fmt: skip
+            if not kept(sample):
+                continue
             values.append(finite_target(decode_npy(sample[key]), sample, key))
             if len(values) >= max_samples:
                 break
