@@ -137,6 +137,34 @@ def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_t
     assert write_table(config).read_text() == table
 
 
+def test_a_failed_cell_is_recorded_in_its_folder_the_others_go_on_and_the_table_lists_it(tiny_banks, tmp_path):
+    from pun_lightning.app.sweep.runner import claim
+
+    config = load_sweep_config(_evaluate_sweep(tmp_path, tiny_banks, "failing", grid={"evaluate.num_views": [2, 500]},
+                                               reference={"evaluate.num_views": 2}))  # fmt: skip
+    result = run(config)
+    assert [failure["overrides"] for failure in result["failures"]] == [{"evaluate.num_views": 500}]
+    assert status(config)["cells"] == (1, 2)  # the other cell went on
+    work = plan(config)
+    failed = next(cell for cell in work.cells if cell.overrides["evaluate.num_views"] == 500)
+    record = json.loads((Path(config.out_dir) / "cells" / failed.name / "error.json").read_text())
+    assert "num_views must be in 1..96" in record["reason"]
+    table = write_table(config).read_text()
+    assert "1 of 2 cells finished; 1 failed (listed at the end)." in table
+    line = next(line for line in table.splitlines() if line.startswith("| num_views=500 |"))
+    assert f"| cell {failed.name} | " in line and "num_views must be in 1..96" in line
+    assert f"cells/{failed.name}/error.json" in line
+    # another sweep in this folder is refused, and so is a second run of this one while the first holds it
+    other = load_sweep_config(_evaluate_sweep(tmp_path, tiny_banks, "failing", name="another"))
+    with pytest.raises(SweepError, match=r"failing holds another sweep \(name 'tiny' in .*sweep\.yaml; this one has "
+                                         r"name 'another'\): give this sweep its own out_dir"):  # fmt: skip
+        run(other)
+    with claim(config):
+        with pytest.raises(SweepError, match=rf"failing is being written by another sweep run \(pid {os.getpid()} "):
+            run(config)
+    assert run(config)["submitted"]["cells"] == [failed.name]  # a rerun runs the failed cell again
+
+
 def test_sweep_configs_are_checked_before_anything_runs(tiny_banks, tmp_path):
     evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(tiny_banks)})
     base = {"name": "bad", "out_dir": str(tmp_path / "bad"), "evaluate": str(evaluate)}

@@ -8,14 +8,26 @@ The waves: the datasets the unfinished models need, then those models, then the 
 unfinished cells evaluate on (rendered once here, so parallel cells never render the same bank), then
 the cells. A rerun skips every finished job (its result file exists) and submits only the others;
 a model that was killed mid-fit resumes from its ``last.ckpt``. A failed job is listed in
-``failures.json`` and its dependants are not run; the others go on, and ``run`` exits 1.
+``failures.json`` and its error is written into its own folder (``error.json``; a dataset's beside
+it, ``data/<hash>.error.json``); its dependants are not run, the others go on, ``run`` exits 1 and
+the table lists the failed cells with their reasons. A rerun runs the failed jobs again.
+
+One sweep per folder: ``run`` holds ``sweep.lock`` (an advisory ``flock``, let go when the process
+ends, even killed) while it runs, and refuses a folder whose ``sweep.yaml`` names another sweep
+(another ``name``, fit or evaluate config).
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import fcntl
 import json
+import os
+import socket
+import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -31,9 +43,20 @@ from pun_lightning.app.sweep.config import (
     stable_hash,
 )
 from pun_lightning.app.sweep.executors import run_wave
-from pun_lightning.app.sweep.stages import CELL_DONE, DATASET_DONE, MODEL_DONE, run_cell, run_dataset, run_model
+from pun_lightning.app.sweep.stages import (
+    CELL_DONE,
+    DATASET_DONE,
+    MODEL_DONE,
+    run_cell,
+    run_dataset,
+    run_model,
+    write_json_atomic,
+)
 
 FAILURES = "failures.json"
+ERROR_FILE = "error.json"  # in a failed model's or cell's folder
+LOCK_FILE = "sweep.lock"
+IDENTITY = ("name", "fit", "evaluate")  # what makes two sweep configs two sweeps, for one folder
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +80,17 @@ class Plan:
     @property
     def out(self) -> Path:
         return Path(self.config.out_dir)
+
+    def error_path(self, kind: str, name: str) -> Path:
+        """Where a failed job's error is recorded."""
+        if kind == "data":
+            return self.out / "data" / f"{name}.error.json"
+        return self.out / kind / name / ERROR_FILE
+
+    def error(self, kind: str, name: str) -> dict[str, Any] | None:
+        """The recorded error of a job that failed in the latest run that ran it, else None."""
+        path = self.error_path(kind, name)
+        return json.loads(path.read_text()) if path.is_file() else None
 
     def done(self, kind: str, name: str) -> bool:
         if kind == "data":
@@ -164,11 +198,49 @@ def _prepare_banks(settings: list[dict[str, Any]]) -> None:
                 prepare_banks(suite, [], progress=False)
 
 
+@contextlib.contextmanager
+def claim(config: SweepConfig) -> Iterator[None]:
+    """Hold the sweep's folder for this run: refused (``SweepError``) while another run holds it, or
+    when its ``sweep.yaml`` is another sweep's."""
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / LOCK_FILE, "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.seek(0)
+            holder = lock.read().strip() or "a process that has not written its name yet"
+            raise SweepError(f"sweep: {out} is being written by another sweep run ({holder}; {out / LOCK_FILE}); "
+                             "wait for it to end, or give this sweep another out_dir") from None  # fmt: skip
+        try:
+            recorded = out / "sweep.yaml"
+            if recorded.is_file():
+                before = yaml.safe_load(recorded.read_text()) or {}
+                now = dataclasses.asdict(config)
+                differs = [key for key in IDENTITY if before.get(key) != now[key]]
+                if differs:
+                    theirs = ", ".join(f"{key} {before.get(key)!r}" for key in differs)
+                    raise SweepError(f"sweep: {out} holds another sweep ({theirs} in {recorded}; this one has "
+                                     f"{', '.join(f'{key} {now[key]!r}' for key in differs)}): give this sweep "
+                                     "its own out_dir")  # fmt: skip
+            lock.seek(0)
+            lock.truncate()
+            lock.write(f"pid {os.getpid()} on {socket.gethostname()} since {time.strftime('%Y-%m-%d %H:%M:%S')}")
+            lock.flush()
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def run(config: SweepConfig) -> dict[str, Any]:
     """Run every unfinished job; returns ``{"submitted": {wave: [names]}, "failures": [...]}``."""
+    with claim(config):
+        return _run(config)
+
+
+def _run(config: SweepConfig) -> dict[str, Any]:
     work = plan(config)
     out = work.out
-    out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.yaml").write_text(yaml.safe_dump(dataclasses.asdict(config), sort_keys=False))
     failures: list[dict[str, str]] = []
     submitted: dict[str, list[str]] = {}
@@ -190,11 +262,15 @@ def run(config: SweepConfig) -> dict[str, Any]:
         print(f"sweep {config.name}: {kind}: {len(runnable)} to run", flush=True)
         errors = run_wave(config.executor, function, [tasks[name] for name in runnable], out, kind)
         for name, error in zip(runnable, errors, strict=True):
-            if error is not None:
-                broken.add(name)
-                failures.append(
-                    {"wave": kind, "name": name, "overrides": tasks[name].get("overrides"), "reason": error}
-                )
+            path = work.error_path(kind, name)
+            if error is None:
+                path.unlink(missing_ok=True)  # an earlier run's failure, run again and finished
+                continue
+            broken.add(name)
+            failure = {"wave": kind, "name": name, "overrides": tasks[name].get("overrides"), "reason": error}
+            failures.append(failure)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(path, failure)
 
     wave("data", run_dataset, pending_data, work.datasets)
     wave("models", run_model, pending_models, work.models)

@@ -19,7 +19,7 @@ import numpy as np
 
 from pun_lightning.app.evaluate import mean_std_over_seeds, paired_difference
 from pun_lightning.app.sweep.config import SweepConfig, variant_of
-from pun_lightning.app.sweep.runner import plan
+from pun_lightning.app.sweep.runner import Cell, Plan, plan
 from pun_lightning.app.sweep.stages import CELL_DONE, MODEL_DONE
 from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS
 from pun_lightning.plots import new_figure, save_figure
@@ -40,6 +40,40 @@ def _final_rows(record: dict[str, Any]) -> list[dict[str, Any]]:
         key = (row.get("suite"), row["method"])
         largest[key] = max(largest.get(key, 0), row["views"])
     return [row for row in record["rows"] if row["views"] == largest[(row.get("suite"), row["method"])]]
+
+
+def failed_jobs(work: Plan, kinds=("cells", "models", "data")) -> list[tuple[Cell, str, dict[str, Any]]]:
+    """The unfinished cells whose own job, model or dataset failed in its latest run (``error.json``),
+    each with the kind of job that failed and its record (one entry per cell, the nearest failure)."""
+    failed = []
+    for cell in work.cells:
+        jobs = [("cells", cell.name), ("models", cell.model), ("data", cell.data)]
+        jobs = [(kind, name) for kind, name in jobs if kind in kinds and name is not None]
+        if not jobs or work.done(*jobs[0]):
+            continue
+        for kind, name in jobs:
+            record = work.error(kind, name)
+            if record is not None:
+                failed.append((cell, kind, record))
+                break
+    return failed
+
+
+def _failure_lines(work: Plan, failed: list[tuple[Cell, str, dict[str, Any]]], seed_keys) -> list[str]:
+    """The "Failed" section: each failed cell's variant, repeat, failed job and the error's last line."""
+    if not failed:
+        return []
+    lines = ["", "## Failed", "", "| variant | repeat | failed job | reason | record |", "|---|---|---|---|---|"]
+    for cell, kind, record in failed:
+        variant = _label(variant_of(cell.overrides, seed_keys), None)
+        repeat = json.dumps({key: cell.overrides[key] for key in seed_keys if key in cell.overrides}, sort_keys=True)
+        reason = (record.get("reason") or "").strip().splitlines() or ["(no message)"]
+        reason = reason[-1].replace("|", "\\|")
+        reason = reason if len(reason) <= 300 else reason[:297] + "..."
+        where = work.error_path(kind, record["name"]).relative_to(work.out)
+        lines.append(f"| {variant} | {repeat} | {kind[:-1] if kind != 'data' else 'dataset'} {record['name']} | "
+                     f"{reason} | {where} |")  # fmt: skip
+    return [*lines, "", "A rerun (`sweep run`) runs the failed jobs again; the whole error is in failures.json."]
 
 
 def collect(config: SweepConfig) -> tuple[list[dict[str, Any]], int, int]:
@@ -77,8 +111,13 @@ def write_table(config: SweepConfig) -> Path:
     if config.evaluate is None:
         return _write_model_table(config)
     rows, finished, planned = collect(config)
+    work = plan(config)
+    failed = failed_jobs(work)
     if not rows:
-        raise FileNotFoundError(f"{out}: no finished cells yet (python -m pun_lightning sweep run --config ...)")
+        failures = f"; {len(failed)} failed ({out}/failures.json)" if failed else ""
+        raise FileNotFoundError(
+            f"{out}: no finished cells yet{failures} (python -m pun_lightning sweep run --config ...)"
+        )
     columns = [column for column in TABLE_COLUMNS if any(column in row for row in rows)]
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for row in rows:
@@ -99,7 +138,8 @@ def write_table(config: SweepConfig) -> Path:
     lines = [
         f"# Sweep {config.name}",
         "",
-        f"{finished} of {planned} cells finished. Reference: {reference_text}.",
+        f"{finished} of {planned} cells finished{f'; {len(failed)} failed (listed at the end)' if failed else ''}. "
+        f"Reference: {reference_text}.",
         "",
     ]
     swept_seeds = [key for key in config.seed_keys if key in config.variants()[0]]
@@ -147,7 +187,8 @@ def write_table(config: SweepConfig) -> Path:
         f"Mean ± std over repetitions ({' × '.join([*swept_seeds, 'selection seeds'])}) of the mean over "
         "objects. Δ ref: this row minus the reference, paired on object, selection seed and training "
         "seed, with a 95 % bootstrap interval that resamples objects (an interval containing 0: no "
-        "difference shown). Each cell's files: cells/<hash>/evaluate/."
+        "difference shown). Each cell's files: cells/<hash>/evaluate/.",
+        *_failure_lines(work, failed, config.seed_keys),
     ]
     with open(out / "table.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(csv_rows[0]))
@@ -211,6 +252,9 @@ def _write_model_table(config: SweepConfig, stem: str = "table") -> Path:
         "",
         f"Mean ± std over {', '.join(config.seed_keys)} of each model's `test` metrics (models/<hash>/model.json).",
     ]
+    failed = {cell.model: (cell, kind, record) for cell, kind, record in failed_jobs(work, ("models", "data"))
+              if cell.model is not None}  # one line per model, not per cell  # fmt: skip
+    lines += _failure_lines(work, list(failed.values()), config.seed_keys)
     with open(out / f"{stem}.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(csv_rows[0]))
         writer.writeheader()
