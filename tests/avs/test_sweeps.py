@@ -137,7 +137,8 @@ def test_fit_cells_share_one_model_per_fit_config_and_slurm_reruns_submit_only_t
     assert write_table(config).read_text() == table
 
 
-def test_a_failed_cell_is_recorded_in_its_folder_the_others_go_on_and_the_table_lists_it(tiny_banks, tmp_path):
+def test_a_failed_cell_is_recorded_in_its_folder_the_others_go_on_and_the_table_lists_it(tiny_banks, tmp_path,
+                                                                                        capsys):  # fmt: skip
     from pun_lightning.app.sweep.runner import claim
 
     config = load_sweep_config(_evaluate_sweep(tmp_path, tiny_banks, "failing", grid={"evaluate.num_views": [2, 500]},
@@ -154,6 +155,10 @@ def test_a_failed_cell_is_recorded_in_its_folder_the_others_go_on_and_the_table_
     line = next(line for line in table.splitlines() if line.startswith("| num_views=500 |"))
     assert f"| cell {failed.name} | " in line and "num_views must be in 1..96" in line
     assert f"cells/{failed.name}/error.json" in line
+    from pun_lightning.app.sweep.cli import main
+
+    assert main(["status", "--config", str(tmp_path / "failing.yaml")]) == 0
+    assert "cells: 1 / 2 finished, 1 failed (error.json)" in capsys.readouterr().out
     # another sweep in this folder is refused, and so is a second run of this one while the first holds it
     other = load_sweep_config(_evaluate_sweep(tmp_path, tiny_banks, "failing", name="another"))
     with pytest.raises(SweepError, match=r"failing holds another sweep \(name 'tiny' in .*sweep\.yaml; this one has "

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import yaml
 
 from pun_lightning.app.sweep.config import SweepError, load_sweep_config
-from pun_lightning.app.sweep.runner import FAILURES, run, status
+from pun_lightning.app.sweep.runner import FAILURES, plan, run, status
 from pun_lightning.app.sweep.table import write_table
 
 
@@ -45,8 +45,11 @@ def main(args: Sequence[str] | None = None) -> int:
     except SweepError as error:
         raise SystemExit(str(error)) from error
     if options.action == "status":
+        work = plan(config)
+        tasks = {"data": work.datasets, "models": work.models, "cells": work.evaluations}
         for kind, (done, total) in status(config).items():
-            print(f"{kind}: {done} / {total} finished")
+            failed = sum(work.error(kind, name) is not None and not work.done(kind, name) for name in tasks[kind])
+            print(f"{kind}: {done} / {total} finished" + (f", {failed} failed (error.json)" if failed else ""))
         return 0
     if options.action == "table":
         print(write_table(config).read_text())
