@@ -12,6 +12,7 @@ no manifest yet, so the quickstart works from a fresh clone.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -65,12 +66,22 @@ class PUNCLI(LightningCLI):
 
 def main(args: Sequence[str] | None = None, run: bool = True) -> PUNCLI:
     """Run the CLI (``args`` as on the command line; None reads ``sys.argv``; ``run=False`` only
-    instantiates model, data and trainer, for tests)."""
-    return PUNCLI(
-        UPNet,
-        GeneratingNUMDataModule,
-        seed_everything_default=0,
-        save_config_kwargs={"overwrite": True},
-        args=list(args) if args is not None else None,
-        run=run,
-    )
+    instantiates model, data and trainer, for tests).
+
+    With ``args``, ``sys.argv`` is set aside while the CLI runs: a caller's own command line (``sweep
+    run --config ...``, whose fits call this) is not this CLI's, and LightningCLI warns on every call
+    when it sees both."""
+    saved = sys.argv
+    if args is not None:
+        sys.argv = sys.argv[:1]
+    try:
+        return PUNCLI(
+            UPNet,
+            GeneratingNUMDataModule,
+            seed_everything_default=0,
+            save_config_kwargs={"overwrite": True},
+            args=list(args) if args is not None else None,
+            run=run,
+        )
+    finally:
+        sys.argv = saved
