@@ -15,9 +15,10 @@ fixed:
 zip:
   - fit.data.train_objects_per_category: [10, 20, 40, 80]
     fit.trainer.max_epochs: [800, 400, 200, 100]
+    fit.trainer.check_val_every_n_epoch: [8, 4, 2, 1]  # 100 validations in each fit
 grid:
   fit.seed_everything: [0, 1, 2]
-reference: {fit.data.train_objects_per_category: 80, fit.trainer.max_epochs: 100}
+reference: {fit.data.train_objects_per_category: 80}
 executor:
   name: slurm
   parameters:
