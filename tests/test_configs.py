@@ -85,7 +85,7 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
         config.reference_variant()
     assert counts["backbones.yaml"] == (0, 0, 3)
     assert counts["threshold.yaml"] == (0, 0, 6) and counts["policy.yaml"] == (0, 0, 7)
-    assert counts["metric.yaml"] == (1, 9, 9)  # one dataset (the quickstart's own), a model per metric and seed
+    assert counts["metric.yaml"] == (1, 12, 12)  # one dataset (the quickstart's own), a model per metric and seed
     assert counts["anchors.yaml"] == (1, 9, 9) and counts["data.yaml"] == (1, 12, 12)
     assert counts["paper/data.yaml"] == (0, 12, 12)  # the paper's dataset is made by data_gen beforehand
     assert counts["generalisation.yaml"] == (0, 0, 3)  # default, NUM-light and NUM-cam-dist banks
