@@ -148,10 +148,6 @@ class _ImageFolder(torch.utils.data.Dataset):
         return {"image": upnet_input(read_image(self.paths[index]), self.transform), "key": self.paths[index].stem}
 
 
-def _keep_all(sample: dict[str, Any]) -> bool:
-    return True
-
-
 def _every_shard(urls):
     """A node/worker splitter that keeps every shard (for reads every rank must do in full)."""
     yield from urls
@@ -418,19 +414,20 @@ class NUMDataModule(pl.LightningDataModule):
             raise DatasetError(
                 f"{self.root}: {len(urls)} train shards for {world} ranks; regenerate with smaller objects_per_shard"
             )
+        dataset = wds.WebDataset(
+            urls,
+            nodesplitter=wds.split_by_node,
+            workersplitter=wds.split_by_worker,
+            repeat=True,
+            shardshuffle=len(urls),
+            seed=self.hparams.seed,
+            empty_check=False,
+        ).compose(self._counted(urls, repeat=True))
+        kept = self._kept()
+        if kept is not None:  # train_objects_per_category: the kept objects' samples only
+            dataset = dataset.select(kept)
         dataset = (
-            wds.WebDataset(
-                urls,
-                nodesplitter=wds.split_by_node,
-                workersplitter=wds.split_by_worker,
-                repeat=True,
-                shardshuffle=len(urls),
-                seed=self.hparams.seed,
-                empty_check=False,
-            )
-            .compose(self._counted(urls, repeat=True))
-            .select(self._kept() or _keep_all)
-            .shuffle(self.hparams.shuffle_buffer, seed=self.hparams.seed)
+            dataset.shuffle(self.hparams.shuffle_buffer, seed=self.hparams.seed)
             .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform()))
             .batched(batch_size, partial=False)
         )
@@ -497,11 +494,11 @@ class NUMDataModule(pl.LightningDataModule):
         """Per-anchor mean and std of the train targets (for standardisation), from at most ``max_samples``."""
         key = umap_key(self.hparams.metric, self.hparams.nside)
         values = []
-        kept = self._kept() or _keep_all
+        kept = self._kept()
         # Every rank reads the same shards here, so that all ranks standardise alike.
         for sample in wds.WebDataset(self._train_urls(), shardshuffle=False, nodesplitter=_every_shard,
                                      workersplitter=_every_shard, empty_check=False):  # fmt: skip
-            if not kept(sample):
+            if kept is not None and not kept(sample):
                 continue
             values.append(finite_target(decode_npy(sample[key]), sample, key))
             if len(values) >= max_samples:
