@@ -89,6 +89,7 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
     assert counts["anchors.yaml"] == (1, 9, 9) and counts["data.yaml"] == (1, 12, 12)
     assert counts["paper/data.yaml"] == (0, 12, 12)  # the paper's dataset is made by data_gen beforehand
     assert counts["generalisation.yaml"] == (0, 0, 3)  # default, NUM-light and NUM-cam-dist banks
+    assert counts["hull.yaml"] == (0, 0, 4)  # hull_alpha 0.5 / 0.25 / 0.1 and no hull, zipped
     # every size of data.yaml trains on the quickstart's own dataset (the sizes are train subsets of it)
     for name in ("metric.yaml", "data.yaml"):
         work = plan(load_sweep_config(REPO / "configs" / "sweeps" / name))
