@@ -26,6 +26,23 @@ def per_view_psnr(reconstruction, views) -> np.ndarray:
     return -10 * np.log10(((images - views.on_white) ** 2).reshape(len(images), -1).mean(axis=1))
 
 
+def plot_per_view(axes, directions: np.ndarray, results: dict[str, np.ndarray], title: str, mark: int | None = None):
+    """Each fit's PSNR at the evaluation views, sorted from the lower pole to the upper (``mark``: a
+    view drawn as a dotted line). Returns the sort order."""
+    order = np.argsort(directions[:, 2], kind="stable")
+    for name, values in results.items():
+        axes.plot(values[order], "o-", ms=3, label=f"{name} (mean {values.mean():.1f} dB)")
+    label = "evaluation view, sorted from the lower pole to the upper"
+    if mark is not None:
+        axes.axvline(int(np.flatnonzero(order == mark)[0]), color="grey", lw=0.8, ls=":")
+        label += f" (dotted: view {mark})"
+    axes.set_xlabel(label)
+    axes.set_ylabel("PSNR at the view (dB)")
+    axes.set_title(title, fontsize=9)
+    axes.legend(fontsize=7)
+    return order
+
+
 def mask_coverage(env: BankEnvironment, samples: int = 4000) -> np.ndarray:
     """(40,) the share of mesh vertices, projected into each evaluation view, that land on its mask."""
     views = env.eval_views()
@@ -61,15 +78,8 @@ def main() -> None:
         print(f"{name}: mean PSNR {results[name].mean():.2f} dB at the 40 evaluation views")
     coverage = mask_coverage(env)
     print(f"mesh vertices on the evaluation masks: median {np.median(coverage):.2f}, min {coverage.min():.2f}")
-    order = np.argsort(views.directions[:, 2], kind="stable")
     figure = new_figure(figsize=(8, 3))
-    axes = figure.add_subplot(1, 1, 1)
-    for name, values in results.items():
-        axes.plot(values[order], "o-", ms=3, label=f"{name} (mean {values.mean():.1f} dB)")
-    axes.set_xlabel("evaluation view, sorted from the lower pole to the upper")
-    axes.set_ylabel("PSNR (dB)")
-    axes.set_title(f"{env.name}: {options.resolution}³ field", fontsize=9)
-    axes.legend(fontsize=7)
+    plot_per_view(figure.add_subplot(1, 1, 1), views.directions, results, f"{env.name}: {options.resolution}³ field")
     figure.tight_layout()
     print("written:", save_figure(figure, options.out))
 

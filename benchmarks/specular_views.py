@@ -20,7 +20,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from hull_diagnosis import per_view_psnr  # a sibling script: benchmarks/ is sys.path[0]
+from hull_diagnosis import per_view_psnr, plot_per_view  # a sibling script: benchmarks/ is sys.path[0]
 
 from data_gen.bank import read_data_config
 from data_gen.plan import plan_chunks
@@ -108,15 +108,8 @@ def main() -> None:
         axes.imshow(np.clip(image, 0, 1))
         axes.set_title(title, fontsize=8)
         axes.axis("off")
-    axes = figure.add_subplot(2, 1, 2)
-    order = np.argsort(own.directions[:, 2], kind="stable")
-    for name, values in scores.items():
-        axes.plot(values[order], "o-", ms=3, label=f"{name} (mean {values.mean():.1f} dB)")
-    axes.axvline(int(np.flatnonzero(order == worst)[0]), color="grey", lw=0.8, ls=":")
-    axes.set_xlabel("evaluation view, sorted from the lower pole to the upper (dotted: the view above)")
-    axes.set_ylabel("PSNR at the view (dB)")
-    axes.set_title(f"{env.name}: {options.resolution}³ fields trained on the 40 evaluation views", fontsize=9)
-    axes.legend(fontsize=7)
+    title = f"{env.name}: {options.resolution}³ fields trained on the 40 evaluation views"
+    plot_per_view(figure.add_subplot(2, 1, 2), own.directions, scores, title, mark=worst)
     figure.tight_layout()
     print("written:", save_figure(figure, options.out))
 
