@@ -20,6 +20,8 @@ from pathlib import Path
 import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
 
+from pun_lightning.formats.checkpoints import load_torch_file
+
 #: Every metric a UMap can hold, in storage order.
 METRICS: tuple[str, ...] = ("psnr", "ssim", "mse", "lpips")
 #: True where a higher value means the view is better predicted (less uncertain).
@@ -116,9 +118,7 @@ def load_lpips(path: str | Path, net: str = "vgg") -> torch.nn.Module:
 
     option = "lpips_weights" if net == "vgg" else "lpips_alex_weights"
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{option}: {path} does not exist")
-    state = torch.load(path, map_location="cpu", weights_only=True)
+    state = load_torch_file(path, f"{option}:")
     if not isinstance(state, dict):
         raise ValueError(f"{option}: {path} does not hold a state dict")
     # A random backbone (no download), the linear layers shipped with torchmetrics, then the file.

@@ -105,7 +105,7 @@ def test_resume_from_last_checkpoint_continues_the_epoch_count(tiny_dataset, tmp
         ["fit", *common, "--trainer.max_epochs=2", "--ckpt_path", str(tmp_path / "checkpoints" / "last.ckpt")]
     )
     assert second.trainer.current_epoch == 2 and second.trainer.global_step == 2 * steps
-    checkpoint = torch.load(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    checkpoint = torch.load(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
     assert bool(checkpoint["state_dict"]["statistics_set"]) and checkpoint["state_dict"]["target_std"].min() > 0
 
 
@@ -125,7 +125,7 @@ def test_a_killed_fit_resumes_with_ckpt_path_last_in_the_same_wandb_run(tiny_dat
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and first.poll() is None:
             lasts = list(tmp_path.glob("resume/*/checkpoints/last.ckpt"))
-            if lasts and torch.load(lasts[0], map_location="cpu", weights_only=False)["epoch"] >= 2:
+            if lasts and torch.load(lasts[0], map_location="cpu", weights_only=True)["epoch"] >= 2:
                 break
             time.sleep(0.2)
         assert first.poll() is None, "the first fit ended before it could be killed"
@@ -133,7 +133,7 @@ def test_a_killed_fit_resumes_with_ckpt_path_last_in_the_same_wandb_run(tiny_dat
         first.kill()
         first.wait()
     (run_folder,) = (path.parent.parent for path in tmp_path.glob("resume/*/checkpoints/last.ckpt"))
-    killed = torch.load(run_folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    killed = torch.load(run_folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
     killed_epoch, steps_per_epoch = killed["epoch"], killed["global_step"] // (killed["epoch"] + 1)
     second = subprocess.run([*command[:-2], "--trainer.max_epochs", str(killed_epoch + 3), "--ckpt_path", "last"],
                             env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)  # fmt: skip
@@ -142,7 +142,7 @@ def test_a_killed_fit_resumes_with_ckpt_path_last_in_the_same_wandb_run(tiny_dat
     assert [path.name for path in (tmp_path / "resume").iterdir()] == [run_folder.name]  # the same run, one folder
     runs = sorted((tmp_path / "wandb").glob("offline-run-*"))
     assert len(runs) == 2 and all(path.name.endswith(run_folder.name) for path in runs)
-    resumed = torch.load(run_folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    resumed = torch.load(run_folder / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
     assert resumed["epoch"] == killed_epoch + 2 and resumed["global_step"] == (killed_epoch + 3) * steps_per_epoch
     assert resumed["optimizer_states"][0]["state"][0]["step"] == resumed["global_step"]  # Adam went on counting
 

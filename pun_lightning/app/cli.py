@@ -26,6 +26,10 @@ def main(args: Sequence[str] | None = None) -> int:
 
         return sweep_main((sys.argv[1:] if args is None else list(args))[1:])
     from pun_lightning.app.train import main as train_main
+    from pun_lightning.formats.checkpoints import CheckpointError
 
-    train_main(args)  # None: LightningCLI reads sys.argv itself
+    try:
+        train_main(args)  # None: LightningCLI reads sys.argv itself
+    except CheckpointError as error:  # a refused checkpoint: its message, no traceback
+        raise SystemExit(f"{first[0] if first else 'fit'}: {error}") from None
     return 0

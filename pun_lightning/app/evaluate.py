@@ -242,7 +242,6 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "failures": [{**failure, "suite": name} for name, result in results.items()
                              for failure in result["failures"]]}  # fmt: skip
     out = Path(config.out_dir)
-    (out / "logs").mkdir(parents=True, exist_ok=True)
     model = None
     checkpoint = None
     trained_on = None
@@ -256,6 +255,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "here, so nothing checks that the evaluated objects were not its training objects",
                 flush=True,
             )
+    (out / "logs").mkdir(parents=True, exist_ok=True)  # after the checkpoint is read: a refused one writes nothing
     metric = model.metric if model is not None else config.policy.get("metric", "psnr")
     nside = config.oracle_nside or (nside_for_num_anchors(model.num_anchors) if model is not None else 2)
     oracle = make_oracle(metric, nside, lpips_weights=config.lpips_weights)

@@ -21,8 +21,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-import torch
-
+from pun_lightning.formats.checkpoints import CheckpointError, read_checkpoint
 from pun_lightning.training.upnet import LOGGER_VERSION_KEY
 
 LAST = "last.ckpt"
@@ -61,21 +60,20 @@ def latest_last_checkpoint(roots: list[Path]) -> Path | None:
     return max(found, key=lambda path: path.stat().st_mtime_ns, default=None)
 
 
-def resolve_last(config: Any) -> str:
+def resolve_last(config: Any) -> tuple[str, dict[str, Any] | None]:
     """Rewrite a parsed ``fit`` config whose ``ckpt_path`` is ``last`` (see the module docstring);
-    returns the line to print."""
+    returns the line to print and the checkpoint found (None: a new run)."""
     trainer = config["trainer"]
     roots = search_roots(trainer)
     path = latest_last_checkpoint(roots)
     where = ", ".join(sorted({str(root) for root in roots}))
     if path is None:
         config["ckpt_path"] = None
-        return f"--ckpt_path last: no {LAST} under {where}; starting a new run"
+        return f"--ckpt_path last: no {LAST} under {where}; starting a new run", None
     try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as error:  # a file cut by a kill while it was written
-        raise ValueError(f"--ckpt_path last: {path} is not a readable checkpoint ({type(error).__name__}: {error}); "
-                         "remove it to resume from an earlier one") from error  # fmt: skip
+        checkpoint = read_checkpoint(path, "--ckpt_path last:")
+    except CheckpointError as error:  # a file cut by a kill while it was written, or one that would run code
+        raise CheckpointError(f"{error}; remove it to resume from an earlier one") from None
     version = checkpoint.get(LOGGER_VERSION_KEY)
     config["ckpt_path"] = str(path)
     kept = []
@@ -87,4 +85,4 @@ def resolve_last(config: Any) -> str:
             kept.append(f"{logger['class_path'].rsplit('.', 1)[-1]} {field} {version}")
     epoch = checkpoint.get("epoch")
     run = f" in the same logger run ({', '.join(kept)})" if kept else ""
-    return f"--ckpt_path last: resuming {path} (after epoch {epoch}){run}"
+    return f"--ckpt_path last: resuming {path} (after epoch {epoch}){run}", checkpoint

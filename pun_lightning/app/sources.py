@@ -11,26 +11,12 @@ import inspect
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from data_gen.labels import UMapLabeler
 from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps
+from pun_lightning.formats.checkpoints import read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE
 from pun_lightning.metrics import ImageMetrics
 from pun_lightning.training import NUMDataModule, UPNet
-
-
-def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """A ``fit`` checkpoint's contents (``FileNotFoundError`` naming the path when it is missing)."""
-    if not Path(path).is_file():
-        raise FileNotFoundError(f"--ckpt {path} does not exist")
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as error:  # torch raises many types for a file that is not a checkpoint
-        raise ValueError(f"--ckpt {path}: not a readable checkpoint ({type(error).__name__}: {error})") from error
-    if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint:
-        raise ValueError(f"--ckpt {path}: not a Lightning checkpoint (no state_dict); use a `fit` checkpoint")
-    return checkpoint
 
 
 def _init_args(cls, hparams) -> dict[str, Any]:

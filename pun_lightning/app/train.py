@@ -15,6 +15,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import yaml
 from lightning.pytorch.cli import LightningCLI
@@ -22,6 +23,7 @@ from lightning.pytorch.cli import LightningCLI
 from data_gen.config import config_from_dict
 from data_gen.generate import generate
 from pun_lightning.app.resume import resolve_last
+from pun_lightning.formats.checkpoints import CheckpointError, read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE, DatasetError
 from pun_lightning.training import NUMDataModule, UPNet
 
@@ -53,15 +55,56 @@ class GeneratingNUMDataModule(NUMDataModule):
         generate(config, workers=self.hparams.generate_workers)
 
 
+#: ``--ckpt_path`` keywords that Lightning resolves itself (``last`` is resolved here first, ``resume``).
+SPECIAL_CKPT_PATHS = ("last", "best", "hpc", "registry")
+
+
+def check_checkpoint(config, path: str, checkpoint: dict[str, Any]) -> None:
+    """Refuse a checkpoint made for another metric, nside or image size than the config's data.
+
+    Lightning replaces the config's ``model`` by the checkpoint's hyperparameters but keeps its
+    ``data``: a PSNR checkpoint resumed on an MSE config kept the PSNR target statistics under the
+    MSE label, and exited 0."""
+    model = checkpoint.get("hyper_parameters") or {}
+    data = checkpoint.get("datamodule_hyper_parameters") or {}
+    saved = {"metric": model.get("metric", data.get("metric")), "nside": data.get("nside"),
+             "image_size": data.get("image_size")}  # fmt: skip
+    for key, value in saved.items():
+        wanted = config.data.get(key)
+        if value is not None and wanted is not None and value != wanted:
+            raise CheckpointError(f"--ckpt_path {path}: made with data.{key} {value!r}, the config has "
+                                  f"data.{key} {wanted!r}; use a checkpoint of this config, or set "
+                                  f"--data.{key} {value}")  # fmt: skip
+
+
 class PUNCLI(LightningCLI):
     def add_arguments_to_parser(self, parser) -> None:
         parser.link_arguments("model.backbone", "data.backbone")
         parser.link_arguments("data.metric", "model.metric")
 
-    def before_instantiate_classes(self) -> None:
-        """``fit --ckpt_path last`` continues the latest run of this root (``pun_lightning.app.resume``)."""
-        if self.subcommand == "fit" and self.config.fit.ckpt_path == "last":
-            print(resolve_last(self.config.fit))
+    def parse_arguments(self, parser, args) -> None:
+        """Parse, then read a ``--ckpt_path`` file without running code and check it against the config,
+        before Lightning reads its hyperparameters; ``fit --ckpt_path last`` continues the latest run of
+        this root (``pun_lightning.app.resume``). Loading is weights-only: ``--weights_only false`` is
+        refused (``pun_lightning.formats.checkpoints``)."""
+        super().parse_arguments(parser, args)
+        subcommand = self.config.get("subcommand")
+        if subcommand is None:
+            return
+        config = self.config[subcommand]
+        if config.get("weights_only") is False:
+            raise CheckpointError("--weights_only false: refused; checkpoints are loaded as tensors "
+                                  "and plain data only, so that no file can run code")  # fmt: skip
+        if "weights_only" in config:
+            config.weights_only = True
+        checkpoint = None
+        if subcommand == "fit" and config.get("ckpt_path") == "last":
+            line, checkpoint = resolve_last(config)
+            print(line)
+        elif config.get("ckpt_path") not in (None, *SPECIAL_CKPT_PATHS):
+            checkpoint = read_checkpoint(config.ckpt_path, "--ckpt_path")
+        if checkpoint is not None:
+            check_checkpoint(config, config.ckpt_path, checkpoint)
 
 
 def main(args: Sequence[str] | None = None, run: bool = True) -> PUNCLI:

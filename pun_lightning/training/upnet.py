@@ -20,6 +20,7 @@ from torch import nn
 from torchmetrics import MeanMetric, MeanSquaredError, MetricCollection, PearsonCorrCoef
 from torchmetrics.functional import pearson_corrcoef, spearman_corrcoef
 
+from pun_lightning.formats.checkpoints import load_torch_file
 from pun_lightning.metrics import check_metric
 from pun_lightning.training.datamodule import NUMDataModule
 
@@ -114,9 +115,7 @@ class UPNet(pl.LightningModule):
         self.loss = nn.MSELoss()
 
     def _load_backbone(self, path: Path) -> None:
-        if not path.is_file():
-            raise FileNotFoundError(f"model.pretrained_path: {path} does not exist")
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = load_torch_file(path, "model.pretrained_path:")
         state = state.get("state_dict", state) if isinstance(state, dict) else state
         head = self.net.get_classifier()
         head_keys = {f"head.{name}" for name, _ in head.named_parameters()} | {

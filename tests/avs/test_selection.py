@@ -245,7 +245,7 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     assert "| pun | random | " in wins and "psnr Δ [95 % CI]" in wins
     assert "psnr_pooled ↑" in table and "PSNR of the MSE pooled over the 40 views" in table
     assert "lpips, lpips_alex left out: no local weights" in table
-    mse_model = torch.load(checkpoint, weights_only=False)  # pun-oracle maps the checkpoint's metric, not PSNR
+    mse_model = torch.load(checkpoint, weights_only=True)  # pun-oracle maps the checkpoint's metric, not PSNR
     mse_model["hyper_parameters"]["metric"] = "mse"
     torch.save(mse_model, tmp_path / "mse.ckpt")
     oracle_log = tmp_path / "oracle.json"
@@ -264,7 +264,7 @@ def test_evaluate_refuses_an_object_the_model_was_trained_on(tiny_checkpoint, ti
     from pun_lightning.app.avs_cli import main
 
     checkpoint, _ = tiny_checkpoint
-    state = torch.load(checkpoint, weights_only=False)
+    state = torch.load(checkpoint, weights_only=True)
     evaluated = json.loads((find_banks(tiny_banks)[1] / "bank.json").read_text())["object"]["name"]
     manifest = json.loads((Path(state["datamodule_hyper_parameters"]["root"]) / "manifest.json").read_text())
     manifest["splits"]["train"]["objects"].append(evaluated)  # a dataset whose train split has that object

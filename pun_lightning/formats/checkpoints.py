@@ -1,0 +1,73 @@
+"""Reading ``torch.save`` files (``fit`` checkpoints, backbone and LPIPS weights) without running code.
+
+A ``.ckpt`` is a pickle, and a pickle can call any function while it loads. Every loader of this
+project reads through ``load_torch_file``: ``torch.load(weights_only=True)``, whose unpickler builds
+only tensors, storages, containers and plain values, plus the globals of ``ALLOWED_GLOBALS``. A file
+that names any other global is refused before that global is looked up, with a message naming the
+file and the global. Lightning's own loader (``fit|validate|test|predict --ckpt_path``) is held to
+the same rule in ``pun_lightning.app.train``.
+
+The checkpoints ``fit`` writes hold only such data (``UPNet`` and ``NUMDataModule`` save plain
+hyperparameters; the callbacks' states are numbers, strings and tensors), so nothing is allowed
+beyond torch's defaults. A type a future checkpoint needs goes into ``ALLOWED_GLOBALS``: a class
+whose construction runs no code of the file's choosing.
+"""
+
+from __future__ import annotations
+
+import pickle
+import re
+from pathlib import Path
+from typing import Any
+
+import torch
+
+#: Globals a checkpoint may name beyond torch's weights-only defaults (none today; see above).
+ALLOWED_GLOBALS: tuple[Any, ...] = ()
+
+
+class CheckpointError(ValueError):
+    """A file that is not a readable checkpoint, or that would run code when loaded."""
+
+
+def _unpickler_detail(error: BaseException) -> tuple[str | None, str]:
+    """(the global torch's weights-only unpickler refused, or None; its one-line reason), from its long message."""
+    text = str(error)
+    found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", text)
+    if found:
+        return found.group(1), found.group(0)
+    detail = text.split("WeightsUnpickler error:", 1)[-1]
+    return None, next((line.strip() for line in detail.splitlines() if line.strip()), text.splitlines()[0])
+
+
+def load_torch_file(path: str | Path, option: str = "--ckpt") -> Any:
+    """The contents of a ``torch.save`` file, loaded on the CPU without running code from it.
+
+    ``option`` names where the path came from (``--ckpt``, ``model.pretrained_path``) in the messages:
+    ``FileNotFoundError`` when there is no file, ``CheckpointError`` when it is not a torch file or
+    names a global outside torch's defaults and ``ALLOWED_GLOBALS``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{option} {path} does not exist")
+    try:
+        with torch.serialization.safe_globals(list(ALLOWED_GLOBALS)):
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as error:
+        refused, detail = _unpickler_detail(error)
+        if refused is not None:
+            raise CheckpointError(
+                f"{option} {path}: refused: it names {refused}, which is not a tensor or plain data, and loading "
+                "it could run code (pun-lightning loads checkpoints with weights_only=True); re-save it from a "
+                "trusted session as plain data (torch.save of the state dict and hyperparameters)"
+            ) from None
+        raise CheckpointError(f"{option} {path}: not a readable checkpoint ({detail})") from None
+    except Exception as error:  # torch raises many types for a file that is not a torch file, or is cut short
+        raise CheckpointError(f"{option} {path}: not a readable checkpoint ({type(error).__name__}: {error})") from None
+
+
+def read_checkpoint(path: str | Path, option: str = "--ckpt") -> dict[str, Any]:
+    """A Lightning ``fit`` checkpoint (``load_torch_file``), checked to hold a ``state_dict``."""
+    checkpoint = load_torch_file(path, option)
+    if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint:
+        raise CheckpointError(f"{option} {path}: not a Lightning checkpoint (no state_dict); use a `fit` checkpoint")
+    return checkpoint
