@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import inspect
 import json
 import math
 from typing import Any, Literal
@@ -123,13 +124,21 @@ class GenerateConfig:
         return json.loads(json.dumps(dataclasses.asdict(self), default=list))
 
 
-def load_class(path: str):
-    """The class (or callable) at ``package.module.Name``."""
+def load_class(path: str, base: type) -> type:
+    """The class at ``package.module.Name``, which must subclass ``base`` (the protocol it implements).
+
+    A config names code to run, so a class path is limited to the classes written for that role:
+    ``os.system`` or ``subprocess.Popen`` named there are refused, not called with the config's
+    arguments. (Importing the named module still runs that module: name only modules you trust.)"""
     module, _, name = path.rpartition(".")
     try:
-        return getattr(importlib.import_module(module), name)
+        loaded = getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError, ValueError) as error:
         raise ValueError(f"synthesizer: cannot import {path!r} ({error})") from error
+    if not inspect.isclass(loaded) or base not in inspect.getmro(loaded):
+        raise ValueError(f"synthesizer: {path!r} is not a subclass of {base.__module__}.{base.__qualname__}; name a "
+                         f"class that implements it (the default: {GenerateConfig.synthesizer})")
+    return loaded
 
 
 def config_from_dict(data: dict[str, Any]) -> GenerateConfig:

@@ -34,6 +34,7 @@ from data_gen.config import GenerateConfig, load_class
 from data_gen.labels import UMapLabeler
 from data_gen.objects.sources import ObjectLoadError, ObjectRef
 from data_gen.plan import Chunk, plan_chunks
+from data_gen.synthesize import Synthesizer
 from data_gen.shards import (
     ShardWriter,
     chunk_done,
@@ -68,7 +69,7 @@ class ObjectProcessor:
         self.config = config
         self.renderer = BlenderRenderer(config.render)
         self.stopwatch = Stopwatch("render", "synthesis", "metrics", "writing")
-        synthesizer = load_class(config.synthesizer)(**config.synthesizer_args)
+        synthesizer = load_class(config.synthesizer, Synthesizer)(**config.synthesizer_args)
         self.labeler = UMapLabeler(synthesizer, ImageMetrics(config.lpips_weights), self.stopwatch)
         directions = canonical_anchors(2)[list(config.view_indices)]
         self.input_poses = look_at_directions(directions, config.radius_m)
@@ -233,7 +234,7 @@ def generate(
         raise ValueError(f"--workers must be at least 1, got {workers}")
     out_dir = Path(config.out_dir)
     record = claim_folder(out_dir, "generate", generation_record(config), overwrite)
-    load_class(config.synthesizer)  # a synthesizer that does not import fails here, before anything is written
+    load_class(config.synthesizer, Synthesizer)  # a synthesizer that does not import fails here, before anything is written
     chunks = plan_chunks(config)
     if not chunks:
         raise ValueError("the object source lists no objects")

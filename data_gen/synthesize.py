@@ -8,7 +8,7 @@ The protocol (``Synthesizer``): ``synthesizer(view, target_c2w)`` takes one view
 (``pun_lightning.views.Views`` of length 1: colour, alpha, depth, pose, intrinsics) and (T, 4, 4)
 target poses with the same intrinsics, and returns (T, H, W, 3) float32 images composited on white,
 in the input's colour space. A synthesizer is selected by class path in the data config
-(``synthesizer``, with ``synthesizer_args``), so a user with Splatter-Image weights and a GPU can
+(``synthesizer``, a subclass of ``Synthesizer``, with ``synthesizer_args``), so a user with Splatter-Image weights and a GPU can
 plug it in.
 
 The default, ``DepthSplatSynthesizer``, un-projects the input's pixels with their true depth into
@@ -31,12 +31,15 @@ from pun_lightning.views import Views
 
 
 class Synthesizer(Protocol):
-    """From one input view, (T, H, W, 3) images on white at (T, 4, 4) target poses."""
+    """From one input view, (T, H, W, 3) images on white at (T, 4, 4) target poses.
+
+    A synthesizer named in a data config subclasses this (``data_gen.config.load_class`` refuses other
+    class paths, so that a config cannot name ``os.system``)."""
 
     def __call__(self, view: Views, target_c2w: np.ndarray) -> np.ndarray: ...
 
 
-class DepthSplatSynthesizer:
+class DepthSplatSynthesizer(Synthesizer):
     """Z-buffered point splatting of the input view's pixels at their true depth.
 
     Each pixel with ``alpha > 0`` becomes a point carrying its straight colour and alpha. Pixels on the

@@ -52,6 +52,19 @@ def test_a_failed_start_records_nothing_so_the_corrected_command_runs(tmp_path):
     claim_folder(out, "generate", generation_record(good))  # the corrected config is accepted
 
 
+@pytest.mark.parametrize("path", ["os.system", "subprocess.Popen", "builtins.exec"])
+def test_a_synthesizer_class_path_is_limited_to_the_protocol_and_never_called(path, tmp_path):
+    """A data config names code: ``synthesizer: os.system`` with ``synthesizer_args: {command: ...}`` ran
+    the command. Only subclasses of ``data_gen.synthesize.Synthesizer`` are accepted."""
+    out, witness = tmp_path / "data", tmp_path / "code-ran"
+    args = {"command": f"touch {witness}"} if path == "os.system" else {"args": ["touch", str(witness)]}
+    config = config_from_dict({**TINY, "out_dir": str(out), "synthesizer": path, "synthesizer_args": args})
+    with pytest.raises(ValueError, match=rf"synthesizer: '{path}' is not a subclass of data_gen\.synthesize\."
+                                         r"Synthesizer; .*DepthSplatSynthesizer"):  # fmt: skip
+        generate(config, progress=False)
+    assert not witness.exists() and not (out / shards.GENERATION_FILE).exists()
+
+
 @pytest.mark.parametrize(("views", "message"), [([0, 17, 0], r"\[0\] listed more than once"),
                                                  ([], "an empty list gives no samples")])  # fmt: skip
 def test_input_views_that_would_give_a_bad_dataset_are_refused(views, message):

@@ -20,6 +20,7 @@ from data_gen.config import config_from_dict
 from data_gen.generate import generate
 from data_gen.import_num import import_num
 from data_gen.plan import plan_chunks
+from data_gen.synthesize import Synthesizer
 from data_gen.verify import VerificationError, verify
 from pun_lightning.formats import shards as schema
 
@@ -259,7 +260,7 @@ def test_a_finished_shard_changed_later_is_written_again_on_rerun(dataset, tmp_p
     verify(out_dir)
 
 
-class NaNSynthesizer:
+class NaNSynthesizer(Synthesizer):
     """A synthesizer with a bug: its images are NaN, so every UMap value is."""
 
     def __call__(self, view, target_c2w):
