@@ -34,7 +34,6 @@ from data_gen.config import GenerateConfig, load_class
 from data_gen.labels import UMapLabeler
 from data_gen.objects.sources import ObjectLoadError, ObjectRef
 from data_gen.plan import Chunk, plan_chunks
-from data_gen.synthesize import Synthesizer
 from data_gen.shards import (
     ShardWriter,
     chunk_done,
@@ -44,6 +43,7 @@ from data_gen.shards import (
     record_folder,
     stale_shard,
 )
+from data_gen.synthesize import Synthesizer
 from data_gen.verify import VerificationError, verify
 from pun_lightning.formats import shards
 from pun_lightning.geometry import canonical_anchors, look_at_directions, view_anchors
@@ -234,7 +234,7 @@ def generate(
         raise ValueError(f"--workers must be at least 1, got {workers}")
     out_dir = Path(config.out_dir)
     record = claim_folder(out_dir, "generate", generation_record(config), overwrite)
-    load_class(config.synthesizer, Synthesizer)  # a synthesizer that does not import fails here, before anything is written
+    load_class(config.synthesizer, Synthesizer)  # a bad synthesizer fails here, before anything is written
     chunks = plan_chunks(config)
     if not chunks:
         raise ValueError("the object source lists no objects")

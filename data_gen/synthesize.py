@@ -8,8 +8,8 @@ The protocol (``Synthesizer``): ``synthesizer(view, target_c2w)`` takes one view
 (``pun_lightning.views.Views`` of length 1: colour, alpha, depth, pose, intrinsics) and (T, 4, 4)
 target poses with the same intrinsics, and returns (T, H, W, 3) float32 images composited on white,
 in the input's colour space. A synthesizer is selected by class path in the data config
-(``synthesizer``, a subclass of ``Synthesizer``, with ``synthesizer_args``), so a user with Splatter-Image weights and a GPU can
-plug it in.
+(``synthesizer``, a subclass of ``Synthesizer``, with ``synthesizer_args``), so a user with
+Splatter-Image weights and a GPU can plug it in.
 
 The default, ``DepthSplatSynthesizer``, un-projects the input's pixels with their true depth into
 coloured points (one per pixel, the representation Splatter-Image predicts, but with true depth and
