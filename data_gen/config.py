@@ -136,8 +136,10 @@ def load_class(path: str, base: type) -> type:
     except (ImportError, AttributeError, ValueError) as error:
         raise ValueError(f"synthesizer: cannot import {path!r} ({error})") from error
     if not inspect.isclass(loaded) or base not in inspect.getmro(loaded):
-        raise ValueError(f"synthesizer: {path!r} is not a subclass of {base.__module__}.{base.__qualname__}; name a "
-                         f"class that implements it (the default: {GenerateConfig.synthesizer})")
+        raise ValueError(
+            f"synthesizer: {path!r} is not a subclass of {base.__module__}.{base.__qualname__}; name a "
+            f"class that implements it (the default: {GenerateConfig.synthesizer})"
+        )
     return loaded
 
 
