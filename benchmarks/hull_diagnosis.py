@@ -14,9 +14,9 @@ import argparse
 
 import numpy as np
 
+from pun_lightning.avs.backbones import make_backbone
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.rollout import SelectionLog, replay
-from pun_lightning.avs.scoring import make_backbone
 from pun_lightning.geometry import project
 from pun_lightning.plots import new_figure, save_figure
 

@@ -25,8 +25,8 @@ from hull_diagnosis import per_view_psnr, plot_per_view  # a sibling script: ben
 from data_gen.bank import read_data_config
 from data_gen.plan import plan_chunks
 from data_gen.settings import RenderSettings
+from pun_lightning.avs.backbones import make_backbone
 from pun_lightning.avs.environment import BankEnvironment
-from pun_lightning.avs.scoring import make_backbone
 from pun_lightning.formats.banks import find_banks
 from pun_lightning.plots import new_figure, save_figure
 

@@ -10,9 +10,11 @@ seeded candidates and first view (``pun_lightning.avs.rollout``), score the firs
 - ``avs/<method>/psnr_gap_uniform@<k>`` (the method minus ``uniform``; when ``uniform`` runs);
 - a figure of the chosen views per method (PNG under ``<log_dir>/avs/``, and to W&B).
 
-Methods that do not use the model (all but ``pun`` and its variants: ``uniform``, ``random``,
-``farthest``, ``pun-oracle``, ``all-eval``) choose the same views on every call, since the banks,
-candidates and seed are fixed; they are selected and scored on the first call and reused after.
+Methods that do not read the model in training (``Method.cacheable`` in the registry,
+``pun_lightning.avs.methods``: all but those that need ``model``) choose the same views on every
+call, since the banks, candidates and seed are fixed; they are selected and scored on the first call
+and reused after. Each selection is ``select_and_score``, the loop ``evaluate`` and ``select`` run; a
+fixed set (``all-eval``) is scored whole, at its own size.
 
 Skipped during the sanity check and ``fast_dev_run``. Needs no bpy (banks are pre-rendered:
 ``python -m data_gen bank``). The model is put in eval mode for the rollout and restored after.
@@ -30,10 +32,12 @@ from lightning.pytorch.utilities import rank_zero_only
 from typing_extensions import override
 
 from pun_lightning.app.sources import make_oracle
+from pun_lightning.avs.backbones import backbone_settings
 from pun_lightning.avs.environment import BankEnvironment
-from pun_lightning.avs.rollout import rollout
+from pun_lightning.avs.methods import SelectorParts, get_method
+from pun_lightning.avs.rollout import select_and_score
 from pun_lightning.avs.scoring import Scorer
-from pun_lightning.avs.selectors import ModelUMaps, make_selector, parse_method
+from pun_lightning.avs.selectors import ModelUMaps
 from pun_lightning.formats.banks import find_banks
 from pun_lightning.plots import save_figure, selection_figure
 
@@ -44,20 +48,23 @@ class AVSRollout(pl.Callback):
     every_n_epochs: roll out on every n-th validation epoch.
     objects: how many banks (the first, sorted by name).
     num_views: views per selection.
-    methods: method names (``pun_lightning.avs.selectors``).
+    methods: method names (``pun_lightning.avs.methods``).
     score_at: numbers of views at which to score.
     num_candidates: candidates per step.
     seed: selection seed.
+    radiance_field: ``RadianceFieldConfig`` settings of the field the retraining methods (``wd``,
+        ``activenerf``) train.
     """
 
     def __init__(self, banks: str, every_n_epochs: int = 5, objects: int = 2, num_views: int = 20,
                  methods: tuple[str, ...] = ("pun", "uniform", "random"), score_at: tuple[int, ...] = (5, 10, 20),
-                 num_candidates: int = 512, seed: int = 0):  # fmt: skip
+                 num_candidates: int = 512, seed: int = 0, radiance_field: dict | None = None):  # fmt: skip
         for spec in methods:
-            parse_method(spec)
+            get_method(spec)
+        backbone_settings("radiance-field", radiance_field)  # unknown keys fail here, not at the first rollout
         self.banks, self.every_n_epochs, self.objects = banks, every_n_epochs, objects
         self.num_views, self.methods, self.score_at = num_views, tuple(methods), tuple(score_at)
-        self.num_candidates, self.seed = num_candidates, seed
+        self.num_candidates, self.seed, self.radiance_field = num_candidates, seed, dict(radiance_field or {})
         self._environments = None
         self._model_free: dict[tuple[str, str], tuple[np.ndarray, dict[int, dict[str, float]]]] = {}
         self.last_metrics: dict[str, float] = {}
@@ -78,20 +85,34 @@ class AVSRollout(pl.Callback):
             return
         start = time.perf_counter()
         datamodule = trainer.datamodule
-        model = ModelUMaps(pl_module, datamodule.transform())
-        oracle = make_oracle(model.metric, datamodule.hparams.nside) if any(
-            spec.startswith("pun-oracle") for spec in self.methods) else None  # fmt: skip
+        metrics, figures = self.run(ModelUMaps(pl_module, datamodule.transform()), datamodule.hparams.nside,
+                                    dict(datamodule.hparams))  # fmt: skip
+        self.last_seconds = time.perf_counter() - start
+        metrics["avs/seconds"] = self.last_seconds
+        self.last_metrics = metrics
+        for logger in trainer.loggers:
+            logger.log_metrics(metrics, step=trainer.global_step)
+        self._save_figures(trainer, figures)
+
+    def run(self, model: ModelUMaps, nside: int, data_hparams: dict | None = None):
+        """One rollout of every method on every bank with ``model``; returns the metrics (averaged over the
+        objects) and the chosen directions per object and method. The oracle maps the model's metric
+        at ``nside`` with the dataset's synthesizer (``data_hparams``), as ``evaluate``'s does."""
+        needs = {get_method(spec).needs for spec in self.methods}
+        oracle = make_oracle(model.metric, nside, data_hparams=data_hparams) if "oracle" in needs else None
         sums: dict[str, list[float]] = {}
         figures = {}
         self.last_reused = 0
         for env, scorer in self._prepare():
+            parts = SelectorParts(model, oracle, radiance_field=backbone_settings(
+                "radiance-field", self.radiance_field, env.object_scale))  # fmt: skip
             chosen = {}
             for spec in self.methods:
                 if (env.name, spec) in self._model_free:
                     directions, scores = self._model_free[env.name, spec]
                     self.last_reused += 1
                 else:
-                    directions, scores = self._select_and_score(env, scorer, spec, model, oracle)
+                    directions, scores = self._select_and_score(env, scorer, spec, parts)
                 chosen[spec] = directions
                 for k, values in scores.items():
                     for name in ("psnr", "vis"):
@@ -105,20 +126,14 @@ class AVSRollout(pl.Callback):
                         metrics[f"avs/{spec}/psnr_gap_uniform@{k}"] = (
                             metrics[f"avs/{spec}/psnr@{k}"] - metrics[f"avs/uniform/psnr@{k}"]
                         )
-        self.last_seconds = time.perf_counter() - start
-        metrics["avs/seconds"] = self.last_seconds
-        self.last_metrics = metrics
-        for logger in trainer.loggers:
-            logger.log_metrics(metrics, step=trainer.global_step)
-        self._save_figures(trainer, figures)
+        return metrics, figures
 
-    def _select_and_score(self, env, scorer, spec: str, model, oracle):
-        """One selection's directions and its scores at ``score_at``; kept when ``spec`` does not use the model."""
-        _, views = rollout(env, make_selector(spec, model, oracle), self.num_views, self.seed, self.num_candidates)
-        scores = scorer.score(views, [k for k in self.score_at if k <= len(views)])
-        if parse_method(spec)[0] != "pun":
-            self._model_free[env.name, spec] = (views.directions, scores)
-        return views.directions, scores
+    def _select_and_score(self, env, scorer, spec: str, parts: SelectorParts):
+        """One selection's directions and its scores at ``score_at``; kept when the method is cacheable."""
+        run = select_and_score(env, scorer, spec, parts, self.num_views, self.seed, self.num_candidates, self.score_at)
+        if get_method(spec).cacheable:
+            self._model_free[env.name, spec] = (run.views.directions, run.scores)
+        return run.views.directions, run.scores
 
     def _save_figures(self, trainer: pl.Trainer, figures: dict[str, dict[str, np.ndarray]]) -> None:
         folder = Path(trainer.log_dir or trainer.default_root_dir) / "avs" / f"epoch={trainer.current_epoch:03d}"

@@ -98,8 +98,10 @@ def test_every_command_refuses_it_in_one_line_and_writes_nothing(crafted, tmp_pa
         str(tiny_dataset),
         f"--trainer.default_root_dir={tmp_path}",
     ]
+    mesh = tmp_path / "object.obj"  # read only after the checkpoint
+    mesh.write_text("v 0 0 0\n")
     commands = {
-        "select": ["select", "--ckpt", str(path), "--object", str(tmp_path / "bank")],
+        "select": ["select", "--ckpt", str(path), "--object", str(mesh)],
         "evaluate": [
             "evaluate",
             "--ckpt",

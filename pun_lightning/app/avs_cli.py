@@ -14,7 +14,6 @@ nerfstudio dataset folder of the chosen views plus the 40 evaluation views.
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -23,15 +22,15 @@ from jsonargparse import ActionConfigFile, ArgumentParser
 
 from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import open_environment
-from pun_lightning.app.evaluate import EvaluateConfig, evaluate, resolve_checkpoint
-from pun_lightning.app.sources import load_model_umaps, make_oracle, read_checkpoint
+from pun_lightning.app.evaluate import EvaluateConfig, evaluate
+from pun_lightning.app.sources import dataset_config, mesh_object_scale, selection_parts
+from pun_lightning.avs.backbones import backbone_names, backbone_settings, make_backbone
 from pun_lightning.avs.export import export_nerf_dataset
-from pun_lightning.avs.rollout import log_name, rollout
-from pun_lightning.avs.scoring import Scorer, make_backbone
-from pun_lightning.avs.selectors import make_selector, parse_method
+from pun_lightning.avs.methods import describe_methods, parse_method
+from pun_lightning.avs.rollout import log_name, select_and_score
+from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import is_bank
-from pun_lightning.formats.shards import MANIFEST_FILE
-from pun_lightning.geometry import DEFAULT_OBJECT_SCALE
+from pun_lightning.formats.checkpoints import read_checkpoint
 from pun_lightning.geometry.samplers import SamplerName
 
 
@@ -43,14 +42,16 @@ def _parser() -> ArgumentParser:
     choose.add_argument("--ckpt", type=str | None, default=None, help="UPNet checkpoint (path or glob) for pun")
     choose.add_argument("--object", type=str, required=True, help="a view bank folder or a mesh file")
     choose.add_argument("--num-views", "--num_views", dest="num_views", type=int, default=20)
-    choose.add_argument("--method", type=str, default="pun", help="pun, pun:small+all@0.1, random, uniform, ...")
+    choose.add_argument("--method", type=str, default="pun",
+                        help="one of: " + "; ".join(describe_methods().splitlines())
+                        + ". PUN variants as pun:small+all@0.1")  # fmt: skip
     choose.add_argument("--seed", type=int, default=0)
     choose.add_argument("--num-candidates", "--num_candidates", dest="num_candidates", type=int, default=512)
     choose.add_argument("--log", type=str | None, default=None, help="where to write the selection log")
     choose.add_argument("--export", type=str | None, default=None, help="write a NeRF/nerfstudio dataset here")
     choose.add_argument("--score", type=bool, default=True, help="print coverage and reconstruction scores")
     choose.add_argument("--backbone", type=str, default="fused-points",
-                        help="the reconstruction --score uses: fused-points or radiance-field")  # fmt: skip
+                        help=f"the reconstruction --score uses: one of {', '.join(backbone_names())}")  # fmt: skip
     choose.add_argument("--radiance-field", "--radiance_field", dest="radiance_field", type=dict, default={},
                         help="RadianceFieldConfig settings (radiance-field backbone, wd, activenerf)")  # fmt: skip
     choose.add_argument("--render", type=dict, default={}, help="RenderSettings for a mesh file")
@@ -75,68 +76,41 @@ def _parser() -> ArgumentParser:
     return parser
 
 
-def _dataset_config(data_hparams: dict) -> dict:
-    """The generation config of the model's dataset (from its manifest), or {} when it is not found."""
-    manifest = Path(data_hparams.get("root", "")) / MANIFEST_FILE
-    if data_hparams and manifest.is_file():
-        return json.loads(manifest.read_text()).get("config", {})
-    return {}
-
-
 def _render_settings(data_hparams: dict, overrides: dict):
     """Render settings of the model's dataset (its manifest, when found), updated with ``overrides``."""
-    return RenderSettings(**{**_dataset_config(data_hparams).get("render", {}), **overrides})
-
-
-def _object_scale(data_hparams: dict, override: float | None) -> float:
-    """``--object-scale``, else the model's dataset's ``objects.scale`` (1.0 for a dataset generated
-    before the scale was recorded, which was the framing then), else the default 2."""
-    if override is not None:
-        return override
-    config = _dataset_config(data_hparams)
-    if not config:
-        return DEFAULT_OBJECT_SCALE
-    return float(config.get("objects", {}).get("scale", 1.0))
-
-
-def _oracle_metric(checkpoint: str | None) -> str:
-    """The metric ``pun-oracle`` maps: the checkpoint's (the metric its model was trained on), else PSNR."""
-    if checkpoint is None:
-        print("select: pun-oracle without --ckpt maps PSNR (the default training metric)")
-        return "psnr"
-    return read_checkpoint(checkpoint)["hyper_parameters"].get("metric", "psnr")
+    return RenderSettings(**{**dataset_config(data_hparams).get("render", {}), **overrides})
 
 
 def select_command(options) -> int:
-    method, _ = parse_method(options.method)
-    checkpoint = resolve_checkpoint(options.ckpt) if options.ckpt else None
-    if method == "pun" and checkpoint is None:
-        raise SystemExit("select: --method pun needs --ckpt")
-    model = load_model_umaps(checkpoint, fuse_cpu=options.fuse_cpu) if checkpoint and method == "pun" else None
+    parse_method(options.method)
     target = Path(options.object)
     if not is_bank(target) and not target.is_file():
         raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
+    field = backbone_settings("radiance-field", options.radiance_field)  # bad keys fail before anything runs
+    parts = selection_parts([options.method], options.ckpt, radiance_field=field, fuse_cpu=options.fuse_cpu)
+    if parts.model is not None:
+        data_hparams = parts.model.data_hparams
+    elif parts.checkpoint is not None:
+        data_hparams = read_checkpoint(parts.checkpoint).get("datamodule_hyper_parameters", {})
+    else:
+        data_hparams = {}
     if is_bank(target):
         env = open_environment(target, options.sampler)
     else:
-        if model is not None:
-            data_hparams = model.data_hparams
-        elif checkpoint is not None:
-            data_hparams = read_checkpoint(checkpoint).get("datamodule_hyper_parameters", {})
-        else:
-            data_hparams = {}
         env = open_environment(target, options.sampler, render=_render_settings(data_hparams, options.render),
-                               object_scale=_object_scale(data_hparams, options.object_scale))  # fmt: skip
-    scale = _object_scale(model.data_hparams if model is not None else {}, options.object_scale)
-    field_config = make_backbone("radiance-field", options.radiance_field, scale).config  # bad keys fail first
-    backbone = make_backbone(options.backbone, options.radiance_field if options.backbone == "radiance-field" else {},
-                             scale)  # fmt: skip
+                               object_scale=mesh_object_scale(data_hparams, options.object_scale))  # fmt: skip
     try:
-        oracle = make_oracle(_oracle_metric(checkpoint)) if method == "pun-oracle" else None
-        selector = make_selector(options.method, model, oracle, radiance_field=field_config)
-        log, views = rollout(env, selector, options.num_views, options.seed, options.num_candidates,
-                         progress=not is_bank(target))  # fmt: skip
-        log.checkpoint = checkpoint
+        # the object's own scale sizes the radiance fields (the scored one and a retrained baseline's)
+        parts = dataclasses.replace(parts, radiance_field=backbone_settings(
+            "radiance-field", options.radiance_field, env.object_scale))  # fmt: skip
+        scorer = None
+        if options.score:
+            settings = options.radiance_field if options.backbone == "radiance-field" else {}
+            backbone = make_backbone(options.backbone, settings, env.object_scale)
+            scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone)
+        run = select_and_score(env, scorer, options.method, parts, options.num_views, options.seed,
+                               options.num_candidates, [options.num_views], progress=not is_bank(target))  # fmt: skip
+        log, views = run.log, run.views
         folder = Path(options.export) if options.export else Path("runs/select")
         path = log.save(options.log or folder / log_name(env.name, options.method, options.seed))
         print(f"{env.name}: {len(views)} views with {options.method} in {log.timings['total_s']:.2f} s "
@@ -148,7 +122,7 @@ def select_command(options) -> int:
             transforms = export_nerf_dataset(options.export, views, env.eval_views(), extra)
             print(f"NeRF dataset: {transforms}")
         if options.score:
-            scores = Scorer(env.eval_views(), *env.mesh(), backbone=backbone).score(views, [len(views)])[len(views)]
+            scores = run.scores[max(run.scores)]
             print("scores: " + ", ".join(f"{name} {value:.4g}" for name, value in scores.items()))
     finally:
         env.close()

@@ -74,6 +74,11 @@ class BlenderEnvironment(EnvironmentBase):
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         return self.renderer.mesh_arrays()
 
+    @property
+    def object_scale(self) -> float:
+        """The bounding-box diagonal the object is rendered at."""
+        return float(self.ref.scale)
+
     def describe(self) -> dict:
         return {"kind": "blender", "object": str(self.ref.path or self.ref.name), "render": vars(self.settings),
                 "object_scale": self.ref.scale, "sampler": self.sampler}  # fmt: skip

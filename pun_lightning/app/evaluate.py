@@ -24,36 +24,31 @@ numbers (``PAPER_PSNR``).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import glob
-import json
-import os
 import time
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from data_gen.bank import bank_config_from_yaml, make_banks
 from data_gen.objects.sources import ObjectLoadError
 from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import BlenderEnvironment
-from pun_lightning.app.sources import load_model_umaps, make_oracle, training_objects
+from pun_lightning.app.reports import PAPER_PSNR, write_protocol, write_reports
+from pun_lightning.app.sources import mesh_object_scale, selection_parts, training_objects
+from pun_lightning.avs.backbones import backbone_names, backbone_settings, make_backbone
 from pun_lightning.avs.environment import BankEnvironment
-from pun_lightning.avs.nerfstudio import NerfstudioError, nerfstudio_config
+from pun_lightning.avs.methods import get_method, method_names, parse_method
+from pun_lightning.avs.nerfstudio import NerfstudioError
 from pun_lightning.avs.radiance_field import RadianceFieldError
-from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, replay, rollout
-from pun_lightning.avs.scoring import BACKBONES, COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS, Scorer, make_backbone
-from pun_lightning.avs.selectors import METHODS, make_selector, parse_method
+from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, select_and_score
+from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import BankError, across_categories, find_banks
-from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, nside_for_num_anchors
 from pun_lightning.geometry.samplers import SamplerName
 from pun_lightning.metrics import ImageMetrics
-from pun_lightning.plots import new_figure, save_figure
 
-DEFAULT_METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
+#: The methods evaluate runs when a config names none: the registry's ``default`` ones.
+DEFAULT_METHODS = method_names(default=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,7 +63,7 @@ class EvaluateConfig:
         bank_config: a ``python -m data_gen bank`` config run first when ``banks`` has no banks yet.
         objects: mesh files rendered on demand with Blender (``render`` settings).
         render: Blender settings for ``objects`` (those of the model's training data).
-        methods: method names (``pun_lightning.avs.selectors``), PUN variants as ``pun:small+all@0.1``.
+        methods: method names (``pun_lightning.avs.methods``), PUN variants as ``pun:small+all@0.1``.
         seeds: selection seeds (candidates and first view).
         num_views: views per selection.
         num_candidates: candidates per step.
@@ -82,7 +77,8 @@ class EvaluateConfig:
         coverage_px: rays per image side for Vis and Vis. A. (``Scorer``; null: the views' resolution).
         lpips_weights: local LPIPS-VGG weights (adds the ``lpips`` column).
         lpips_alex_weights: local LPIPS-AlexNet weights (adds ``lpips_alex``, the reference's evaluation LPIPS).
-        object_scale: bounding-box diagonal of ``objects`` in the world (the model's data: 2 by default).
+        object_scale: bounding-box diagonal of ``objects`` (mesh files) in the world; null: the model's
+            dataset's ``objects.scale``, else 2 (``mesh_object_scale``). A view bank has its own.
         sampler: candidate directions, ``area_uniform`` or the reference's ``polar_uniform``.
         backbone: the reconstruction scored at the evaluation views: ``fused-points`` (the chosen
             views' RGB-D fused and splatted; fast, saturates with many views) or ``radiance-field``
@@ -121,7 +117,7 @@ class EvaluateConfig:
     coverage_px: int | None = 512
     lpips_weights: str | None = None
     lpips_alex_weights: str | None = None
-    object_scale: float = DEFAULT_OBJECT_SCALE
+    object_scale: float | None = None
     sampler: SamplerName = "area_uniform"
     backbone: str = "fused-points"
     radiance_field: dict[str, Any] = dataclasses.field(default_factory=dict)
@@ -152,12 +148,13 @@ class EvaluateConfig:
             return
         if (self.banks is None) == (self.objects is None):
             raise ValueError("evaluate: set exactly one of banks (view bank folder) and objects (mesh files)")
-        if any(parse_method(spec)[0] == "pun" for spec in self.methods) and self.ckpt is None and self.logs is None:
-            raise ValueError("evaluate: methods include pun but ckpt is not set")
-        if self.backbone not in BACKBONES:
-            raise ValueError(f"evaluate: backbone {self.backbone!r} is not one of {list(BACKBONES)}")
-        make_backbone("radiance-field", self.radiance_field, self.object_scale)  # unknown keys fail here
-        nerfstudio_config(self.nerfstudio)
+        needs_model = [spec for spec in self.methods if get_method(spec).needs == "model"]
+        if needs_model and self.ckpt is None and self.logs is None:
+            raise ValueError(f"evaluate: methods {needs_model} need a UPNet checkpoint but ckpt is not set")
+        if self.backbone not in backbone_names():
+            raise ValueError(f"evaluate: backbone {self.backbone!r} is not one of {list(backbone_names())}")
+        backbone_settings("radiance-field", self.radiance_field)  # unknown keys fail here
+        backbone_settings("nerfstudio", self.nerfstudio)
         if self.backbone == "nerfstudio":
             make_backbone("nerfstudio", self.nerfstudio)  # its commands must exist before anything runs
         if self.coverage_px is not None and self.coverage_px < 1:
@@ -172,14 +169,6 @@ class EvaluateConfig:
 
 #: What a suite may set; everything else is shared by all suites of a run.
 SUITE_KEYS = ("banks", "bank_config", "objects", "max_objects")
-
-
-def resolve_checkpoint(pattern: str) -> str:
-    """The newest file matching ``pattern`` (a path or a glob)."""
-    matches = [path for path in glob.glob(pattern, recursive=True) if os.path.isfile(path)]
-    if not matches:
-        raise FileNotFoundError(f"ckpt: nothing matches {pattern!r} (train first: python -m pun_lightning fit ...)")
-    return max(matches, key=os.path.getmtime)
 
 
 def prepare_banks(config: EvaluateConfig, failures: list[dict[str, str]], progress: bool = True) -> None:
@@ -200,9 +189,10 @@ def prepare_banks(config: EvaluateConfig, failures: list[dict[str, str]], progre
                     for failure in index["failures"])  # fmt: skip
 
 
-def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progress: bool = True):
-    """The objects' environments; one that cannot be opened (a broken bank or mesh) is appended to
-    ``failures`` with the reason, and the run goes on with the next."""
+def _environments(config: EvaluateConfig, failures: list[dict[str, str]], object_scale: float,
+                  progress: bool = True):  # fmt: skip
+    """The objects' environments (mesh files scaled to ``object_scale``); one that cannot be opened (a
+    broken bank or mesh) is appended to ``failures`` with the reason, and the run goes on with the next."""
     if config.banks is not None:
         root = Path(config.banks)
         prepare_banks(config, failures, progress)
@@ -216,7 +206,7 @@ def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progre
                 env = BankEnvironment(path, config.sampler)
             else:
                 env = BlenderEnvironment(path, RenderSettings(**config.render), sampler=config.sampler,
-                                         object_scale=config.object_scale)  # fmt: skip
+                                         object_scale=object_scale)  # fmt: skip
         except (BankError, ObjectLoadError, FileNotFoundError) as error:
             print(f"{path}: skipped ({error})", flush=True)
             failures.append({"object": str(path), "reason": str(error)})
@@ -230,50 +220,50 @@ def _environments(config: EvaluateConfig, failures: list[dict[str, str]], progre
 def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     """Run the benchmark; returns ``{"table": ..., "rows": ..., "timing": ...}`` and writes the files.
 
-    With ``suites``: ``{"suites": {name: result}, "rows": ..., "failures": ...}``, and protocol.md."""
+    With ``suites``: ``{"suites": {name: result}, "rows": ..., "failures": ...}``, and protocol.md.
+    The recipe: resolve the parts (``selection_parts``), then per object a scorer and per seed and
+    method one ``select_and_score``, then the reports."""
     if config.suites is not None:
         results = {}
         for name in config.suites:
             if progress:
                 print(f"suite {name}", flush=True)
             results[name] = evaluate(config.suite(name), progress)
-        write_protocol(Path(config.out_dir), results, config)
+        write_protocol(Path(config.out_dir), results, config.backbone, config.seeds, config.num_views,
+                       config.num_candidates)  # fmt: skip
         return {"suites": results, "rows": [row for result in results.values() for row in result["rows"]],
                 "failures": [{**failure, "suite": name} for name, result in results.items()
                              for failure in result["failures"]]}  # fmt: skip
     out = Path(config.out_dir)
-    model = None
-    checkpoint = None
-    trained_on = None
-    if config.logs is None and any(parse_method(spec)[0] == "pun" for spec in config.methods):
-        checkpoint = resolve_checkpoint(config.ckpt)
-        model = load_model_umaps(checkpoint, fuse_cpu=config.fuse_cpu)
-        trained_on = training_objects(model)
-        if trained_on is None:
-            print(
-                f"evaluate: the dataset {model.data_hparams.get('root')} that {checkpoint} was fitted on is not "
-                "here, so nothing checks that the evaluated objects were not its training objects",
-                flush=True,
-            )
+    field = backbone_settings("radiance-field", config.radiance_field)
+    parts = selection_parts([] if config.logs is not None else config.methods, config.ckpt, policy=config.policy,
+                            radiance_field=field, oracle_nside=config.oracle_nside,
+                            lpips_weights=config.lpips_weights, fuse_cpu=config.fuse_cpu)  # fmt: skip
+    trained_on = training_objects(parts.model) if parts.model is not None else None
+    if parts.model is not None and trained_on is None:
+        print(f"evaluate: the dataset {parts.model.data_hparams.get('root')} that {parts.checkpoint} was fitted on "
+              "is not here, so nothing checks that the evaluated objects were not its training objects",
+              flush=True)  # fmt: skip
     (out / "logs").mkdir(parents=True, exist_ok=True)  # after the checkpoint is read: a refused one writes nothing
-    metric = model.metric if model is not None else config.policy.get("metric", "psnr")
-    nside = config.oracle_nside or (nside_for_num_anchors(model.num_anchors) if model is not None else 2)
-    oracle = make_oracle(metric, nside, lpips_weights=config.lpips_weights)
+    data_hparams = parts.model.data_hparams if parts.model is not None else {}
     image_metrics = ImageMetrics(config.lpips_weights, config.lpips_alex_weights)
     rows: list[dict[str, Any]] = []
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
     failures: list[dict[str, str]] = []
     started = time.perf_counter()
-    field_config = make_backbone("radiance-field", config.radiance_field, config.object_scale).config
-    for position, env in enumerate(_environments(config, failures, progress)):
+    environments = _environments(config, failures, mesh_object_scale(data_hparams, config.object_scale), progress)
+    for position, env in enumerate(environments):
         if trained_on is not None and env.name in trained_on[0]:
             raise ValueError(
-                f"{env.name} is a training object of {checkpoint} (the train split of {trained_on[1]}): "
+                f"{env.name} is a training object of {parts.checkpoint} (the train split of {trained_on[1]}): "
                 "a score on it measures memory, not selection; evaluate on val, test or held-out objects "
                 "(the bank config's split)"
             )
+        # the object's own scale sizes the radiance fields (the scored one and the retrained baselines')
+        env_parts = dataclasses.replace(parts, radiance_field=backbone_settings(
+            "radiance-field", config.radiance_field, env.object_scale))  # fmt: skip
         settings = {"radiance-field": config.radiance_field, "nerfstudio": config.nerfstudio}.get(config.backbone, {})
-        backbone = make_backbone(config.backbone, settings, config.object_scale)
+        backbone = make_backbone(config.backbone, settings, env.object_scale)
         scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
                         surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
                         coverage_px=config.coverage_px)  # fmt: skip
@@ -283,280 +273,33 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                     continue
                 path = out / "logs" / log_name(env.name, spec, seed)
                 try:
-                    if config.logs is not None:
-                        log = SelectionLog.load(Path(config.logs) / path.name)
-                        views = replay(log, env)
-                    else:
-                        selector = make_selector(spec, model, oracle, config.policy, field_config)
-                        log, views = rollout(env, selector, config.num_views, seed, config.num_candidates)
-                        log.checkpoint = checkpoint if parse_method(spec)[0] == "pun" else None
-                        log.save(path)
-                    prefixes = [len(views)] if spec == "all-eval" else [k for k in config.score_at if k <= len(views)]
-                    clock = time.perf_counter()
-                    scores = scorer.score(views, prefixes)
-                    score_s = time.perf_counter() - clock
+                    logged = SelectionLog.load(Path(config.logs) / path.name) if config.logs is not None else None
+                    run = select_and_score(env, scorer, spec, env_parts, config.num_views, seed, config.num_candidates,
+                                           config.score_at, log=logged)  # fmt: skip
+                    if logged is None:
+                        run.log.save(path)
                 except (RadianceFieldError, NerfstudioError) as error:  # this cell has no score; the others go on
                     print(f"{env.name} seed {seed} {spec}: failed ({error})", flush=True)
                     failures.append({"object": env.name, "method": spec, "seed": seed, "reason": str(error)})
                     continue
+                log, scores = run.log, run.scores
                 for k, values in scores.items():
                     rows.append({"object": env.name, "method": spec, "seed": seed, "views": k, **values})
-                timing[spec].append({**log.timings, **log.resources, "score_s": score_s,
+                timing[spec].append({**log.timings, **log.resources, "score_s": run.score_s,
                                      "fallbacks": log.fallbacks, "object": env.name, "seed": seed})  # fmt: skip
                 if progress:
                     at = scores[max(scores)]
                     print(f"{env.name} seed {seed} {spec:>24}: {max(scores)} views  PSNR {at['psnr']:.2f}  "
-                          f"Vis {at['vis']:.3f}  select {log.timings['total_s']:.2f}s  score {score_s:.2f}s "
+                          f"Vis {at['vis']:.3f}  select {log.timings['total_s']:.2f}s  score {run.score_s:.2f}s "
                           f"[{time.perf_counter() - started:.0f}s]", flush=True)  # fmt: skip
-    return write_reports(out, rows, timing, config, failures)
-
-
-def mean_std_over_seeds(rows: list[dict[str, Any]], column: str) -> tuple[float, float]:
-    by_seed = defaultdict(list)
-    for row in rows:
-        if column in row and np.isfinite(row[column]):
-            by_seed[row["seed"]].append(row[column])
-    means = [float(np.mean(values)) for values in by_seed.values()]
-    if not means:
-        return float("nan"), float("nan")
-    return float(np.mean(means)), float(np.std(means))
-
-
-def _win_tie_loss(pairs: list[tuple[dict, dict]], column: str) -> str:
-    """``wins / ties / losses`` of the first row of each pair against the second, in ``column``'s direction."""
-    sign = 1.0 if HIGHER_IS_BETTER[column] else -1.0
-    differences = [sign * (a[column] - b[column]) for a, b in pairs]
-    wins, ties = sum(d > 0 for d in differences), sum(d == 0 for d in differences)
-    return f"{wins} / {ties} / {len(differences) - wins - ties}"
-
-
-def paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: int = 10_000) -> str:
-    """Mean of (first − second) over the pairs, and its 95 % bootstrap interval over objects.
-
-    Objects are resampled with all their seeds (the seeds of one object are not independent), from a
-    fixed generator, so the interval is the same on every run of the same scores.
-    """
-    differences = [(a["object"], a[column] - b[column]) for a, b in pairs]
-    by_object: dict[str, list[float]] = defaultdict(list)
-    for name, difference in differences:
-        by_object[name].append(difference)
-    per_object = np.array([np.mean(values) for values in by_object.values()])
-    draws = np.random.default_rng(0).integers(0, len(per_object), (resamples, len(per_object)))
-    low, high = np.percentile(per_object[draws].mean(axis=1), [2.5, 97.5])
-    digits = 2 if column == "psnr" else 4
-    mean = float(np.mean([difference for _, difference in differences]))
-    return f"{mean:+.{digits}f} [{low:+.{digits}f}, {high:+.{digits}f}]"
-
-
-def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[dict[str, float]]],
-                  config: EvaluateConfig, failures: list[dict[str, str]] | None = None) -> dict[str, Any]:  # fmt: skip
-    """Write scores.csv, table.{csv,md}, wins.md, timing.md, metric_vs_views.png and, when objects could
-    not be opened, failures.json (table.md names them)."""
-    failures = failures or []
-    columns = [column for column in TABLE_COLUMNS if any(column in row for row in rows)]
-    with open(out / "scores.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, ["object", "method", "seed", "views", *columns])
-        writer.writeheader()
-        writer.writerows({key: row.get(key) for key in writer.fieldnames} for row in rows)
-
-    def final(method: str) -> list[dict[str, Any]]:
-        chosen = [row for row in rows if row["method"] == method]
-        return [row for row in chosen if row["views"] == max(r["views"] for r in chosen)] if chosen else []
-
-    table = {}
-    for method in config.methods:
-        picked = final(method)
-        table[method] = {"views": picked[0]["views"] if picked else 0,
-                         **{column: mean_std_over_seeds(picked, column) for column in columns}}  # fmt: skip
-    objects = len({row["object"] for row in rows})
-    arrow = {column: "↑" if HIGHER_IS_BETTER[column] else "↓" for column in columns}
-    header = ["method", "views", *[f"{column} {arrow[column]}" for column in columns]]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    with open(out / "table.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["method", "views", *[f"{c}_{s}" for c in columns for s in ("mean", "std")]])
-        for method, entry in table.items():
-            writer.writerow([method, entry["views"], *[f"{v:.6g}" for c in columns for v in entry[c]]])
-            cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
-            lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
-    note = (f"\n{objects} objects × {len(config.seeds)} seeds; mean ± std over seeds of the per-seed mean "
-            f"over objects; reconstruction: {_BACKBONE_NOTES[config.backbone]}.\n")  # fmt: skip
-    counts = {method: len({row["object"] for row in rows if row["method"] == method}) for method in config.methods}
-    fewer = {method: count for method, count in counts.items() if 0 < count < objects}
-    if fewer:
-        note += ("\nOn fewer objects (max_objects_per_method): "
-                 + ", ".join(f"{method} on {count}" for method, count in fewer.items())
-                 + "; their rows, and their differences in wins.md, are over those objects only.\n")  # fmt: skip
-    note += "".join(f"\n- {column}: {COLUMN_NOTES[column]}" for column in columns if column in COLUMN_NOTES) + "\n"
-    weights = {"lpips": "lpips_weights", "lpips_alex": "lpips_alex_weights"}
-    missing = [name for name in weights if name not in columns]
-    if missing:
-        note += f"\n{', '.join(missing)} left out: no local weights ({', '.join(weights[n] for n in missing)}).\n"
-    if failures:
-        names = ", ".join(failure["object"] + (f" ({failure['method']}, seed {failure['seed']})"
-                                               if "method" in failure else "") for failure in failures)  # fmt: skip
-        note += f"\n**{len(failures)} objects or cells failed and are not in the table**: {names} (failures.json).\n"
-        (out / "failures.json").write_text(json.dumps(failures, indent=2))
-    (out / "table.md").write_text("\n".join(lines) + "\n" + note)
-
-    compared = ("psnr", "vis")
-    header = " | ".join([*(f"{c} win / tie / loss" for c in compared), *(f"{c} Δ [95 % CI]" for c in compared)])
-    wins = [f"| method | vs | {header} |", "|---|---|---|---|---|---|"]
-    for reference in ("random", "uniform", "all-eval"):  # all-eval: the upper bound, same backbone on the 40 views
-        base = {(r["object"], r["seed"]): r for r in final(reference)}
-        for method in config.methods:
-            if method in (reference, "all-eval") or not base:
-                continue
-            pairs = [(row, base[(row["object"], row["seed"])]) for row in final(method)
-                     if (row["object"], row["seed"]) in base]  # fmt: skip
-            if pairs:
-                cells = [_win_tie_loss(pairs, c) for c in compared] + [paired_difference(pairs, c) for c in compared]
-                wins.append(f"| {method} | {reference} | " + " | ".join(cells) + " |")
-    wins.append(
-        "\nPer object and seed (same candidates and first view); a tie is an equal score (Vis saturates "
-        "on simple objects). Δ: the method minus the reference, mean over objects and seeds, with a 95 % "
-        "bootstrap interval that resamples objects (an interval containing 0: no difference shown)."
-    )
-    (out / "wins.md").write_text("\n".join(wins) + "\n")
-
-    timing_lines = ["| method | select s | render s | inference s | retrain s | total s | score s | peak RAM MB"
-                    " | peak GPU MB | fallbacks |", "|" + "---|" * 10]  # fmt: skip
-    for method, entries in timing.items():
-
-        def mean(key: str, entries=entries) -> float:
-            return float(np.mean([entry.get(key, np.nan) for entry in entries]))
-
-        timing_lines.append(
-            f"| {method} | {mean('select_s'):.3f} | {mean('render_s'):.3f} | {mean('inference_s'):.3f} | "
-            f"{mean('retrain_s'):.3f} | {mean('total_s'):.3f} | {mean('score_s'):.3f} | "
-            f"{max(entry.get('peak_rss_mb', 0) for entry in entries):.0f} | "
-            f"{mean('peak_gpu_mb') if any('peak_gpu_mb' in entry for entry in entries) else float('nan'):.0f} | "
-            f"{sum(entry.get('fallbacks', 0) for entry in entries)} |"
-        )
-    ratios = _speed_ratios(timing)
-    (out / "timing.md").write_text(
-        "\n".join(timing_lines) + "\n\nSeconds per selection of one object "
-        "(mean); peak RAM is the process's peak so far (methods run in one process). total s is the whole "
-        "selection: candidates, rendering, inference and retraining.\n" + ratios
-    )
-    plot_metric_vs_views(rows, config.methods, out / "metric_vs_views.png")
-    summary = {"table": table, "objects": objects, "objects_per_method": counts, "seeds": list(config.seeds),
-               "failures": failures}  # fmt: skip
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures, "objects": objects,
-            "objects_per_method": counts}  # fmt: skip
-
-
-#: The paper's PSNR at 20 views (its Tab. 1, instant-NGP trained on the chosen views; PROTOCOL §5), by
-#: suite and this project's method name, for protocol.md. The paper gives no WD row in that table.
-PAPER_PSNR = {
-    "num-inst": {"pun": 33.19, "activenerf": 32.71, "nvf": 33.08, "uniform": 31.14, "all-eval": 36.47},
-    "num-cat": {"pun": 34.74, "activenerf": 33.16, "nvf": 33.15, "uniform": 31.62, "all-eval": 36.91},
-}
-
-
-def write_protocol(out: Path, results: dict[str, dict[str, Any]], config: EvaluateConfig) -> Path:
-    """``protocol.md``: for each suite, the table at ``num_views`` with each method's object count and the
-    paper's PSNR beside it, the paired differences (the suite's wins.md) and the speed ratios (timing.md)."""
-    lines = [f"# The protocol: {', '.join(results)}", "",
-             f"Reconstruction: {_BACKBONE_NOTES[config.backbone]}. Seeds {list(config.seeds)}; "
-             f"{config.num_views} views chosen from {config.num_candidates} candidates a step. Each suite's "
-             "files (scores.csv, table.md, wins.md, timing.md, metric_vs_views.png, logs/) are in its folder.",
-             ""]  # fmt: skip
-    for name, result in results.items():
-        folder = out / name
-        paper = PAPER_PSNR.get(name, {})
-        columns = [c for c in TABLE_COLUMNS if any(c in entry for entry in result["table"].values())]
-        header = ["method", "views", "objects", *[f"{c} {'↑' if HIGHER_IS_BETTER[c] else '↓'}" for c in columns]]
-        header.insert(4, "paper psnr")
-        lines += [f"## {name}: {result['objects']} objects", "", "| " + " | ".join(header) + " |",
-                  "|" + "---|" * len(header)]  # fmt: skip
-        for method, entry in result["table"].items():
-            cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
-            cells.insert(1, f"{paper[method]:.2f}" if method in paper else "–")
-            count = result["objects_per_method"].get(method, 0)
-            lines.append(f"| {method} | {entry['views']} | {count} | " + " | ".join(cells) + " |")
-        lines += ["", "± is the std over seeds of the per-seed mean over objects (0 with one seed); the paper's "
-                  "column is its 20-view PSNR (instant-NGP, ShapeNet objects at 512 px).", ""]  # fmt: skip
-        wins = (folder / "wins.md").read_text().strip() if (folder / "wins.md").is_file() else ""
-        speed = (folder / "timing.md").read_text().split("Speed (", 1)
-        lines += ["Paired differences (wins.md):", "", wins, ""]
-        if len(speed) == 2:
-            lines += ["Speed (" + speed[1].strip(), ""]
-        if result["failures"]:
-            lines += [f"**{len(result['failures'])} objects or cells failed** (`{name}/failures.json`).", ""]
-    path = out / "protocol.md"
-    path.write_text("\n".join(lines))
-    return path
-
-
-_BACKBONE_NOTES = {
-    "fused-points": "fused points (the chosen views' RGB-D splatted; pun_lightning.avs.scoring)",
-    "radiance-field": "a radiance field trained from scratch on the chosen views' colour and alpha "
-    "(pun_lightning.avs.radiance_field)",
-    "nerfstudio": "an external nerfstudio trained on the chosen views and scored by its ns-eval "
-    "(pun_lightning.avs.nerfstudio; no MSE or mesh metrics)",
-}
-
-
-def _speed_ratios(timing: dict[str, list[dict[str, float]]]) -> str:
-    """How many times faster each PUN variant selects than each retraining baseline (the ratio of mean
-    ``total_s``) on the objects and seeds both ran, for timing.md: a baseline capped to fewer objects
-    (``max_objects_per_method``) is compared on those objects only."""
-    lines = []
-    for baseline in ("wd", "activenerf"):
-        if baseline not in timing:
-            continue
-        slow_by = {(entry.get("object"), entry.get("seed")): entry["total_s"] for entry in timing[baseline]}
-        for method, entries in timing.items():
-            if parse_method(method)[0] != "pun":
-                continue
-            pairs = [(entry["total_s"], slow_by[key]) for entry in entries
-                     if (key := (entry.get("object"), entry.get("seed"))) in slow_by]  # fmt: skip
-            if not pairs:
-                continue
-            fast, slow = (float(np.mean(values)) for values in zip(*pairs, strict=True))
-            lines.append(f"- {method} is {slow / fast:.0f}× faster than {baseline} ({fast:.2f} s against "
-                         f"{slow:.1f} s a selection, on the {len(pairs)} object-seed pairs both ran)")  # fmt: skip
-    return (
-        "\nSpeed (the paper reports about 400× against its NeRF baselines):\n\n" + "\n".join(lines) + "\n"
-        if lines
-        else ""
-    )
-
-
-def plot_metric_vs_views(rows: list[dict[str, Any]], methods: list[str], path: Path,
-                         metrics: tuple[str, ...] = ("psnr", "vis")) -> Path:  # fmt: skip
-    """Mean metric against the number of views, one line per method (``all-eval`` as a dashed level)."""
-    figure = new_figure(figsize=(5 * len(metrics), 3.6))
-    axes = figure.subplots(1, len(metrics))
-    for axis, metric in zip(np.atleast_1d(axes), metrics, strict=True):
-        for method in methods:
-            chosen = [row for row in rows if row["method"] == method and metric in row]
-            if not chosen:
-                continue
-            ks = sorted({row["views"] for row in chosen})
-            means = [np.mean([row[metric] for row in chosen if row["views"] == k]) for k in ks]
-            if method == "all-eval":
-                axis.axhline(means[-1], linestyle="--", color="grey", label=f"all-eval ({ks[-1]} views)")
-            else:
-                axis.plot(ks, means, marker="o", markersize=3, label=method)
-        axis.set_xlabel("number of views")
-        axis.set_ylabel(metric)
-        axis.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].legend(fontsize=7)
-    figure.tight_layout()
-    return save_figure(figure, path, dpi=120)
+    return write_reports(out, rows, timing, config.methods, config.seeds, config.backbone, failures)
 
 
 __all__ = [
     "DEFAULT_METHODS",
-    "METHODS",
     "PAPER_PSNR",
     "SUITE_KEYS",
     "EvaluateConfig",
     "evaluate",
-    "resolve_checkpoint",
-    "write_protocol",
-    "write_reports",
+    "prepare_banks",
 ]

@@ -27,16 +27,14 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from pun_lightning.app.sources import load_model_umaps
+from pun_lightning.app.sources import load_model_umaps, resolve_checkpoint
+from pun_lightning.avs.methods import NEEDS_TEXT, get_method, list_methods, make_selector, method_names
 from pun_lightning.avs.next_view import CaptureEnvironment, CaptureSession, capture_views
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS
-from pun_lightning.avs.selectors import make_selector, parse_method
 from pun_lightning.geometry import DEFAULT_FOV_DEG, intrinsics, look_at_directions, read_transforms
 from pun_lightning.geometry.frames import LOOK_AT_TOLERANCE_DEG, PoseError, WorldFrame
 from pun_lightning.views import Views
 
-#: Methods that choose step by step from captures (``pun`` includes its variants, ``pun:F+A@τ``).
-NEXT_VIEW_METHODS = ("pun", "random", "uniform", "farthest")
 SESSION_FILE = "session.json"
 CAPTURES_FILE = "captures.npz"
 
@@ -82,11 +80,12 @@ class NextBestView:
             metric, num_anchors: what your configuration expects of the checkpoint; a checkpoint with
                 another metric or anchor count is refused, naming both.
         """
-        base, _ = parse_method(method)
-        if base not in NEXT_VIEW_METHODS:
-            raise ValueError(f"method {method!r}: next-view chooses with one of {list(NEXT_VIEW_METHODS)} "
-                             "(pun-oracle needs ground truth, all-eval is not a choice, wd and activenerf "
-                             "retrain on rendered views)")  # fmt: skip
+        chosen = get_method(method)
+        if not chosen.captures:
+            refused = "; ".join(f"{m.name} {'is a fixed set' if m.fixed_set else 'needs ' + NEEDS_TEXT[m.needs]}"
+                                for m in list_methods(captures=False))  # fmt: skip
+            raise ValueError(f"method {method!r}: next-view chooses with one of {list(method_names(captures=True))} "
+                             f"({refused})")  # fmt: skip
         model = None
         image_size = 64
         if ckpt is not None:
@@ -97,7 +96,7 @@ class NextBestView:
                     raise ValueError(f"{ckpt}: the checkpoint's {key} is {actual!r}, the configuration asks "
                                      f"for {expected!r}")  # fmt: skip
             image_size = int(model.data_hparams.get("image_size") or image_size)
-        elif base == "pun":
+        elif chosen.needs == "model":
             raise ValueError(f"method {method!r} needs a checkpoint (ckpt)")
         frame = (WorldFrame(centre, radius, rotation) if rotation is not None
                  else WorldFrame.from_up(centre, radius, up))  # fmt: skip
@@ -194,7 +193,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--captures", required=True, help="a folder with transforms.json and its images")
     parser.add_argument("--count", type=int, default=1, help="poses to write (more than 1: model-free methods)")
     parser.add_argument("--out", default=None, help="where to write the poses (default: print them)")
-    parser.add_argument("--method", default="pun")
+    parser.add_argument("--method", default="pun",
+                        help=f"one of {', '.join(method_names(captures=True))} (PUN variants as pun:small+all@0.1)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--centre", type=float, nargs=3, default=None, help="object centre (default: the origin)")
     parser.add_argument("--radius", type=float, default=None,
@@ -207,8 +207,6 @@ def _parser() -> argparse.ArgumentParser:
 
 def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
     """The next poses for the captures in ``options.captures``; returns the transforms-style JSON."""
-    from pun_lightning.app.evaluate import resolve_checkpoint
-
     folder = Path(options.captures)
     cameras = read_transforms(folder / "transforms.json")
     centre = np.asarray(options.centre if options.centre is not None else (0.0, 0.0, 0.0), np.float64)
@@ -217,7 +215,7 @@ def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
     count = options.count
     if count < 1:
         raise ValueError(f"--count {count}: ask for at least one pose")
-    if count > 1 and parse_method(options.method)[0] == "pun":
+    if count > 1 and get_method(options.method).needs == "model":
         raise ValueError("--count > 1 with pun: PUN's next choice depends on the image taken at the one before, "
                          "so it chooses one pose per capture; run next-view after each capture")  # fmt: skip
     nbv = NextBestView.from_checkpoint(ckpt, options.method, centre, radius, up=options.up, seed=options.seed,

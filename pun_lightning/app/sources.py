@@ -1,20 +1,37 @@
-"""UMap sources for selection, wired from the other layers: a trained UPNet, and the oracle's true maps.
+"""The parts of a selection, wired from the other layers: one place for ``evaluate``, ``select``,
+``next-view`` and the rollout callback.
 
-``load_model_umaps`` rebuilds ``UPNet`` and its image transform from a ``fit`` checkpoint (training)
-for ``pun_lightning.avs.selectors.ModelUMaps``; ``make_oracle`` gives ``OracleUMaps`` the NUM labels'
-function (``data_gen.labels``), so ``pun-oracle`` scores views exactly as the dataset does.
+- ``resolve_checkpoint``: a checkpoint path or glob → the newest file.
+- ``load_model_umaps`` rebuilds ``UPNet`` and its image transform from a ``fit`` checkpoint (training)
+  for ``pun_lightning.avs.selectors.ModelUMaps``.
+- ``make_oracle`` gives ``OracleUMaps`` the NUM labels' function (``data_gen.labels``) with the model's
+  dataset's synthesizer, so ``pun-oracle`` scores views exactly as the dataset does.
+- ``selection_parts``: the model and the oracle the methods need (``SelectorParts``), by one rule:
+  the oracle maps the checkpoint's metric at the checkpoint's anchors (``oracle_nside`` overrides),
+  with its dataset's synthesizer; without a checkpoint, the policy's metric (else PSNR) at nside 2
+  and the default synthesizer.
+- ``mesh_object_scale``: the scale a mesh file is rendered at (docs/avs.md, "The object's scale").
 """
 
 from __future__ import annotations
 
+import glob
 import inspect
+import json
+import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from data_gen.config import load_class
 from data_gen.labels import UMapLabeler
+from data_gen.synthesize import Synthesizer
+from pun_lightning.avs.methods import SelectorParts, get_method
+from pun_lightning.avs.radiance_field import RadianceFieldConfig
 from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps
 from pun_lightning.formats.checkpoints import read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, nside_for_num_anchors
 from pun_lightning.metrics import ImageMetrics
 from pun_lightning.training import NUMDataModule, UPNet
 
@@ -49,6 +66,69 @@ def training_objects(model: ModelUMaps) -> tuple[frozenset[str], Path] | None:
     return frozenset(data.train_objects()), Path(root) / MANIFEST_FILE
 
 
-def make_oracle(metric: str = "psnr", nside: int = 2, lpips_weights: str | None = None) -> OracleUMaps:
-    """True UMaps at observed views, from the NUM labels' function (default synthesizer and metrics)."""
-    return OracleUMaps(UMapLabeler(metrics=ImageMetrics(lpips_weights)), metric, nside)
+def resolve_checkpoint(pattern: str) -> str:
+    """The newest file matching ``pattern`` (a path or a glob)."""
+    matches = [path for path in glob.glob(pattern, recursive=True) if os.path.isfile(path)]
+    if not matches:
+        raise FileNotFoundError(f"ckpt: nothing matches {pattern!r} (train first: python -m pun_lightning fit ...)")
+    return max(matches, key=os.path.getmtime)
+
+
+def dataset_config(data_hparams: Mapping[str, Any]) -> dict[str, Any]:
+    """The generation config of a model's dataset (its manifest's), or {} when the dataset is not here."""
+    manifest = Path(data_hparams.get("root") or "") / MANIFEST_FILE
+    if data_hparams and manifest.is_file():
+        return json.loads(manifest.read_text()).get("config", {})
+    return {}
+
+
+def mesh_object_scale(data_hparams: Mapping[str, Any], override: float | None = None) -> float:
+    """The bounding-box diagonal a mesh file is scaled to: ``override``, else the model's dataset's
+    ``objects.scale`` (1.0 for a dataset generated before the scale was recorded, the framing then),
+    else ``DEFAULT_OBJECT_SCALE``. (A view bank's scale is its own: ``BankEnvironment.object_scale``.)"""
+    if override is not None:
+        return override
+    config = dataset_config(data_hparams)
+    if not config:
+        return DEFAULT_OBJECT_SCALE
+    return float(config.get("objects", {}).get("scale", 1.0))
+
+
+def make_oracle(metric: str = "psnr", nside: int = 2, lpips_weights: str | None = None,
+                data_hparams: Mapping[str, Any] | None = None) -> OracleUMaps:  # fmt: skip
+    """True UMaps at observed views, from the NUM labels' function with the synthesizer of the model's
+    dataset (``data_hparams``: its manifest's ``synthesizer`` and ``synthesizer_args``; the default
+    ``DepthSplatSynthesizer`` when there is none)."""
+    config = dataset_config(data_hparams or {})
+    synthesizer = None
+    if config.get("synthesizer"):
+        synthesizer = load_class(config["synthesizer"], Synthesizer)(**config.get("synthesizer_args") or {})
+    return OracleUMaps(UMapLabeler(synthesizer, metrics=ImageMetrics(lpips_weights)), metric, nside)
+
+
+def selection_parts(methods: Sequence[str], ckpt: str | None = None, *, policy: Mapping[str, Any] | None = None,
+                    radiance_field: RadianceFieldConfig | None = None, oracle_nside: int | None = None,
+                    lpips_weights: str | None = None, fuse_cpu: bool = False) -> SelectorParts:  # fmt: skip
+    """What ``methods`` need, by the rule of the module docstring. The checkpoint (a path or glob) is
+    loaded as a model when a method needs one, and read for its metric, anchors and dataset when only
+    the oracle does."""
+    needs = {get_method(spec).needs for spec in methods}
+    checkpoint = resolve_checkpoint(ckpt) if ckpt and needs & {"model", "oracle"} else None
+    if "model" in needs and checkpoint is None:
+        model_methods = [spec for spec in methods if get_method(spec).needs == "model"]
+        raise ValueError(f"methods {model_methods} need a UPNet checkpoint: set ckpt (--ckpt)")
+    model = load_model_umaps(checkpoint, fuse_cpu=fuse_cpu) if "model" in needs else None
+    oracle = None
+    if "oracle" in needs:
+        if model is not None:
+            metric, anchors, data_hparams = model.metric, model.num_anchors, model.data_hparams
+        elif checkpoint is not None:
+            saved = read_checkpoint(checkpoint)
+            hparams = saved["hyper_parameters"]
+            metric, anchors = hparams.get("metric", "psnr"), hparams.get("num_anchors")
+            data_hparams = saved.get("datamodule_hyper_parameters") or {}
+        else:
+            metric, anchors, data_hparams = (policy or {}).get("metric", "psnr"), None, {}
+        nside = oracle_nside or (nside_for_num_anchors(anchors) if anchors else 2)
+        oracle = make_oracle(metric, nside, lpips_weights, data_hparams)
+    return SelectorParts(model, oracle, dict(policy or {}), radiance_field, checkpoint)

@@ -35,11 +35,15 @@ class Environment(Protocol):
         name: the object's name (``category/instance_id``).
         radius_m: camera distance.
         render_s: seconds spent producing observations so far (rendering or bank look-ups).
+        object_scale: the object's bounding-box diagonal in the world (a bank's, as rendered; a mesh
+            file's, as scaled), which sizes a radiance field's box; environments that score nothing
+            (a capture session) need not have it.
     """
 
     name: str
     radius_m: float
     render_s: float
+    object_scale: float
 
     def observe(self, directions: np.ndarray) -> Views:
         """Observations at (N, 3) directions (the returned poses are the ones actually used)."""
@@ -156,6 +160,11 @@ class BankEnvironment(EnvironmentBase):
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         return self.bank.vertices, self.bank.faces
+
+    @property
+    def object_scale(self) -> float:
+        """The bank's object scale (``bank.json``: the bounding-box diagonal it was rendered at)."""
+        return float(self.bank.meta["object_scale"])
 
     def describe(self) -> dict:
         return {"kind": "bank", "bank": str(self.bank.path), "sampler": self.sampler}

@@ -28,7 +28,8 @@ from pun_lightning.geometry import look_at_directions
 from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
-RETRAINING_METHODS = ("wd", "activenerf")
+#: The acquisition each retraining baseline scores candidates with (a ``RadianceField.render_maps`` extra).
+ACQUISITIONS = {"wd": "entropy", "activenerf": "variance_reduction"}
 
 
 class RetrainingSelector(SelectorBase):
@@ -41,8 +42,8 @@ class RetrainingSelector(SelectorBase):
     """
 
     def __init__(self, name: str, config: RadianceFieldConfig | None = None, candidate_px: int = 16):
-        if name not in RETRAINING_METHODS:
-            raise ValueError(f"retraining baseline {name!r} is not one of {list(RETRAINING_METHODS)}")
+        if name not in ACQUISITIONS:
+            raise ValueError(f"retraining baseline {name!r} is not one of {list(ACQUISITIONS)}")
         if candidate_px < 1:
             raise ValueError(f"{name}: candidate_px must be positive, got {candidate_px}")
         super().__init__(name)
@@ -78,7 +79,7 @@ class RetrainingSelector(SelectorBase):
         poses = look_at_directions(np.asarray(candidates, np.float64), self.env.radius_m)
         width = views.rgba.shape[2]
         k = np.diag([self.candidate_px / width, self.candidate_px / width, 1.0]) @ views.intrinsics
-        extra = "entropy" if self.name == "wd" else "variance_reduction"
+        extra = ACQUISITIONS[self.name]
         maps = self.field.render_maps(poses, k, self.candidate_px, self.candidate_px, extras=(extra,))[extra]
         per_view = maps.reshape(len(candidates), -1)
-        return per_view.mean(axis=1) if self.name == "wd" else per_view.sum(axis=1)
+        return per_view.mean(axis=1) if extra == "entropy" else per_view.sum(axis=1)

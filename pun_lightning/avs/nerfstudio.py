@@ -124,6 +124,7 @@ class NerfstudioBackbone:
 
     name = "nerfstudio"
     needs_eval_views = True
+    scores_itself = True
 
     def __init__(self, config: NerfstudioConfig | None = None):
         self.config = config or NerfstudioConfig()

@@ -39,7 +39,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, pixel_centres, project_torch, unproject_torch
+from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, camera_rays_torch, project_torch
 from pun_lightning.views import Views
 
 _SH_C0, _SH_C1 = 0.28209479177387814, 0.4886025119029199
@@ -133,27 +133,6 @@ class RadianceFieldConfig:
     @property
     def channels(self) -> int:
         return 1 + 3 * (self.sh_degree + 1) ** 2
-
-
-def camera_rays_torch(c2w: torch.Tensor, intrinsics: torch.Tensor, height: int, width: int,
-                      rows: torch.Tensor | None = None, cols: torch.Tensor | None = None):  # fmt: skip
-    """Origins, unit directions and the cosine to the optical axis of rays through pixel centres.
-
-    ``c2w`` (N, 4, 4); all pixels of every view (N·H·W rays, view-major) or, with ``rows`` / ``cols``
-    (M,) and ``c2w`` (M, 4, 4), one ray per entry. Returns (M, 3), (M, 3), (M,).
-    """
-    if rows is None:
-        grid_rows, grid_cols = torch.meshgrid(torch.arange(height, device=c2w.device),
-                                              torch.arange(width, device=c2w.device), indexing="ij")  # fmt: skip
-        rows = grid_rows.reshape(1, -1).expand(len(c2w), -1).reshape(-1)
-        cols = grid_cols.reshape(1, -1).expand(len(c2w), -1).reshape(-1)
-        c2w = c2w.repeat_interleave(height * width, dim=0)
-    uv = pixel_centres(rows.to(c2w.dtype), cols.to(c2w.dtype))
-    # The point at depth 1 along each pixel's ray (the projection convention's own inverse): its offset
-    # from the camera is the ray, and 1 / its length the cosine to the optical axis.
-    offset = unproject_torch(uv, torch.ones_like(uv[:, 0]), c2w, intrinsics) - c2w[:, :3, 3]
-    length = offset.norm(dim=-1)
-    return c2w[:, :3, 3], offset / length[:, None], 1.0 / length
 
 
 class RadianceField:
@@ -436,6 +415,8 @@ class RadianceFieldBackbone:
     """
 
     name = "radiance-field"
+    needs_eval_views = False
+    scores_itself = False
 
     def __init__(self, config: RadianceFieldConfig | None = None, variance: bool = False, **overrides: Any):
         self.config = dataclasses.replace(config or RadianceFieldConfig(), **overrides)

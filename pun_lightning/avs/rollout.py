@@ -16,6 +16,10 @@ baselines; 0 for the others).
 A step's times are those spent choosing its view and observing it: PUN maps the views it has seen
 when it chooses, so step t's ``inference_s`` is the UMap of view t − 1.
 ``evaluate`` scores logs without selecting again (``replay``).
+
+``select_and_score`` is the one loop of a selection and its score, which ``evaluate``, ``select`` and
+the training-time ``AVSRollout`` all run: build the method's selector (``methods.make_selector``),
+roll it out (or replay a log), score the prefixes (``score_prefixes``).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import dataclasses
 import json
 import resource
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +36,8 @@ import numpy as np
 import torch
 
 from pun_lightning.avs.environment import Environment
+from pun_lightning.avs.methods import SelectorParts, get_method, make_selector
+from pun_lightning.avs.scoring import Scorer
 from pun_lightning.avs.selectors import Selector
 from pun_lightning.seeding import name_key
 from pun_lightning.views import Views
@@ -186,6 +193,49 @@ def replay(log: SelectionLog, env: Environment) -> Views:
 
     A bank environment returns the same bank views; a Blender one renders the logged poses.
     """
-    if log.method == "all-eval":
-        return env.eval_views()
+    if get_method(log.method).fixed_set:  # a fixed set is the selector's own (all-eval: the evaluation views)
+        return make_selector(log.method).fixed_views(env)
     return env.observe_poses(log.c2w)
+
+
+def score_prefixes(spec: str, score_at: Sequence[int], count: int) -> list[int]:
+    """The numbers of views at which a selection of ``count`` views is scored: those of ``score_at`` up to
+    ``count``; a fixed set (``all-eval``) only whole."""
+    return [count] if get_method(spec).fixed_set else [k for k in score_at if k <= count]
+
+
+@dataclasses.dataclass
+class ScoredSelection:
+    """A selection (its log and observed views) and its scores at each prefix (``Scorer.score``)."""
+
+    log: SelectionLog
+    views: Views
+    scores: dict[int, dict[str, float]]
+    score_s: float
+
+
+def select_and_score(
+    env: Environment,
+    scorer: Scorer | None,
+    spec: str,
+    parts: SelectorParts,
+    num_views: int = NUM_VIEWS,
+    seed: int = 0,
+    num_candidates: int = NUM_CANDIDATES,
+    score_at: Sequence[int] = (NUM_VIEWS,),
+    log: SelectionLog | None = None,
+    progress: bool = False,
+) -> ScoredSelection:
+    """Select with method ``spec`` (built from ``parts``) and score the prefixes of ``score_at`` (none
+    without a ``scorer``); with ``log``, its views are observed again (``replay``) instead of
+    selecting. The log records ``parts.checkpoint`` when the method reads the model."""
+    if log is None:
+        selector = make_selector(spec, parts.model, parts.oracle, parts.policy, parts.radiance_field)
+        log, views = rollout(env, selector, num_views, seed, num_candidates, progress=progress)
+        log.checkpoint = parts.checkpoint if get_method(spec).needs == "model" else None
+    else:
+        views = replay(log, env)
+    clock = time.perf_counter()
+    prefixes = score_prefixes(spec, score_at, len(views))
+    scores = scorer.score(views, prefixes) if scorer is not None and prefixes else {}
+    return ScoredSelection(log, views, scores, time.perf_counter() - clock)

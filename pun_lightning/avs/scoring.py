@@ -5,13 +5,13 @@
   by at least one ray, ``vis_a`` the same weighted by face area. Faces no camera outside the object
   can see (interiors of intersecting parts) count as unseen, as in the paper.
 - **Reconstruction** (``Backbone`` protocol: ``fit(views) -> Reconstruction`` with ``render`` and
-  ``points``). The built-in ``FusedPoints`` fuses the views' RGB-D into one coloured point set (one
-  point per covered pixel, the un-projection of the NUM labels' synthesis) and renders it with the
-  same z-buffered disc splatting (``pun_lightning.geometry.splatting``). ``RadianceFieldBackbone``
+  ``points``). The default, ``FusedPoints`` (``pun_lightning.avs.fused_points``), fuses the views' RGB-D
+  into one coloured point set (one point per covered pixel, the un-projection of the NUM labels'
+  synthesis) and renders it with the same z-buffered disc splatting. ``RadianceFieldBackbone``
   (``pun_lightning.avs.radiance_field``) trains a voxel radiance field from scratch on the views'
   colour and alpha only. ``NerfstudioBackbone`` (``pun_lightning.avs.nerfstudio``) runs an external
-  nerfstudio (``ns-train``, then ``ns-eval``, whose scores it reads back); ``make_backbone`` picks
-  one by name.
+  nerfstudio (``ns-train``, then ``ns-eval``, whose scores it reads back);
+  ``pun_lightning.avs.backbones`` registers them by name (``make_backbone``).
 - **Image metrics** at the 40 evaluation views against their renders: PSNR, SSIM, MSE (and LPIPS
   with local weights), per view, then averaged (``pun_lightning.metrics.ImageMetrics``); and
   ``psnr_pooled``, the reference's PSNR: of the MSE averaged over the 40 views.
@@ -24,22 +24,13 @@
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 from typing import Protocol
 
 import numpy as np
 import torch
 
-from pun_lightning.geometry import (
-    depth_neighbourhood,
-    fill_silhouette_depth,
-    pixel_centres,
-    project_torch,
-    splat,
-    unproject,
-    unproject_torch,
-)
+from pun_lightning.avs.fused_points import FusedPoints
+from pun_lightning.geometry import camera_rays, scaled_intrinsics
 from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics
 from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
@@ -91,30 +82,6 @@ def surface_metrics(points: np.ndarray, surface: np.ndarray, cr_threshold: float
             "cr": float((to_reconstruction < cr_threshold).mean())}  # fmt: skip
 
 
-def camera_rays(c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """Origins and unit directions of the rays through every pixel centre: (H·W, 3) each."""
-    directions = _camera_frame_rays(np.asarray(intrinsics, np.float64).tobytes(), height, width) @ c2w[:3, :3].T
-    return np.broadcast_to(c2w[:3, 3], directions.shape), directions
-
-
-@functools.lru_cache(maxsize=8)
-def _camera_frame_rays(intrinsics_bytes: bytes, height: int, width: int) -> np.ndarray:
-    """(H·W, 3) unit ray directions in the camera frame (OpenGL: looking down −Z, +Y up), per intrinsics."""
-    k = np.frombuffer(intrinsics_bytes, np.float64).reshape(3, 3)
-    rows, cols = np.mgrid[0:height, 0:width]
-    uv = pixel_centres(rows.ravel(), cols.ravel())
-    directions = unproject(uv, np.ones(len(uv)), np.eye(4), k)  # camera at the origin, identity rotation
-    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
-    directions.setflags(write=False)
-    return directions
-
-
-def scaled_intrinsics(intrinsics: np.ndarray, width: int, target_px: int) -> np.ndarray:
-    """The intrinsics of the same camera (same field of view) at ``target_px`` instead of ``width`` pixels."""
-    scale = np.diag([target_px / width, target_px / width, 1.0])
-    return scale @ np.asarray(intrinsics, np.float64)
-
-
 class Coverage:
     """Which faces of a mesh the pixels of given cameras see (Embree ray casting)."""
 
@@ -158,197 +125,21 @@ class Reconstruction(Protocol):
 
 
 class Backbone(Protocol):
-    """Builds a reconstruction from views (``name`` is what tables show)."""
+    """Builds a reconstruction from views (``pun_lightning.avs.backbones`` registers them by ``name``).
+
+    Declared hooks, which ``Scorer`` reads:
+
+    - ``needs_eval_views``: ``fit(views, eval_views=...)`` also takes the evaluation views (an external
+      tool that scores its own run, nerfstudio's ns-eval);
+    - ``scores_itself``: its reconstructions give ``image_scores()`` instead of ``render`` (no mesh
+      metrics then).
+    """
 
     name: str
+    needs_eval_views: bool
+    scores_itself: bool
 
-    def fit(self, views: Views) -> Reconstruction: ...
-
-
-@dataclasses.dataclass
-class FusedPointCloud:
-    """Coloured points of fused RGB-D views in two layers, rendered by disc splatting and carved by the
-    input silhouettes.
-
-    ``xyz``/``rgba``/``radius`` are the reliable points (fully covered, off depth edges); the
-    ``edge_*`` layer holds the silhouette and depth-edge pixels, drawn only where no reliable point
-    lands, so they fill the outline without floating in front of surfaces seen by other views.
-    Among the points of the nearest surface at a pixel, those seen from the input direction closest to
-    the target's win (``source``: each point's input view direction). A disc reaches up to its radius
-    past the object's outline; a rendered pixel is cleared to white (outside the visual hull) when
-    some input view sees background (bilinear ``alpha < carve_alpha``) along the whole ray segment
-    within ``carve_depth_slack`` of the drawn depth. A disc's depth is not the surface's at the pixel
-    centre; testing that single point cleared surfaces that one input sees at a grazing angle (they
-    project onto its outline), punching holes that grew with the number of views.
-    """
-
-    xyz: torch.Tensor
-    rgba: torch.Tensor
-    radius: torch.Tensor
-    edge_xyz: torch.Tensor
-    edge_rgba: torch.Tensor
-    edge_radius: torch.Tensor
-    source: torch.Tensor | None = None
-    edge_source: torch.Tensor | None = None
-    inputs: Views | None = None
-    surface_thickness: float = 0.02
-    max_radius_px: int = 3
-    carve_alpha: float = 0.1
-    carve_depth_slack: float = 0.02
-    carve_batch: int = 2_000_000
-    views_per_batch: int = 8
-
-    def _layer(self, xyz, rgba, radius, source, poses, k, height, width):
-        if len(xyz) == 0:
-            return torch.ones((len(poses), height, width, 3)), torch.full((len(poses), height, width), torch.inf)
-        # Prefer points seen from directions close to the target's (exact at an input pose; view-dependent
-        # shading comes from the nearest input), as image-based renderers do.
-        target = poses[:, :3, 3] / poses[:, :3, 3].norm(dim=-1, keepdim=True)
-        priority = (1.0 - target @ source.T) / 2.0  # (T, P) in [0, 1]
-        return splat(xyz, rgba, radius, poses, k, height, width, self.surface_thickness, self.max_radius_px,
-                     return_hit=True, priority=priority)  # fmt: skip
-
-    def render(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> np.ndarray:
-        k = torch.as_tensor(intrinsics, dtype=torch.float32)
-        images = []
-        for poses in torch.as_tensor(np.asarray(c2w), dtype=torch.float32).split(self.views_per_batch):
-            image, depth = self._layer(self.xyz, self.rgba, self.radius, self.source, poses, k, height, width)
-            if len(self.edge_xyz):
-                edge, edge_depth = self._layer(self.edge_xyz, self.edge_rgba, self.edge_radius, self.edge_source,
-                                               poses, k, height, width)  # fmt: skip
-                hit = torch.isfinite(depth)
-                image = torch.where(hit[..., None], image, edge)
-                depth = torch.where(hit, depth, edge_depth)
-            if self.inputs is not None:
-                image = self._carve(image, depth, poses, k)
-            images.append(image)
-        return torch.cat(images).numpy()
-
-    def _carve(self, image: torch.Tensor, depth: torch.Tensor, poses: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
-        index = torch.nonzero(torch.isfinite(depth))  # (M, 3): view, row, col
-        if len(index) == 0:
-            return image
-        z = depth[index[:, 0], index[:, 1], index[:, 2]]
-        pose = poses[index[:, 0]]
-        centre_px = pixel_centres(index[:, 1], index[:, 2]).to(z.dtype)
-        # The ray segment around the drawn depth: a disc's depth is not the surface's at the pixel centre.
-        offsets = (-self.carve_depth_slack, 0.0, self.carve_depth_slack)
-        inputs = self.inputs
-        input_c2w = torch.as_tensor(inputs.c2w, dtype=torch.float32)
-        input_k = torch.as_tensor(inputs.intrinsics, dtype=torch.float32)
-        alpha = torch.as_tensor(inputs.rgba[..., 3], dtype=torch.float32)[:, None]  # (N, 1, h, w)
-        in_h, in_w = alpha.shape[2:]
-        outside = torch.zeros(len(z), dtype=torch.bool)
-        chunk = max(1, self.carve_batch // (len(alpha) * len(offsets)))  # pixels per batch: bounded memory
-        for part in torch.arange(len(z)).split(chunk):
-            samples = torch.cat(
-                [unproject_torch(centre_px[part], z[part] + offset, pose[part], k) for offset in offsets]
-            )
-            uv, sample_depth = project_torch(samples, input_c2w, input_k)  # (N, S·m, 2), (N, S·m)
-            u, v = uv[..., 0], uv[..., 1]
-            inside = (sample_depth > 1e-6) & (u >= 0) & (u < in_w) & (v >= 0) & (v < in_h)
-            grid = torch.stack([u / in_w * 2 - 1, v / in_h * 2 - 1], dim=-1)[:, None]  # (N, 1, S·m, 2), bilinear
-            seen_alpha = torch.nn.functional.grid_sample(alpha, grid, align_corners=False,
-                                                         padding_mode="border")[:, 0, 0]  # fmt: skip
-            background = (inside & (seen_alpha < self.carve_alpha)).view(len(alpha), len(offsets), len(part))
-            outside[part] = background.all(dim=1).any(dim=0)  # some input sees background along the whole segment
-        carved = index[outside]
-        image = image.clone()
-        image[carved[:, 0], carved[:, 1], carved[:, 2]] = 1.0
-        return image
-
-    def points(self) -> np.ndarray:
-        """The reliable points (edge pixels are left out of the mesh metrics)."""
-        return self.xyz.numpy().astype(np.float64)
-
-
-class FusedPoints:
-    """The CPU reconstruction backbone: fuse the views' RGB-D, splat at the evaluation poses.
-
-    Every pixel that is fully covered (``alpha ≥ min_alpha``) and not on a depth edge (its 3×3
-    neighbourhood's depth range is below ``edge_slope`` pixel footprints at its depth, i.e. the
-    surface there is not steeper than about atan(edge_slope / 2) to the view) becomes a point with that pixel's colour.
-    Silhouette and depth-edge pixels go to a second layer (``FusedPointCloud``): their colour mixes two
-    surfaces and their Z sample belongs to one of them, so from another viewpoint they would float in
-    front of the surface; they only fill pixels no reliable point reaches.
-
-    Args:
-        footprint: disc radius in source pixels (the labels' ``DepthSplatSynthesizer`` uses 0.85
-            for one view; with many views the discs overlap anyway, and larger discs widen silhouettes).
-        surface_thickness, max_radius_px: the splatting settings (``pun_lightning.geometry.splat``).
-        min_alpha: coverage a pixel needs to become a point.
-        edge_slope: the depth range of a 3×3 neighbourhood, in pixel footprints, that marks a depth edge.
-        carve: clear rendered pixels outside the input views' visual hull (``FusedPointCloud``).
-    """
-
-    name = "fused-points"
-
-    def __init__(self, footprint: float = 0.6, surface_thickness: float = 0.02, max_radius_px: int = 3,
-                 min_alpha: float = 0.99, edge_slope: float = 8.0, carve: bool = True):  # fmt: skip
-        self.footprint, self.surface_thickness, self.max_radius_px = footprint, surface_thickness, max_radius_px
-        self.min_alpha, self.edge_slope, self.carve = min_alpha, edge_slope, carve
-
-    def view_points(self, rgba: np.ndarray, depth: np.ndarray, c2w: np.ndarray, k: np.ndarray):
-        """Points of one view: ``(xyz, rgba, pixel size)`` of the reliable pixels and of the edge pixels."""
-        window = depth_neighbourhood(depth)
-        with np.errstate(invalid="ignore"):
-            flat = (window.max(axis=0) - window.min(axis=0)) < self.edge_slope * depth / k[0, 0]
-        reliable = (rgba[..., 3] >= self.min_alpha) & np.isfinite(depth) & flat
-        filled = fill_silhouette_depth(depth, rgba[..., 3])
-        edge = ~reliable & (rgba[..., 3] > 0) & np.isfinite(filled)
-
-        def points(mask):
-            rows, cols = np.nonzero(mask)
-            uv = pixel_centres(rows, cols)
-            return unproject(uv, filled[rows, cols], c2w, k), rgba[rows, cols], filled[rows, cols] / k[0, 0]
-
-        return points(reliable), points(edge)
-
-    def fit(self, views: Views) -> FusedPointCloud:
-        layers = [self.view_points(views.rgba[i], views.depth[i], views.c2w[i], views.intrinsics)
-                  for i in range(len(views))]  # fmt: skip
-
-        directions = views.directions
-
-        def stack(layer: int):
-            columns = [torch.as_tensor(np.concatenate(column), dtype=torch.float32)
-                       for column in zip(*(parts[layer] for parts in layers), strict=True)]  # fmt: skip
-            source = np.concatenate([np.repeat(directions[i : i + 1], len(parts[layer][0]), axis=0)
-                                     for i, parts in enumerate(layers)])  # fmt: skip
-            return (*columns, torch.as_tensor(source, dtype=torch.float32))
-
-        (xyz, rgba, pixel, source), (edge_xyz, edge_rgba, edge_pixel, edge_source) = stack(0), stack(1)
-        return FusedPointCloud(xyz, rgba, pixel * self.footprint, edge_xyz, edge_rgba, edge_pixel * self.footprint,
-                               source, edge_source, views if self.carve else None, self.surface_thickness,
-                               self.max_radius_px)  # fmt: skip
-
-
-BACKBONES = ("fused-points", "radiance-field", "nerfstudio")
-
-
-def make_backbone(name: str, settings: dict | None = None, object_scale: float | None = None) -> Backbone:
-    """A backbone by name (``backbone`` key of evaluate / select): ``fused-points`` (``FusedPoints``
-    keyword arguments in ``settings``), ``radiance-field`` (``RadianceFieldConfig`` fields; the scene
-    box follows ``object_scale`` unless ``settings`` names its own) or ``nerfstudio`` (an external
-    nerfstudio, ``NerfstudioConfig`` fields)."""
-    from pun_lightning.avs.radiance_field import RadianceFieldBackbone, RadianceFieldConfig
-
-    settings = dict(settings or {})
-    if name == "fused-points":
-        return FusedPoints(**settings)
-    if name == "radiance-field":
-        if object_scale is not None:
-            settings.setdefault("object_scale", object_scale)
-        known = {field.name for field in dataclasses.fields(RadianceFieldConfig)}
-        unknown = sorted(set(settings) - known)
-        if unknown:
-            raise ValueError(f"radiance_field: unknown key(s) {unknown}; the keys are {sorted(known)}")
-        return RadianceFieldBackbone(RadianceFieldConfig(**settings))
-    if name == "nerfstudio":
-        from pun_lightning.avs.nerfstudio import NerfstudioBackbone, nerfstudio_config
-
-        return NerfstudioBackbone(nerfstudio_config(settings))
-    raise ValueError(f"backbone: {name!r} is not one of {list(BACKBONES)}")
+    def fit(self, views: Views, **inputs) -> Reconstruction: ...
 
 
 class Scorer:
@@ -413,7 +204,7 @@ class Scorer:
         for k in prefixes:
             with self.stopwatch("fit"):
                 # A backbone scored by an external tool (nerfstudio's ns-eval) needs the evaluation views.
-                extra = {"eval_views": self.eval_views} if getattr(self.backbone, "needs_eval_views", False) else {}
+                extra = {"eval_views": self.eval_views} if self.backbone.needs_eval_views else {}
                 reconstruction = self.backbone.fit(views[np.arange(k)], **extra)
             with self.stopwatch("score"):
                 results[k] = self._score(reconstruction, seen_by[k - 1])
@@ -422,9 +213,9 @@ class Scorer:
     def _score(self, reconstruction: Reconstruction, seen: np.ndarray) -> dict[str, float]:
         """Image metrics at the evaluation views, mesh metrics, and coverage of the faces ``seen``.
 
-        A reconstruction with ``image_scores()`` (an external run that scored itself) gives its own
-        image metrics and no mesh metrics."""
-        if hasattr(reconstruction, "image_scores"):
+        A backbone that ``scores_itself`` (an external run) gives its reconstruction's own image metrics
+        and no mesh metrics."""
+        if self.backbone.scores_itself:
             return {**reconstruction.image_scores(), **self.coverage.scores(seen)}
         eval_height, eval_width = self.eval_views.rgba.shape[1:3]
         distinct = reconstruction.render(self._distinct_c2w, self.eval_views.intrinsics, eval_height, eval_width)

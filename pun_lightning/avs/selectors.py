@@ -9,28 +9,14 @@ A selector is driven by ``pun_lightning.avs.rollout.rollout``:
    view, to map it when it next chooses;
 4. ``choose(candidates) -> Choice`` for every further view.
 
-Methods, by name (``make_selector``):
-
-=====================  ========================================================================
-``pun[:F+A[@τ]]``      the PUN policy (``pun_lightning.avs.policy``) on UPNet's predicted UMaps;
-                       ``F`` filter, ``A`` aggregation, ``τ`` threshold, e.g. ``pun:small+all@0.1``
-``pun-oracle[:...]``   the same policy on ground-truth UMaps computed at the chosen views by the
-                       NUM labels' function (the upper bound of a perfect UPNet)
-``random``             a uniformly random candidate
-``uniform``            a Fibonacci sphere of ``num_views`` directions, rotated so its first point is
-                       the shared first view, visited farthest-first (so every prefix is spread out)
-``farthest``           the candidate with the largest minimum angle to the views so far
-``all-eval``           the 40 evaluation views themselves (the upper bound; not a selection)
-``wd``                 weight-distribution entropy of a radiance field retrained after every view
-``activenerf``         ActiveNeRF's variance reduction, same retraining (``nerf_selectors``)
-=====================  ========================================================================
+The methods, by name, their traits and ``make_selector`` are in ``pun_lightning.avs.methods`` (the
+registry); this module holds the selector classes.
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
-import re
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -49,11 +35,6 @@ from pun_lightning.geometry import (
 from pun_lightning.metrics import check_metric
 from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views, upnet_input
-
-METHODS = ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval", "wd", "activenerf")
-_SPEC = re.compile(
-    r"^(?P<method>[a-z-]+)(?::(?P<filter>[a-z-]+)\+(?P<aggregation>[a-z]+)(?:@(?P<threshold>[0-9.]+))?)?$"
-)
 
 
 @dataclasses.dataclass
@@ -338,39 +319,3 @@ class OracleUMaps:
             truth = env.observe(view_anchors(views.directions[index : index + 1], self.nside)[0])
             maps.append(self.labeler(views[index], truth)[self.metric])
         return torch.stack(maps)
-
-
-def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
-    """``pun:small+all@0.1`` → ``("pun", {"filter": "small", "aggregation": "all", "threshold": 0.1})``."""
-    match = _SPEC.match(spec)
-    if match is None or match["method"] not in METHODS:
-        raise ValueError(f"method {spec!r}: expected one of {METHODS}, PUN variants as "
-                         "pun[:<filter>+<aggregation>[@<threshold>]] (e.g. pun:small+all@0.1)")  # fmt: skip
-    overrides: dict[str, Any] = {}
-    if match["filter"]:
-        if not match["method"].startswith("pun"):
-            raise ValueError(f"method {spec!r}: only pun and pun-oracle take a policy")
-        overrides = {"filter": match["filter"], "aggregation": match["aggregation"]}
-        if match["threshold"]:
-            overrides["threshold"] = float(match["threshold"])
-    return match["method"], overrides
-
-
-def make_selector(spec: str, model_umaps: UMapSource | None = None, oracle: UMapSource | None = None,
-                  policy: dict[str, Any] | None = None, radiance_field: Any = None) -> Selector:  # fmt: skip
-    """A selector from a method name (module docstring); ``policy`` gives the PUN defaults to override,
-    ``radiance_field`` (a ``RadianceFieldConfig``) the field the retraining baselines train."""
-    method, overrides = parse_method(spec)
-    if method in ("wd", "activenerf"):
-        from pun_lightning.avs.nerf_selectors import RetrainingSelector  # it builds on this module
-
-        return RetrainingSelector(method, radiance_field)
-    if method in ("pun", "pun-oracle"):
-        source = model_umaps if method == "pun" else oracle
-        if source is None:
-            raise ValueError(f"method {spec!r} needs {'a model (--ckpt)' if method == 'pun' else 'an oracle'}")
-        nside_for_num_anchors(source.num_anchors)
-        config = PolicyConfig(**{"metric": source.metric, **(policy or {}), **overrides})
-        return PUNSelector(spec, source, config)
-    return {"random": RandomSelector, "uniform": UniformSelector, "farthest": FarthestSelector,
-            "all-eval": AllEvalSelector}[method]()  # fmt: skip

@@ -22,6 +22,8 @@ Conventions (PROTOCOL §1), defined here once for the whole project:
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import torch
 
@@ -181,3 +183,48 @@ def unproject_torch(
     y = -(uv_px[:, 1] - intrinsics_px[1, 2]) / intrinsics_px[1, 1] * depth
     camera = torch.stack([x, y, -depth], dim=-1)
     return torch.einsum("mij,mj->mi", c2w[:, :3, :3], camera) + c2w[:, :3, 3]
+
+
+def camera_rays(c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Origins and unit directions of the rays through every pixel centre: (H·W, 3) each."""
+    directions = _camera_frame_rays(np.asarray(intrinsics, np.float64).tobytes(), height, width) @ c2w[:3, :3].T
+    return np.broadcast_to(c2w[:3, 3], directions.shape), directions
+
+
+@functools.lru_cache(maxsize=8)
+def _camera_frame_rays(intrinsics_bytes: bytes, height: int, width: int) -> np.ndarray:
+    """(H·W, 3) unit ray directions in the camera frame (OpenGL: looking down −Z, +Y up), per intrinsics."""
+    k = np.frombuffer(intrinsics_bytes, np.float64).reshape(3, 3)
+    rows, cols = np.mgrid[0:height, 0:width]
+    uv = pixel_centres(rows.ravel(), cols.ravel())
+    directions = unproject(uv, np.ones(len(uv)), np.eye(4), k)  # camera at the origin, identity rotation
+    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
+    directions.setflags(write=False)
+    return directions
+
+
+def scaled_intrinsics(intrinsics: np.ndarray, width: int, target_px: int) -> np.ndarray:
+    """The intrinsics of the same camera (same field of view) at ``target_px`` instead of ``width`` pixels."""
+    scale = np.diag([target_px / width, target_px / width, 1.0])
+    return scale @ np.asarray(intrinsics, np.float64)
+
+
+def camera_rays_torch(c2w: torch.Tensor, intrinsics: torch.Tensor, height: int, width: int,
+                      rows: torch.Tensor | None = None, cols: torch.Tensor | None = None):  # fmt: skip
+    """Origins, unit directions and the cosine to the optical axis of rays through pixel centres.
+
+    ``c2w`` (N, 4, 4); all pixels of every view (N·H·W rays, view-major) or, with ``rows`` / ``cols``
+    (M,) and ``c2w`` (M, 4, 4), one ray per entry. Returns (M, 3), (M, 3), (M,).
+    """
+    if rows is None:
+        grid_rows, grid_cols = torch.meshgrid(torch.arange(height, device=c2w.device),
+                                              torch.arange(width, device=c2w.device), indexing="ij")  # fmt: skip
+        rows = grid_rows.reshape(1, -1).expand(len(c2w), -1).reshape(-1)
+        cols = grid_cols.reshape(1, -1).expand(len(c2w), -1).reshape(-1)
+        c2w = c2w.repeat_interleave(height * width, dim=0)
+    uv = pixel_centres(rows.to(c2w.dtype), cols.to(c2w.dtype))
+    # The point at depth 1 along each pixel's ray (the projection convention's own inverse): its offset
+    # from the camera is the ray, and 1 / its length the cosine to the optical axis.
+    offset = unproject_torch(uv, torch.ones_like(uv[:, 0]), c2w, intrinsics) - c2w[:, :3, 3]
+    length = offset.norm(dim=-1)
+    return c2w[:, :3, 3], offset / length[:, None], 1.0 / length

@@ -11,9 +11,9 @@ import torch
 from PIL import Image
 
 from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.avs.methods import make_selector
 from pun_lightning.avs.next_view import capture_views
 from pun_lightning.avs.rollout import rollout
-from pun_lightning.avs.selectors import make_selector
 from pun_lightning.formats.banks import find_banks
 from pun_lightning.geometry import intrinsics, look_at_directions, minimal_rotation, normalize
 from pun_lightning.geometry.frames import PoseError, WorldFrame

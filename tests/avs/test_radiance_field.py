@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from pun_lightning.avs.backbones import make_backbone
 from pun_lightning.avs.radiance_field import (
     RadianceField,
     RadianceFieldBackbone,
@@ -17,7 +18,7 @@ from pun_lightning.avs.radiance_field import (
     _exclusive_segment_cumsum,
     carve_hull,
 )
-from pun_lightning.avs.scoring import Scorer, make_backbone
+from pun_lightning.avs.scoring import Scorer
 from pun_lightning.geometry import fibonacci_sphere
 from pun_lightning.views import Views
 
@@ -111,8 +112,8 @@ def test_a_warm_start_continues_the_previous_field_per_added_view(tiny_banks):
 @pytest.mark.blender
 @pytest.mark.parametrize("method", ["wd", "activenerf"])
 def test_the_retraining_baselines_choose_views_and_time_their_retraining(tiny_banks, method):
+    from pun_lightning.avs.methods import make_selector
     from pun_lightning.avs.rollout import rollout
-    from pun_lightning.avs.selectors import make_selector
 
     env = _env(tiny_banks)
     logs = [rollout(env, make_selector(method, radiance_field=TINY), 3, 0, 16)[0] for _ in range(2)]
@@ -176,8 +177,7 @@ def test_too_few_steps_to_leave_empty_space_is_an_error_not_an_empty_reconstruct
 def _textured_sphere(c2w: np.ndarray, size: int = 32, radius: float = 0.5, supersample: int = 3) -> Views:
     """Exact renders of a sphere with a smooth 3D colour texture, worked out per ray (no Blender): straight
     colour and alpha averaged over ``supersample``² rays a pixel, z-depth at the pixel centre."""
-    from pun_lightning.avs.scoring import camera_rays
-    from pun_lightning.geometry import intrinsics
+    from pun_lightning.geometry import camera_rays, intrinsics
 
     k = intrinsics(30.0, size)
     fine = intrinsics(30.0, size * supersample)

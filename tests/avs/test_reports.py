@@ -1,6 +1,7 @@
 """The evaluate command's paired comparisons (wins.md), on hand-made scores."""
 
-from pun_lightning.app.evaluate import _win_tie_loss, paired_difference
+from pun_lightning.avs.statistics import paired_difference
+from pun_lightning.avs.statistics import win_tie_loss as _win_tie_loss
 
 
 def _pairs(differences: dict[str, list[float]], column: str = "psnr"):
@@ -28,7 +29,7 @@ def testpaired_difference_resamples_objects_not_seeds():
 
 
 def test_speed_ratios_compare_only_the_objects_both_methods_ran():
-    from pun_lightning.app.evaluate import _speed_ratios
+    from pun_lightning.app.reports import speed_ratios as _speed_ratios
 
     timing = {
         "pun": [{"object": "a", "seed": 0, "total_s": 1.0}, {"object": "b", "seed": 0, "total_s": 3.0}],

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from pun_lightning.avs.scoring import Coverage, Scorer, sample_surface, scaled_intrinsics, surface_metrics
-from pun_lightning.geometry import intrinsics, look_at_directions
+from pun_lightning.avs.scoring import Coverage, Scorer, sample_surface, surface_metrics
+from pun_lightning.geometry import intrinsics, look_at_directions, scaled_intrinsics
 
 
 def cube(half=0.29):
@@ -113,7 +113,7 @@ def test_carving_punches_no_holes_inside_the_silhouettes_of_the_eval_views(tiny_
     from scipy.ndimage import binary_erosion
 
     from pun_lightning.avs.environment import BankEnvironment
-    from pun_lightning.avs.scoring import FusedPoints
+    from pun_lightning.avs.fused_points import FusedPoints
     from pun_lightning.formats.banks import find_banks
 
     def holes(image, truth):  # white where the truth is dark, inside the (eroded) silhouette

@@ -10,9 +10,10 @@ import yaml
 
 from pun_lightning.app.sources import load_model_umaps, make_oracle
 from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.avs.methods import SelectorParts, make_selector, parse_method
 from pun_lightning.avs.policy import PolicyConfig
 from pun_lightning.avs.rollout import SelectionLog, candidate_set, replay, rollout
-from pun_lightning.avs.selectors import PUNSelector, make_selector, parse_method
+from pun_lightning.avs.selectors import PUNSelector
 from pun_lightning.formats.banks import BankError, find_banks, load_bank
 from pun_lightning.geometry import angular_distance, view_anchors
 
@@ -196,7 +197,7 @@ def test_rollout_callback_logs_selection_scores_during_a_fit(tiny_checkpoint):
     # they are what selecting and scoring again gives
     assert callback.last_reused == 2 and {spec for _, spec in callback._model_free} == {"uniform", "random"}
     ((env, scorer),) = callback._prepare()
-    again = callback._select_and_score(env, scorer, "random", None, None)
+    again = callback._select_and_score(env, scorer, "random", SelectorParts())
     directions, scores = callback._model_free[env.name, "random"]
     np.testing.assert_array_equal(again[0], directions)
     assert again[1] == scores

@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from pun_lightning.app.evaluate import mean_std_over_seeds, paired_difference
 from pun_lightning.app.sweep.config import SweepConfig, variant_of
 from pun_lightning.app.sweep.runner import Cell, Plan, plan
 from pun_lightning.app.sweep.stages import CELL_DONE, MODEL_DONE
 from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS
+from pun_lightning.avs.statistics import mean_std_over_seeds, paired_difference
 from pun_lightning.plots import new_figure, save_figure
 
 COMPARED = ("psnr", "vis")

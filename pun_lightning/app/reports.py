@@ -1,0 +1,216 @@
+"""The benchmark's reports: scores.csv, table.{csv,md}, wins.md, timing.md, the figure, and protocol.md.
+
+Everything here is written from the rows and timings ``evaluate`` gathered in memory (``write_reports``
+returns the texts it wrote, and ``write_protocol`` gathers the suites from those, never from files).
+Which rows are references and which are compared is read from the method registry's traits
+(``pun_lightning.avs.methods``): the fixed sets (``all-eval``) are the upper bound, the methods that
+retrain a backbone are the slow baselines of the speed ratios.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pun_lightning.avs.backbones import get_backbone
+from pun_lightning.avs.methods import get_method, method_names
+from pun_lightning.avs.scoring import COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS
+from pun_lightning.avs.statistics import mean_std_over_seeds, paired_difference, win_tie_loss
+from pun_lightning.plots import new_figure, save_figure
+
+
+def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[dict[str, float]]],
+                  methods: list[str], seeds: list[int], backbone: str,
+                  failures: list[dict[str, str]] | None = None) -> dict[str, Any]:  # fmt: skip
+    """Write scores.csv, table.{csv,md}, wins.md, timing.md, metric_vs_views.png and, when objects could
+    not be opened, failures.json (table.md names them); returns the table, rows and texts."""
+    failures = failures or []
+    columns = [column for column in TABLE_COLUMNS if any(column in row for row in rows)]
+    with open(out / "scores.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, ["object", "method", "seed", "views", *columns])
+        writer.writeheader()
+        writer.writerows({key: row.get(key) for key in writer.fieldnames} for row in rows)
+
+    def final(method: str) -> list[dict[str, Any]]:
+        chosen = [row for row in rows if row["method"] == method]
+        return [row for row in chosen if row["views"] == max(r["views"] for r in chosen)] if chosen else []
+
+    table = {}
+    for method in methods:
+        picked = final(method)
+        table[method] = {"views": picked[0]["views"] if picked else 0,
+                         **{column: mean_std_over_seeds(picked, column) for column in columns}}  # fmt: skip
+    objects = len({row["object"] for row in rows})
+    arrow = {column: "↑" if HIGHER_IS_BETTER[column] else "↓" for column in columns}
+    header = ["method", "views", *[f"{column} {arrow[column]}" for column in columns]]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    with open(out / "table.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["method", "views", *[f"{c}_{s}" for c in columns for s in ("mean", "std")]])
+        for method, entry in table.items():
+            writer.writerow([method, entry["views"], *[f"{v:.6g}" for c in columns for v in entry[c]]])
+            cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
+            lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
+    note = (f"\n{objects} objects × {len(seeds)} seeds; mean ± std over seeds of the per-seed mean "
+            f"over objects; reconstruction: {get_backbone(backbone).note}.\n")  # fmt: skip
+    counts = {method: len({row["object"] for row in rows if row["method"] == method}) for method in methods}
+    fewer = {method: count for method, count in counts.items() if 0 < count < objects}
+    if fewer:
+        note += ("\nOn fewer objects (max_objects_per_method): "
+                 + ", ".join(f"{method} on {count}" for method, count in fewer.items())
+                 + "; their rows, and their differences in wins.md, are over those objects only.\n")  # fmt: skip
+    note += "".join(f"\n- {column}: {COLUMN_NOTES[column]}" for column in columns if column in COLUMN_NOTES) + "\n"
+    weights = {"lpips": "lpips_weights", "lpips_alex": "lpips_alex_weights"}
+    missing = [name for name in weights if name not in columns]
+    if missing:
+        note += f"\n{', '.join(missing)} left out: no local weights ({', '.join(weights[n] for n in missing)}).\n"
+    if failures:
+        names = ", ".join(failure["object"] + (f" ({failure['method']}, seed {failure['seed']})"
+                                               if "method" in failure else "") for failure in failures)  # fmt: skip
+        note += f"\n**{len(failures)} objects or cells failed and are not in the table**: {names} (failures.json).\n"
+        (out / "failures.json").write_text(json.dumps(failures, indent=2))
+    (out / "table.md").write_text("\n".join(lines) + "\n" + note)
+
+    compared = ("psnr", "vis")
+    header = " | ".join([*(f"{c} win / tie / loss" for c in compared), *(f"{c} Δ [95 % CI]" for c in compared)])
+    wins = [f"| method | vs | {header} |", "|---|---|---|---|---|---|"]
+    # the fixed sets (all-eval) are the upper bound: the same backbone on the 40 evaluation views
+    for reference in ("random", "uniform", *method_names(fixed_set=True)):
+        base = {(r["object"], r["seed"]): r for r in final(reference)}
+        for method in methods:
+            if method == reference or get_method(method).fixed_set or not base:
+                continue
+            pairs = [(row, base[(row["object"], row["seed"])]) for row in final(method)
+                     if (row["object"], row["seed"]) in base]  # fmt: skip
+            if pairs:
+                cells = [win_tie_loss(pairs, c) for c in compared] + [paired_difference(pairs, c) for c in compared]
+                wins.append(f"| {method} | {reference} | " + " | ".join(cells) + " |")
+    wins.append(
+        "\nPer object and seed (same candidates and first view); a tie is an equal score (Vis saturates "
+        "on simple objects). Δ: the method minus the reference, mean over objects and seeds, with a 95 % "
+        "bootstrap interval that resamples objects (an interval containing 0: no difference shown)."
+    )
+    wins_md = "\n".join(wins) + "\n"
+    (out / "wins.md").write_text(wins_md)
+
+    timing_lines = ["| method | select s | render s | inference s | retrain s | total s | score s | peak RAM MB"
+                    " | peak GPU MB | fallbacks |", "|" + "---|" * 10]  # fmt: skip
+    for method, entries in timing.items():
+
+        def mean(key: str, entries=entries) -> float:
+            return float(np.mean([entry.get(key, np.nan) for entry in entries]))
+
+        timing_lines.append(
+            f"| {method} | {mean('select_s'):.3f} | {mean('render_s'):.3f} | {mean('inference_s'):.3f} | "
+            f"{mean('retrain_s'):.3f} | {mean('total_s'):.3f} | {mean('score_s'):.3f} | "
+            f"{max(entry.get('peak_rss_mb', 0) for entry in entries):.0f} | "
+            f"{mean('peak_gpu_mb') if any('peak_gpu_mb' in entry for entry in entries) else float('nan'):.0f} | "
+            f"{sum(entry.get('fallbacks', 0) for entry in entries)} |"
+        )
+    ratios = speed_ratios(timing)
+    (out / "timing.md").write_text(
+        "\n".join(timing_lines) + "\n\nSeconds per selection of one object "
+        "(mean); peak RAM is the process's peak so far (methods run in one process). total s is the whole "
+        "selection: candidates, rendering, inference and retraining.\n" + ratios
+    )
+    plot_metric_vs_views(rows, methods, out / "metric_vs_views.png")
+    summary = {"table": table, "objects": objects, "objects_per_method": counts, "seeds": list(seeds),
+               "failures": failures}  # fmt: skip
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures, "objects": objects,
+            "objects_per_method": counts, "wins_md": wins_md, "speed_md": ratios}  # fmt: skip
+
+
+#: The paper's PSNR at 20 views (its Tab. 1, instant-NGP trained on the chosen views; PROTOCOL §5), by
+#: suite and this project's method name, for protocol.md. The paper gives no WD row in that table.
+PAPER_PSNR = {
+    "num-inst": {"pun": 33.19, "activenerf": 32.71, "nvf": 33.08, "uniform": 31.14, "all-eval": 36.47},
+    "num-cat": {"pun": 34.74, "activenerf": 33.16, "nvf": 33.15, "uniform": 31.62, "all-eval": 36.91},
+}
+
+
+def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str, seeds: list[int], num_views: int,
+                   num_candidates: int) -> Path:  # fmt: skip
+    """``protocol.md``: for each suite, the table at ``num_views`` with each method's object count and the
+    paper's PSNR beside it, the paired differences (the suite's wins.md) and the speed ratios (timing.md)."""
+    lines = [f"# The protocol: {', '.join(results)}", "",
+             f"Reconstruction: {get_backbone(backbone).note}. Seeds {list(seeds)}; "
+             f"{num_views} views chosen from {num_candidates} candidates a step. Each suite's "
+             "files (scores.csv, table.md, wins.md, timing.md, metric_vs_views.png, logs/) are in its folder.",
+             ""]  # fmt: skip
+    for name, result in results.items():
+        paper = PAPER_PSNR.get(name, {})
+        columns = [c for c in TABLE_COLUMNS if any(c in entry for entry in result["table"].values())]
+        header = ["method", "views", "objects", *[f"{c} {'↑' if HIGHER_IS_BETTER[c] else '↓'}" for c in columns]]
+        header.insert(4, "paper psnr")
+        lines += [f"## {name}: {result['objects']} objects", "", "| " + " | ".join(header) + " |",
+                  "|" + "---|" * len(header)]  # fmt: skip
+        for method, entry in result["table"].items():
+            cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
+            cells.insert(1, f"{paper[method]:.2f}" if method in paper else "–")
+            count = result["objects_per_method"].get(method, 0)
+            lines.append(f"| {method} | {entry['views']} | {count} | " + " | ".join(cells) + " |")
+        lines += ["", "± is the std over seeds of the per-seed mean over objects (0 with one seed); the paper's "
+                  "column is its 20-view PSNR (instant-NGP, ShapeNet objects at 512 px).", ""]  # fmt: skip
+        lines += ["Paired differences (wins.md):", "", result["wins_md"].strip(), ""]
+        if result["speed_md"]:
+            lines += [result["speed_md"].strip(), ""]
+        if result["failures"]:
+            lines += [f"**{len(result['failures'])} objects or cells failed** (`{name}/failures.json`).", ""]
+    path = out / "protocol.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def speed_ratios(timing: dict[str, list[dict[str, float]]]) -> str:
+    """How many times faster each PUN variant selects than each retraining baseline (the ratio of mean
+    ``total_s``) on the objects and seeds both ran, for timing.md: a baseline capped to fewer objects
+    (``max_objects_per_method``) is compared on those objects only."""
+    lines = []
+    for baseline in method_names(needs="backbone"):
+        if baseline not in timing:
+            continue
+        slow_by = {(entry.get("object"), entry.get("seed")): entry["total_s"] for entry in timing[baseline]}
+        for method, entries in timing.items():
+            if get_method(method).needs != "model":
+                continue
+            pairs = [(entry["total_s"], slow_by[key]) for entry in entries
+                     if (key := (entry.get("object"), entry.get("seed"))) in slow_by]  # fmt: skip
+            if not pairs:
+                continue
+            fast, slow = (float(np.mean(values)) for values in zip(*pairs, strict=True))
+            lines.append(f"- {method} is {slow / fast:.0f}× faster than {baseline} ({fast:.2f} s against "
+                         f"{slow:.1f} s a selection, on the {len(pairs)} object-seed pairs both ran)")  # fmt: skip
+    return (
+        "\nSpeed (the paper reports about 400× against its NeRF baselines):\n\n" + "\n".join(lines) + "\n"
+        if lines
+        else ""
+    )
+
+
+def plot_metric_vs_views(rows: list[dict[str, Any]], methods: list[str], path: Path,
+                         metrics: tuple[str, ...] = ("psnr", "vis")) -> Path:  # fmt: skip
+    """Mean metric against the number of views, one line per method (``all-eval`` as a dashed level)."""
+    figure = new_figure(figsize=(5 * len(metrics), 3.6))
+    axes = figure.subplots(1, len(metrics))
+    for axis, metric in zip(np.atleast_1d(axes), metrics, strict=True):
+        for method in methods:
+            chosen = [row for row in rows if row["method"] == method and metric in row]
+            if not chosen:
+                continue
+            ks = sorted({row["views"] for row in chosen})
+            means = [np.mean([row[metric] for row in chosen if row["views"] == k]) for k in ks]
+            if get_method(method).fixed_set:
+                axis.axhline(means[-1], linestyle="--", color="grey", label=f"{method} ({ks[-1]} views)")
+            else:
+                axis.plot(ks, means, marker="o", markersize=3, label=method)
+        axis.set_xlabel("number of views")
+        axis.set_ylabel(metric)
+        axis.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    figure.tight_layout()
+    return save_figure(figure, path, dpi=120)

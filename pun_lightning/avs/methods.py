@@ -1,0 +1,212 @@
+"""The method registry: every view-selection method, by name, with the traits its callers read.
+
+One entry per method (``register_method``), as timm registers its models: ``make_selector`` builds a
+method's selector from the registry, and every list of methods (``evaluate``'s defaults, the methods
+``next-view`` accepts, ``--help`` texts, error messages) is a query of it (``list_methods``). No caller
+tests a method's name: they read its traits.
+
+A method's traits (``Method``):
+
+- ``needs``: what building it takes. ``"model"``: a trained UPNet's UMaps (``--ckpt``); ``"oracle"``:
+  true UMaps from the NUM labels' function (ground truth at the views it chooses); ``"backbone"``: a
+  radiance field it retrains on the views so far; ``"nothing"``.
+- ``fixed_set``: it returns one whole set of views (``Selector.fixed_views``) instead of choosing
+  step by step; its score is that set's, at its own size (``all-eval``: the 40 evaluation views).
+- ``takes_policy``: it runs the PUN policy, so ``name:F+A@τ`` variants exist.
+- ``default``: ``evaluate`` runs it when no ``methods`` are given.
+- derived: ``cacheable`` (a training-time rollout may keep its first selection: it does not read the
+  model being trained) and ``captures`` (it can choose from a user's own captures, ``next-view``:
+  step by step, from images alone).
+
+=====================  ========================================================================
+``pun[:F+A[@τ]]``      the PUN policy (``pun_lightning.avs.policy``) on UPNet's predicted UMaps;
+                       ``F`` filter, ``A`` aggregation, ``τ`` threshold, e.g. ``pun:small+all@0.1``
+``pun-oracle[:...]``   the same policy on ground-truth UMaps computed at the chosen views by the
+                       NUM labels' function (the upper bound of a perfect UPNet)
+``random``             a uniformly random candidate
+``uniform``            a Fibonacci sphere of ``num_views`` directions, rotated so its first point is
+                       the shared first view, visited farthest-first (so every prefix is spread out)
+``farthest``           the candidate with the largest minimum angle to the views so far
+``all-eval``           the 40 evaluation views themselves (the upper bound; not a selection)
+``wd``                 weight-distribution entropy of a radiance field retrained after every view
+``activenerf``         ActiveNeRF's variance reduction, same retraining (``nerf_selectors``)
+=====================  ========================================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Callable, Mapping
+from typing import Any, Literal
+
+from pun_lightning.avs.nerf_selectors import RetrainingSelector
+from pun_lightning.avs.policy import PolicyConfig
+from pun_lightning.avs.radiance_field import RadianceFieldConfig
+from pun_lightning.avs.selectors import (
+    AllEvalSelector,
+    FarthestSelector,
+    PUNSelector,
+    RandomSelector,
+    Selector,
+    UMapSource,
+    UniformSelector,
+)
+from pun_lightning.geometry import nside_for_num_anchors
+
+Needs = Literal["model", "oracle", "backbone", "nothing"]
+NEEDS_TEXT = {
+    "model": "a UPNet checkpoint (--ckpt)",
+    "oracle": "ground truth at the views it chooses",
+    "backbone": "a radiance field retrained on rendered views",
+    "nothing": "nothing",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class SelectorParts:
+    """What selectors are built from (each method takes the parts its ``needs`` names).
+
+    Attributes:
+        model: UPNet's UMaps (``ModelUMaps``), for methods that need ``model``.
+        oracle: true UMaps (``OracleUMaps``), for methods that need ``oracle``.
+        policy: PUN policy settings over the defaults (``PolicyConfig`` fields), for ``takes_policy``.
+        radiance_field: the field a ``backbone`` method retrains (None: ``RadianceFieldConfig()``).
+        checkpoint: where ``model`` came from (selection logs record it).
+    """
+
+    model: UMapSource | None = None
+    oracle: UMapSource | None = None
+    policy: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    radiance_field: RadianceFieldConfig | None = None
+    checkpoint: str | None = None
+
+
+#: ``factory(spec, policy_overrides, parts) -> Selector``: ``spec`` is the full name (``pun:small+all``).
+Factory = Callable[[str, dict[str, Any], SelectorParts], Selector]
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """A registered method and its traits (module docstring)."""
+
+    name: str
+    factory: Factory
+    needs: Needs
+    summary: str
+    fixed_set: bool = False
+    takes_policy: bool = False
+    default: bool = False
+
+    @property
+    def cacheable(self) -> bool:
+        """A training-time rollout may keep its first selection: it does not read the model in training."""
+        return self.needs != "model"
+
+    @property
+    def captures(self) -> bool:
+        """It can choose the next view of a user's own captures: step by step, from images alone."""
+        return not self.fixed_set and self.needs in ("model", "nothing")
+
+
+_REGISTRY: dict[str, Method] = {}
+_SPEC = re.compile(
+    r"^(?P<method>[a-z0-9-]+)(?::(?P<filter>[a-z-]+)\+(?P<aggregation>[a-z]+)(?:@(?P<threshold>[0-9.]+))?)?$"
+)
+
+
+def register_method(method: Method) -> Method:
+    """Add ``method`` to the registry (a name is registered once)."""
+    if method.name in _REGISTRY:
+        raise ValueError(f"method {method.name!r} is already registered")
+    if not _SPEC.match(method.name) or ":" in method.name:
+        raise ValueError(f"method name {method.name!r}: use lower-case letters, digits and '-'")
+    _REGISTRY[method.name] = method
+    return method
+
+
+def unregister_method(name: str) -> None:
+    """Remove a method (tests that register a toy method remove it after)."""
+    _REGISTRY.pop(name)
+
+
+def list_methods(**traits: Any) -> list[Method]:
+    """The registered methods, in registration order, whose traits equal ``traits``
+    (``list_methods(needs="backbone")``, ``list_methods(captures=True)``)."""
+    return [method for method in _REGISTRY.values() if all(getattr(method, k) == v for k, v in traits.items())]
+
+
+def method_names(**traits: Any) -> tuple[str, ...]:
+    """The names of ``list_methods(**traits)``."""
+    return tuple(method.name for method in list_methods(**traits))
+
+
+def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
+    """``pun:small+all@0.1`` → ``("pun", {"filter": "small", "aggregation": "all", "threshold": 0.1})``."""
+    match = _SPEC.match(spec)
+    if match is None or match["method"] not in _REGISTRY:
+        raise ValueError(f"method {spec!r}: expected one of {method_names()}, PUN variants as "
+                         "pun[:<filter>+<aggregation>[@<threshold>]] (e.g. pun:small+all@0.1)")  # fmt: skip
+    overrides: dict[str, Any] = {}
+    if match["filter"]:
+        if not _REGISTRY[match["method"]].takes_policy:
+            raise ValueError(f"method {spec!r}: only {list(method_names(takes_policy=True))} take a policy")
+        overrides = {"filter": match["filter"], "aggregation": match["aggregation"]}
+        if match["threshold"]:
+            overrides["threshold"] = float(match["threshold"])
+    return match["method"], overrides
+
+
+def get_method(spec: str) -> Method:
+    """The registered method of a name or variant (``pun:small+all`` → ``pun``)."""
+    return _REGISTRY[parse_method(spec)[0]]
+
+
+def make_selector(spec: str, model_umaps: UMapSource | None = None, oracle: UMapSource | None = None,
+                  policy: Mapping[str, Any] | None = None, radiance_field: RadianceFieldConfig | None = None,
+                  ) -> Selector:  # fmt: skip
+    """A selector from a method name (module docstring); ``policy`` gives the PUN defaults to override,
+    ``radiance_field`` the field the retraining baselines train."""
+    name, overrides = parse_method(spec)
+    parts = SelectorParts(model_umaps, oracle, dict(policy or {}), radiance_field)
+    return _REGISTRY[name].factory(spec, overrides, parts)
+
+
+def describe_methods() -> str:
+    """One line per method (``--help``): its name, what it needs, and its summary."""
+    return "\n".join(f"{m.name}: {m.summary} (needs {NEEDS_TEXT[m.needs]})" for m in list_methods())
+
+
+def _pun_factory(source_field: Literal["model", "oracle"]) -> Factory:
+    def build(spec: str, overrides: dict[str, Any], parts: SelectorParts) -> Selector:
+        source = getattr(parts, source_field)
+        if source is None:
+            raise ValueError(f"method {spec!r} needs {'a model (--ckpt)' if source_field == 'model' else 'an oracle'}")
+        nside_for_num_anchors(source.num_anchors)
+        config = PolicyConfig(**{"metric": source.metric, **parts.policy, **overrides})
+        return PUNSelector(spec, source, config)
+
+    return build
+
+
+def _retraining(spec: str, overrides: dict[str, Any], parts: SelectorParts) -> Selector:
+    return RetrainingSelector(parse_method(spec)[0], parts.radiance_field)
+
+
+def _plain(cls: Callable[[], Selector]) -> Factory:
+    return lambda spec, overrides, parts: cls()
+
+
+register_method(Method("pun", _pun_factory("model"), "model", "the PUN policy on UPNet's UMaps",
+                       takes_policy=True, default=True))  # fmt: skip
+register_method(Method("pun-oracle", _pun_factory("oracle"), "oracle", "the PUN policy on true UMaps",
+                       takes_policy=True, default=True))  # fmt: skip
+register_method(Method("random", _plain(RandomSelector), "nothing", "a uniformly random candidate", default=True))
+register_method(Method("uniform", _plain(UniformSelector), "nothing", "a Fibonacci sphere, visited farthest-first",
+                       default=True))  # fmt: skip
+register_method(Method("farthest", _plain(FarthestSelector), "nothing", "the candidate farthest from the views",
+                       default=True))  # fmt: skip
+register_method(Method("all-eval", _plain(AllEvalSelector), "nothing", "the 40 evaluation views (upper bound)",
+                       fixed_set=True, default=True))  # fmt: skip
+register_method(Method("wd", _retraining, "backbone", "weight-distribution entropy of a retrained field"))
+register_method(Method("activenerf", _retraining, "backbone", "ActiveNeRF's variance reduction"))

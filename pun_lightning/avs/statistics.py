@@ -1,0 +1,51 @@
+"""Statistics of benchmark rows: per-seed means, paired wins and differences with bootstrap intervals.
+
+A row is one score of one selection (``object``, ``method``, ``seed``, ``views`` and the score columns,
+``pun_lightning.avs.scoring``); a pair is the rows of two methods on the same object and seed.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+
+from pun_lightning.avs.scoring import HIGHER_IS_BETTER
+
+
+def mean_std_over_seeds(rows: list[dict[str, Any]], column: str) -> tuple[float, float]:
+    by_seed = defaultdict(list)
+    for row in rows:
+        if column in row and np.isfinite(row[column]):
+            by_seed[row["seed"]].append(row[column])
+    means = [float(np.mean(values)) for values in by_seed.values()]
+    if not means:
+        return float("nan"), float("nan")
+    return float(np.mean(means)), float(np.std(means))
+
+
+def win_tie_loss(pairs: list[tuple[dict, dict]], column: str) -> str:
+    """``wins / ties / losses`` of the first row of each pair against the second, in ``column``'s direction."""
+    sign = 1.0 if HIGHER_IS_BETTER[column] else -1.0
+    differences = [sign * (a[column] - b[column]) for a, b in pairs]
+    wins, ties = sum(d > 0 for d in differences), sum(d == 0 for d in differences)
+    return f"{wins} / {ties} / {len(differences) - wins - ties}"
+
+
+def paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: int = 10_000) -> str:
+    """Mean of (first − second) over the pairs, and its 95 % bootstrap interval over objects.
+
+    Objects are resampled with all their seeds (the seeds of one object are not independent), from a
+    fixed generator, so the interval is the same on every run of the same scores.
+    """
+    differences = [(a["object"], a[column] - b[column]) for a, b in pairs]
+    by_object: dict[str, list[float]] = defaultdict(list)
+    for name, difference in differences:
+        by_object[name].append(difference)
+    per_object = np.array([np.mean(values) for values in by_object.values()])
+    draws = np.random.default_rng(0).integers(0, len(per_object), (resamples, len(per_object)))
+    low, high = np.percentile(per_object[draws].mean(axis=1), [2.5, 97.5])
+    digits = 2 if column == "psnr" else 4
+    mean = float(np.mean([difference for _, difference in differences]))
+    return f"{mean:+.{digits}f} [{low:+.{digits}f}, {high:+.{digits}f}]"

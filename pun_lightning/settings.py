@@ -1,0 +1,74 @@
+"""Typed settings from config mappings: the one place a YAML mapping becomes a dataclass.
+
+``from_mapping(RadianceFieldConfig, {"iterations": 100}, "radiance_field")`` builds the dataclass and
+refuses a key it does not have, naming the key (with its full path, ``evaluate.radiance_field.iteratons``),
+the known keys and the closest one. A field whose type is itself a dataclass is built the same way
+from a nested mapping, so a typo at any depth is refused when the config is read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import functools
+import typing
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+class SettingsError(ValueError):
+    """A config mapping that does not fit its settings class (an unknown key, a value of the wrong kind)."""
+
+
+@functools.cache
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _dataclass_of(annotation: Any) -> type | None:
+    """The dataclass an annotation names (``X`` or ``X | None``), else None."""
+    if dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
+        return annotation
+    for argument in typing.get_args(annotation):
+        if dataclasses.is_dataclass(argument) and isinstance(argument, type):
+            return argument
+    return None
+
+
+def unknown_keys(cls: type, keys: Any, where: str) -> None:
+    """Refuse keys that are not fields of ``cls``, naming each, the known ones and the nearest."""
+    known = [field.name for field in dataclasses.fields(cls)]
+    unknown = sorted(set(keys) - set(known))
+    if unknown:
+        hints = {key: difflib.get_close_matches(key, known, n=1) for key in unknown}
+        closest = "; ".join(f"{where}.{key}: did you mean {hint[0]!r}?" for key, hint in hints.items() if hint)
+        suggestion = f" ({closest})" if closest else ""
+        raise SettingsError(f"{where}: unknown key(s) {unknown}; the keys are {sorted(known)}{suggestion}")
+
+
+def from_mapping(cls: type[T], data: Mapping[str, Any] | T | None, where: str) -> T:
+    """``cls`` from ``data`` (a mapping of its fields, an instance, or None for the defaults); nested
+    dataclass fields from nested mappings. ``where`` names the config key in messages."""
+    if data is None:
+        return cls()
+    if isinstance(data, cls):
+        return data
+    if not isinstance(data, Mapping):
+        raise SettingsError(f"{where}: expected a mapping of {cls.__name__} settings, got {data!r}")
+    unknown_keys(cls, data, where)
+    types = _field_types(cls)
+    values = {}
+    for key, value in data.items():
+        nested = _dataclass_of(types.get(key))
+        values[key] = from_mapping(nested, value, f"{where}.{key}") if nested and isinstance(value, Mapping) else value
+    try:
+        return cls(**values)
+    except TypeError as error:
+        raise SettingsError(f"{where}: {error}") from None
+
+
+def to_mapping(settings: Any) -> dict[str, Any]:
+    """The plain mapping of a settings dataclass (nested ones too), as a config file would hold it."""
+    return dataclasses.asdict(settings)
