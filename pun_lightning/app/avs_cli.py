@@ -27,7 +27,7 @@ from pun_lightning.app.sources import dataset_config, mesh_object_scale, selecti
 from pun_lightning.avs.backbones import backbone_names, backbone_settings, make_backbone
 from pun_lightning.avs.export import export_nerf_dataset
 from pun_lightning.avs.methods import describe_methods, parse_method
-from pun_lightning.avs.rollout import log_name, select_and_score
+from pun_lightning.avs.rollout import ScoredSelection, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import is_bank
 from pun_lightning.formats.checkpoints import read_checkpoint
@@ -81,7 +81,8 @@ def _render_settings(data_hparams: dict, overrides: dict):
     return RenderSettings(**{**dataset_config(data_hparams).get("render", {}), **overrides})
 
 
-def select_command(options) -> int:
+def select_command(options) -> ScoredSelection:
+    """Select (and score) views of one object as ``select`` does; returns the run."""
     parse_method(options.method)
     target = Path(options.object)
     if not is_bank(target) and not target.is_file():
@@ -126,7 +127,7 @@ def select_command(options) -> int:
             print("scores: " + ", ".join(f"{name} {value:.4g}" for name, value in scores.items()))
     finally:
         env.close()
-    return 0
+    return run
 
 
 def main(args: Sequence[str] | None = None) -> int:
@@ -135,7 +136,8 @@ def main(args: Sequence[str] | None = None) -> int:
     options = namespace[namespace.command]
     if namespace.command == "select":
         try:
-            return select_command(options)
+            select_command(options)
+            return 0
         except (ValueError, FileNotFoundError) as error:  # bad input: the message names it; no traceback
             raise SystemExit(f"select: {error}") from error
     data = options.as_dict()

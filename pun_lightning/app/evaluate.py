@@ -36,7 +36,7 @@ from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import BlenderEnvironment
 from pun_lightning.app.reports import PAPER_PSNR, write_protocol, write_reports
 from pun_lightning.app.sources import mesh_object_scale, selection_parts, training_objects
-from pun_lightning.avs.backbones import backbone_names, backbone_settings, make_backbone
+from pun_lightning.avs.backbones import backbone_names, backbone_settings, get_backbone, make_backbone
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import get_method, method_names, parse_method
 from pun_lightning.avs.nerfstudio import NerfstudioError
@@ -262,7 +262,8 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
         # the object's own scale sizes the radiance fields (the scored one and the retrained baselines')
         env_parts = dataclasses.replace(parts, radiance_field=backbone_settings(
             "radiance-field", config.radiance_field, env.object_scale))  # fmt: skip
-        settings = {"radiance-field": config.radiance_field, "nerfstudio": config.nerfstudio}.get(config.backbone, {})
+        # the backbone's settings are the config key its entry names (radiance_field, nerfstudio), if any
+        settings = getattr(config, get_backbone(config.backbone).key, None)
         backbone = make_backbone(config.backbone, settings, env.object_scale)
         scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
                         surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,

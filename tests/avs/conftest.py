@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import yaml
 
@@ -32,3 +34,22 @@ def tiny_banks(tiny_data_config, tmp_path_factory):
     index = make_banks(config, progress=False)
     assert len(index["banks"]) == 2 and not index["failures"]
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tiny_banks, tiny_dataset, tmp_path_factory):
+    """A tiny UPNet (32 px; bank images are resized by its transform) fitted two epochs on the numpy-written
+    shards, with an AVSRollout on the banks (called after each epoch)."""
+    from pun_lightning.app.train import main
+
+    root = tmp_path_factory.mktemp("avs-fit")
+    data = tiny_dataset
+    callback = {"class_path": "callbacks.AVSRollout",
+                "init_args": {"banks": str(tiny_banks), "every_n_epochs": 1, "objects": 1, "num_views": 5,
+                              "score_at": [2, 5], "num_candidates": 32}}  # fmt: skip
+    cli = main(["fit", "--config", "tests/conf/tiny_upnet.yaml", "--data.root", str(data),
+                f"--trainer.default_root_dir={root}", "--trainer.max_epochs=2",
+                "--trainer.enable_checkpointing=true", f"--trainer.callbacks={json.dumps([callback])}"])  # fmt: skip
+    rollout_callback = next(c for c in cli.trainer.callbacks if type(c).__name__ == "AVSRollout")
+    return cli.trainer.checkpoint_callback.last_model_path or cli.trainer.checkpoint_callback.best_model_path, \
+        rollout_callback  # fmt: skip
