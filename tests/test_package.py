@@ -2,6 +2,7 @@
 
 import re
 import runpy
+import subprocess
 import sys
 from pathlib import Path
 
@@ -12,17 +13,40 @@ from pun_lightning.app import train as cli
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_module_entry_point_lists_the_lightning_subcommands(monkeypatch, capsys):
-    """``python -m pun_lightning --help``, run in this process by runpy as ``-m`` does (a subprocess
-    would spend 18 s importing torch, lightning and timm again; tests/test_layers.py imports the
-    installed package from outside the repository in one)."""
-    monkeypatch.setattr(sys, "argv", ["python -m pun_lightning", "--help"])
+def test_module_entry_point_lists_every_command_without_importing_the_stack():
+    """``python -m pun_lightning --help`` lists the eight commands with a line each, and ``sweep --help``
+    its options, importing neither torch nor Lightning (a subprocess: a fresh interpreter's modules)."""
+    code = (
+        "import runpy, sys\n"
+        "for argv in (['--help'], ['sweep', '--help']):\n"
+        "    sys.argv = ['python -m pun_lightning', *argv]\n"
+        "    try:\n"
+        "        runpy.run_module('pun_lightning', run_name='__main__', alter_sys=True)\n"
+        "    except SystemExit as done:\n"
+        "        assert done.code in (0, None), done.code\n"
+        "heavy = sorted(name for name in ('torch', 'lightning', 'timm', 'numpy') if name in sys.modules)\n"
+        "print('heavy:', heavy)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert result.returncode == 0, result.stderr[-2000:]
+    lines = result.stdout.splitlines()
+    for command in ("fit", "validate", "test", "predict", "select", "evaluate", "sweep", "next-view"):
+        assert any(line.split()[:1] == [command] and len(line.split()) > 2 for line in lines), command
+    assert "{run,status,table}" in result.stdout and "heavy: []" in result.stdout
+
+
+def test_the_training_commands_are_lightnings(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["python -m pun_lightning", "fit", "--help"])
     with pytest.raises(SystemExit) as exit_info:
         runpy.run_module("pun_lightning", run_name="__main__", alter_sys=True)
     assert exit_info.value.code in (0, None)
-    out = capsys.readouterr().out
-    for subcommand in ("fit", "validate", "test", "predict"):
-        assert subcommand in out
+    assert "--trainer" in capsys.readouterr().out
+
+
+def test_an_unknown_command_is_named():
+    from pun_lightning.app.cli import main
+
+    assert main(["fitt"]) == 2
 
 
 def test_cli_rejects_a_missing_config(tmp_path):

@@ -1,35 +1,64 @@
-"""``python -m pun_lightning``: ``fit|validate|test|predict`` (UPNet training, ``pun_lightning.app.train``),
-``select|evaluate`` (active view selection, ``pun_lightning.app.avs_cli``) , ``sweep``
-(ablation grids, ``pun_lightning.app.sweep``) and ``next-view`` (your own camera, ``pun_lightning.app.next_view``)."""
+"""``python -m pun_lightning <command>``: one entry point, eight commands (``COMMANDS``).
+
+The first argument picks the command's module, imported only then: ``--help`` here lists the
+commands from this file alone, without torch or Lightning (about 0.1 s; ``fit --help`` imports the
+training stack, several seconds). docs/architecture.md lists what each command's ``--help`` costs.
+"""
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
 
-AVS_COMMANDS = ("select", "evaluate")
+PROG = "python -m pun_lightning"
+#: (command, one line): UPNet training (LightningCLI), selection, sweeps and next-best-view.
+COMMANDS = (
+    ("fit", "train UPNet (LightningCLI; generates the data of configs/quickstart.yaml on first use)"),
+    ("validate", "score a UPNet checkpoint on the val split"),
+    ("test", "score a UPNet checkpoint on the test and held-out splits"),
+    ("predict", "write UMaps of a split or a folder of images"),
+    ("select", "choose views of one object (a view bank or a mesh file) and write the selection log"),
+    ("evaluate", "run the active-view-selection benchmark: methods × objects × seeds → tables"),
+    ("sweep", "run, count or tabulate an ablation sweep (run | status | table)"),
+    ("next-view", "the next camera pose for your own captures (transforms.json)"),
+)
+TRAINING_COMMANDS = ("fit", "validate", "test", "predict")
+
+
+def usage() -> str:
+    width = max(len(name) for name, _ in COMMANDS)
+    lines = [f"usage: {PROG} <command> [options]   ({PROG} <command> --help for its options)", "", "commands:"]
+    lines += [f"  {name:<{width}}  {text}" for name, text in COMMANDS]
+    return "\n".join(lines)
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """Dispatch on the first argument; returns the exit status."""
-    first = (sys.argv[1:] if args is None else list(args))[:1]
-    if first and first[0] in AVS_COMMANDS:
+    argv = sys.argv[1:] if args is None else list(args)
+    first = argv[0] if argv else None
+    if first in (None, "-h", "--help"):
+        print(usage(), file=sys.stdout if first else sys.stderr)
+        return 0 if first else 2
+    if first in ("select", "evaluate"):
         from pun_lightning.app.avs_cli import main as avs_main  # the selection stack, loaded only when used
 
-        return avs_main(args)
-    if first == ["next-view"]:
+        return avs_main(argv)
+    if first == "next-view":
         from pun_lightning.app.next_view import main as next_view_main
 
-        return next_view_main((sys.argv[1:] if args is None else list(args))[1:])
-    if first == ["sweep"]:
+        return next_view_main(argv[1:])
+    if first == "sweep":
         from pun_lightning.app.sweep.cli import main as sweep_main
 
-        return sweep_main((sys.argv[1:] if args is None else list(args))[1:])
+        return sweep_main(argv[1:])
+    if first not in TRAINING_COMMANDS and not first.startswith("-"):
+        print(f"{PROG}: unknown command {first!r}\n\n{usage()}", file=sys.stderr)
+        return 2
     from pun_lightning.app.train import main as train_main
     from pun_lightning.formats.checkpoints import CheckpointError
 
     try:
         train_main(args)  # None: LightningCLI reads sys.argv itself
     except CheckpointError as error:  # a refused checkpoint: its message, no traceback
-        raise SystemExit(f"{first[0] if first else 'fit'}: {error}") from None
+        raise SystemExit(f"{first}: {error}") from None
     return 0

@@ -8,11 +8,18 @@
 - ``table``: the table of finished cells, with paired differences from the reference, and its figure;
 - ``cli``: ``python -m pun_lightning sweep {run,status,table} --config configs/sweeps/<name>.yaml``.
 
-docs/ablations.md describes the configs and a cluster run.
+docs/ablations.md describes the configs and a cluster run. The names below load on first use, so
+that ``sweep --help`` (``cli``) imports none of the stack.
 """
 
-from pun_lightning.app.sweep.config import SweepConfig, SweepError, load_sweep_config
-from pun_lightning.app.sweep.runner import plan, run, status
-from pun_lightning.app.sweep.table import write_table
+import importlib
 
-__all__ = ["SweepConfig", "SweepError", "load_sweep_config", "plan", "run", "status", "write_table"]
+_HOMES = {"SweepConfig": "config", "SweepError": "config", "load_sweep_config": "config", "plan": "runner",
+          "run": "runner", "status": "runner", "write_table": "table"}  # fmt: skip
+__all__ = list(_HOMES)
+
+
+def __getattr__(name: str):
+    if name in _HOMES:
+        return getattr(importlib.import_module(f"pun_lightning.app.sweep.{_HOMES[name]}"), name)
+    raise AttributeError(f"module 'pun_lightning.app.sweep' has no attribute {name!r}")

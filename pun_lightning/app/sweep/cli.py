@@ -11,11 +11,6 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-import yaml
-
-from pun_lightning.app.sweep.config import SweepError, load_sweep_config
-from pun_lightning.app.sweep.runner import FAILURES, plan, run, status
-from pun_lightning.app.sweep.table import write_table
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -34,6 +29,13 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(args: Sequence[str] | None = None) -> int:
     options = _parser().parse_args(list(args) if args is not None else None)
+    # The sweep stack (torch, Lightning through the fits) loads after parsing: --help costs no import.
+    import yaml
+
+    from pun_lightning.app.sweep.config import SweepError, load_sweep_config
+    from pun_lightning.app.sweep.runner import FAILURES, plan, run, status
+    from pun_lightning.app.sweep.table import write_table
+
     overrides = {}
     for item in options.set:
         key, sep, value = item.partition("=")
