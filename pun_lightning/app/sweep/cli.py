@@ -12,7 +12,6 @@ import sys
 from collections.abc import Sequence
 
 
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m pun_lightning sweep", description=__doc__.splitlines()[0])
     parser.add_argument("action", choices=("run", "status", "table"))
