@@ -26,7 +26,7 @@ from PIL import Image, ImageDraw
 from data_gen.labels import UMapLabeler
 from data_gen.objects.procedural import CATEGORIES
 from data_gen.objects.sources import procedural_objects
-from data_gen.render import BlenderRenderer, RenderSettings
+from data_gen.settings import RenderSettings
 from pun_lightning.geometry import (
     DEFAULT_RADIUS_M,
     canonical_anchors,
@@ -47,6 +47,8 @@ def render_gallery(
     label_px = 90
     sheet = Image.new("RGB", (label_px + instances * resolution_px, len(categories) * resolution_px), "white")
     draw = ImageDraw.Draw(sheet)
+    from data_gen.render import BlenderRenderer  # bpy loads where rendering happens, not on import
+
     with BlenderRenderer(RenderSettings(resolution_px=resolution_px, samples=samples)) as renderer:
         for row, category in enumerate(categories):
             draw.text((6, row * resolution_px + resolution_px // 2 - 6), category, fill="black")
@@ -62,6 +64,8 @@ def umap_figure(category: str, instance: int, view_index: int, metric: str, reso
     direction = canonical_anchors(2)[view_index]
     anchors = view_anchors(direction, 2)
     poses = look_at_directions(anchors, DEFAULT_RADIUS_M)
+    from data_gen.render import BlenderRenderer  # bpy loads where rendering happens, not on import
+
     with BlenderRenderer(RenderSettings(resolution_px=resolution_px, samples=samples)) as renderer:
         renderer.load(procedural_objects([category], instances_per_category=instance + 1)[instance])
         view = renderer.render(poses[:1], seed=0)
@@ -109,6 +113,8 @@ def framing_figure(official: Path, views: list[int], samples: int):
                        for i in range(48)]  # fmt: skip
     rows = [(f"official NUM\n{category} {instance.name[:6]}", official_images)]
     poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
+    from data_gen.render import BlenderRenderer  # bpy loads where rendering happens, not on import
+
     with BlenderRenderer(RenderSettings(resolution_px=64, samples=samples)) as renderer:
         ref = procedural_objects([category], instances_per_category=1)[0]
         for scale in (2.0, 1.0):

@@ -87,10 +87,10 @@ def write_json(path: Path, data: Any) -> None:
 
 def package_versions() -> dict[str, str]:
     """Versions of what shaped the data (bpy only when it is already imported)."""
+    import importlib.metadata
+
     import healpy
     import torchmetrics
-
-    import pun_lightning
 
     versions = {
         "python": platform.python_version(),
@@ -99,7 +99,7 @@ def package_versions() -> dict[str, str]:
         "torchmetrics": torchmetrics.__version__,
         "webdataset": getattr(webdataset, "__version__", "unknown"),
         "healpy": healpy.__version__,
-        "pun_lightning": pun_lightning.__version__,
+        "pun_lightning": importlib.metadata.version("pun-lightning"),  # the package root is the top's façade
     }
     if "bpy" in sys.modules:
         versions["bpy"] = sys.modules["bpy"].app.version_string
