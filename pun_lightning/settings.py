@@ -37,15 +37,20 @@ def _dataclass_of(annotation: Any) -> type | None:
     return None
 
 
+def _join(where: str, key: str) -> str:
+    return f"{where}.{key}" if where else key
+
+
 def unknown_keys(cls: type, keys: Any, where: str) -> None:
     """Refuse keys that are not fields of ``cls``, naming each, the known ones and the nearest."""
     known = [field.name for field in dataclasses.fields(cls)]
     unknown = sorted(set(keys) - set(known))
     if unknown:
         hints = {key: difflib.get_close_matches(key, known, n=1) for key in unknown}
-        closest = "; ".join(f"{where}.{key}: did you mean {hint[0]!r}?" for key, hint in hints.items() if hint)
+        closest = "; ".join(f"{_join(where, key)}: did you mean {hint[0]!r}?" for key, hint in hints.items() if hint)
         suggestion = f" ({closest})" if closest else ""
-        raise SettingsError(f"{where}: unknown key(s) {unknown}; the keys are {sorted(known)}{suggestion}")
+        prefix = f"{where}: " if where else ""
+        raise SettingsError(f"{prefix}unknown key(s) {unknown}; the keys are {sorted(known)}{suggestion}")
 
 
 def from_mapping(cls: type[T], data: Mapping[str, Any] | T | None, where: str) -> T:
@@ -62,11 +67,36 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | T | None, where: str) -
     values = {}
     for key, value in data.items():
         nested = _dataclass_of(types.get(key))
-        values[key] = from_mapping(nested, value, f"{where}.{key}") if nested and isinstance(value, Mapping) else value
+        values[key] = from_mapping(nested, value, _join(where, key)) if nested and isinstance(value, Mapping) else value
     try:
         return cls(**values)
     except TypeError as error:
         raise SettingsError(f"{where}: {error}") from None
+
+
+def _nested(cls: type, key: str) -> type | None:
+    """The settings class of field ``key`` of ``cls``: a dataclass-typed field, or one ``cls.MAPPINGS``
+    declares (a mapping of that class's fields); None for a free mapping or a plain value."""
+    return _dataclass_of(_field_types(cls).get(key)) or getattr(cls, "MAPPINGS", {}).get(key)
+
+
+def check_key_path(cls: type, dotted: str, where: str) -> None:
+    """Refuse a dotted key (``policy.threshold``, ``radiance_field.iterations``) that does not name a field
+    of ``cls`` or of its nested settings, at any depth (free mappings, ``render``, are not looked into)."""
+    head, _, rest = dotted.partition(".")
+    unknown_keys(cls, [head], where)
+    nested = _nested(cls, head)
+    if rest and nested is not None:
+        check_key_path(nested, rest, _join(where, head))
+
+
+def check_keys(cls: type, data: Mapping[str, Any], where: str) -> None:
+    """Refuse unknown keys of a whole config mapping for ``cls``, nested settings included."""
+    unknown_keys(cls, data, where)
+    for key, value in data.items():
+        nested = _nested(cls, key)
+        if nested is not None and isinstance(value, Mapping):
+            check_keys(nested, value, _join(where, key))
 
 
 def to_mapping(settings: Any) -> dict[str, Any]:

@@ -83,24 +83,22 @@ def imports(path: Path) -> list[tuple[int, str]]:
 def config_class_paths() -> list[tuple[str, str, str]]:
     """(config file:key, class path, the room that loads it) for every class path the configs name."""
     found = []
+
+    def walk(node, where: str, key: str = "") -> None:
+        if isinstance(node, dict):
+            for name, value in node.items():
+                if name == "class_path" and isinstance(value, str):
+                    found.append((f"{where}:{key}", value, "top"))  # LightningCLI, in pun_lightning.app
+                elif name == "synthesizer" and isinstance(value, str):
+                    found.append((f"{where}:{key}{name}", value, "generation"))  # data_gen.generate
+                else:
+                    walk(value, where, f"{key}{name}.")
+        elif isinstance(node, list):
+            for index, value in enumerate(node):
+                walk(value, where, f"{key}{index}.")
+
     for path in sorted((REPO / "configs").rglob("*.yaml")):
-        where = path.relative_to(REPO)
-        data = yaml.safe_load(path.read_text())
-
-        def walk(node, key=""):
-            if isinstance(node, dict):
-                for name, value in node.items():
-                    if name == "class_path" and isinstance(value, str):
-                        found.append((f"{where}:{key}", value, "top"))  # LightningCLI, in pun_lightning.app
-                    elif name == "synthesizer" and isinstance(value, str):
-                        found.append((f"{where}:{key}{name}", value, "generation"))  # data_gen.generate
-                    else:
-                        walk(value, f"{key}{name}.")
-            elif isinstance(node, list):
-                for index, value in enumerate(node):
-                    walk(value, f"{key}{index}.")
-
-        walk(data)
+        walk(yaml.safe_load(path.read_text()), str(path.relative_to(REPO)))
     return found
 
 
@@ -132,7 +130,8 @@ def violations() -> list[str]:
         for line, target in imports(path):
             where = f"{path.relative_to(REPO)}:{line} imports {target}"
             problem = edge_problem(source, target)
-            if problem is None and target.split(".")[0] in ("bpy", "mathutils") and module_name(path) != "data_gen.render":
+            blender = target.split(".")[0] in ("bpy", "mathutils")
+            if problem is None and blender and module_name(path) != "data_gen.render":
                 problem = "only data_gen.render imports Blender"
             if problem is None and target == "matplotlib.pyplot":  # pyplot picks a backend: figures are Figures
                 problem = "no module imports pyplot (pun_lightning.plots makes matplotlib.figure.Figure objects)"

@@ -27,6 +27,7 @@ from pun_lightning.app.sources import dataset_config, mesh_object_scale, selecti
 from pun_lightning.avs.backbones import backbone_names, backbone_settings, make_backbone
 from pun_lightning.avs.export import export_nerf_dataset
 from pun_lightning.avs.methods import describe_methods, parse_method
+from pun_lightning.avs.radiance_field import RadianceFieldConfig
 from pun_lightning.avs.rollout import ScoredSelection, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import is_bank
@@ -52,8 +53,8 @@ def _parser() -> ArgumentParser:
     choose.add_argument("--score", type=bool, default=True, help="print coverage and reconstruction scores")
     choose.add_argument("--backbone", type=str, default="fused-points",
                         help=f"the reconstruction --score uses: one of {', '.join(backbone_names())}")  # fmt: skip
-    choose.add_argument("--radiance-field", "--radiance_field", dest="radiance_field", type=dict, default={},
-                        help="RadianceFieldConfig settings (radiance-field backbone, wd, activenerf)")  # fmt: skip
+    # the radiance field (radiance-field backbone, wd, activenerf): evaluate's typed settings, same keys
+    choose.add_class_arguments(RadianceFieldConfig, "radiance_field", as_group=True)
     choose.add_argument("--render", type=dict, default={}, help="RenderSettings for a mesh file")
     choose.add_argument(
         "--object-scale",
@@ -76,6 +77,11 @@ def _parser() -> ArgumentParser:
     return parser
 
 
+def _mapping(namespace) -> dict:
+    """A parsed group (a jsonargparse ``Namespace``) as a plain mapping."""
+    return namespace.as_dict() if hasattr(namespace, "as_dict") else dict(namespace or {})
+
+
 def _render_settings(data_hparams: dict, overrides: dict):
     """Render settings of the model's dataset (its manifest, when found), updated with ``overrides``."""
     return RenderSettings(**{**dataset_config(data_hparams).get("render", {}), **overrides})
@@ -87,7 +93,7 @@ def select_command(options) -> ScoredSelection:
     target = Path(options.object)
     if not is_bank(target) and not target.is_file():
         raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
-    field = backbone_settings("radiance-field", options.radiance_field)  # bad keys fail before anything runs
+    field = backbone_settings("radiance-field", _mapping(options.radiance_field))
     parts = selection_parts([options.method], options.ckpt, radiance_field=field, fuse_cpu=options.fuse_cpu)
     if parts.model is not None:
         data_hparams = parts.model.data_hparams
@@ -102,11 +108,10 @@ def select_command(options) -> ScoredSelection:
                                object_scale=mesh_object_scale(data_hparams, options.object_scale))  # fmt: skip
     try:
         # the object's own scale sizes the radiance fields (the scored one and a retrained baseline's)
-        parts = dataclasses.replace(parts, radiance_field=backbone_settings(
-            "radiance-field", options.radiance_field, env.object_scale))  # fmt: skip
+        parts = dataclasses.replace(parts, radiance_field=backbone_settings("radiance-field", field, env.object_scale))
         scorer = None
         if options.score:
-            settings = options.radiance_field if options.backbone == "radiance-field" else {}
+            settings = field if options.backbone == "radiance-field" else None
             backbone = make_backbone(options.backbone, settings, env.object_scale)
             scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone)
         run = select_and_score(env, scorer, options.method, parts, options.num_views, options.seed,
@@ -141,8 +146,8 @@ def main(args: Sequence[str] | None = None) -> int:
         except (ValueError, FileNotFoundError) as error:  # bad input: the message names it; no traceback
             raise SystemExit(f"select: {error}") from error
     data = options.as_dict()
-    config = EvaluateConfig(**{field.name: data[field.name] for field in dataclasses.fields(EvaluateConfig)})
     try:
+        config = EvaluateConfig(**{field.name: data[field.name] for field in dataclasses.fields(EvaluateConfig)})
         result = evaluate(config)
     except (ValueError, FileNotFoundError) as error:  # bad input (a checkpoint, a bank, a training object)
         raise SystemExit(f"evaluate: {error}") from error

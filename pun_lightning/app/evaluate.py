@@ -28,7 +28,7 @@ import dataclasses
 import time
 from collections import defaultdict
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from data_gen.bank import bank_config_from_yaml, make_banks
 from data_gen.objects.sources import ObjectLoadError
@@ -39,13 +39,15 @@ from pun_lightning.app.sources import mesh_object_scale, selection_parts, traini
 from pun_lightning.avs.backbones import backbone_names, backbone_settings, get_backbone, make_backbone
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import get_method, method_names, parse_method
-from pun_lightning.avs.nerfstudio import NerfstudioError
-from pun_lightning.avs.radiance_field import RadianceFieldError
+from pun_lightning.avs.nerfstudio import NerfstudioConfig, NerfstudioError
+from pun_lightning.avs.policy import PolicyConfig
+from pun_lightning.avs.radiance_field import RadianceFieldConfig, RadianceFieldError
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import BankError, across_categories, find_banks
 from pun_lightning.geometry.samplers import SamplerName
 from pun_lightning.metrics import ImageMetrics
+from pun_lightning.settings import from_mapping
 
 #: The methods evaluate runs when a config names none: the registry's ``default`` ones.
 DEFAULT_METHODS = method_names(default=True)
@@ -70,7 +72,9 @@ class EvaluateConfig:
         score_at: numbers of views at which to score.
         max_objects: use at most this many objects, one category at a time (``across_categories``:
             three held-out objects are a car, a chair and a car), whatever else the bank folder holds.
-        policy: PUN policy settings every ``pun`` method starts from (``PolicyConfig`` fields).
+        policy: PUN policy settings every ``pun`` method starts from: the ``PolicyConfig`` fields that
+            differ from its defaults (a mapping, checked against ``PolicyConfig`` when the config is
+            read; its ``metric`` is the UMaps' own unless set here).
         oracle_nside: anchors of the oracle's UMaps (default: the model's).
         cr_threshold: completion-ratio distance.
         surface_samples: true-surface points for the mesh metrics.
@@ -85,9 +89,10 @@ class EvaluateConfig:
             (a voxel field trained from scratch on the chosen views' colour and alpha,
             ``pun_lightning.avs.radiance_field``) or ``nerfstudio`` (``ns-train`` and ``ns-eval`` of an
             external nerfstudio, the paper's instant-NGP); docs/avs.md compares them.
-        radiance_field: ``RadianceFieldConfig`` settings of the radiance field, also used by the
-            retraining baselines ``wd`` and ``activenerf``; its box follows ``object_scale``.
-        nerfstudio: ``NerfstudioConfig`` settings of ``backbone: nerfstudio`` (an external nerfstudio
+        radiance_field: the radiance field (``RadianceFieldConfig``) of ``backbone: radiance-field`` and
+            of the retraining baselines ``wd`` and ``activenerf``; its box follows each object's scale
+            unless ``radiance_field.object_scale`` is set.
+        nerfstudio: the ``NerfstudioConfig`` of ``backbone: nerfstudio`` (an external nerfstudio
             found through ``ns_train`` / ``ns_eval``; ``pun_lightning.avs.nerfstudio``).
         fuse_cpu: run UPNet through oneDNN-fused TorchScript (``ModelUMaps``; about 20 % faster on a CPU).
         logs: a folder of selection logs to score instead of selecting.
@@ -120,14 +125,22 @@ class EvaluateConfig:
     object_scale: float | None = None
     sampler: SamplerName = "area_uniform"
     backbone: str = "fused-points"
-    radiance_field: dict[str, Any] = dataclasses.field(default_factory=dict)
-    nerfstudio: dict[str, Any] = dataclasses.field(default_factory=dict)
+    radiance_field: RadianceFieldConfig = dataclasses.field(default_factory=RadianceFieldConfig)
+    nerfstudio: NerfstudioConfig = dataclasses.field(default_factory=NerfstudioConfig)
     fuse_cpu: bool = False
     logs: str | None = None
     max_objects_per_method: dict[str, int] = dataclasses.field(default_factory=dict)
     suites: dict[str, dict[str, Any]] | None = None
 
+    #: Fields held as mappings of a settings class's fields (what differs from its defaults).
+    MAPPINGS: ClassVar[dict[str, type]] = {"policy": PolicyConfig}
+
     def __post_init__(self) -> None:
+        # nested settings given as mappings (a YAML file, a sweep, Python) become their dataclasses here
+        object.__setattr__(self, "radiance_field", from_mapping(RadianceFieldConfig, self.radiance_field,
+                                                                "radiance_field"))  # fmt: skip
+        object.__setattr__(self, "nerfstudio", from_mapping(NerfstudioConfig, self.nerfstudio, "nerfstudio"))
+        from_mapping(PolicyConfig, self.policy, "policy")  # unknown keys and bad values fail here
         for spec in self.methods:
             parse_method(spec)
         for spec, count in self.max_objects_per_method.items():
@@ -153,8 +166,6 @@ class EvaluateConfig:
             raise ValueError(f"evaluate: methods {needs_model} need a UPNet checkpoint but ckpt is not set")
         if self.backbone not in backbone_names():
             raise ValueError(f"evaluate: backbone {self.backbone!r} is not one of {list(backbone_names())}")
-        backbone_settings("radiance-field", self.radiance_field)  # unknown keys fail here
-        backbone_settings("nerfstudio", self.nerfstudio)
         if self.backbone == "nerfstudio":
             make_backbone("nerfstudio", self.nerfstudio)  # its commands must exist before anything runs
         if self.coverage_px is not None and self.coverage_px < 1:

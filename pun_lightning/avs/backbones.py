@@ -79,12 +79,14 @@ def get_backbone(name: str) -> BackboneEntry:
 
 def backbone_settings(name: str, settings: Mapping[str, Any] | Any | None = None,
                       object_scale: float | None = None) -> Any:  # fmt: skip
-    """The typed settings of backbone ``name`` from a mapping (unknown keys refused by name); a backbone
-    whose scene follows the object's scale gets ``object_scale`` unless the mapping sets it."""
+    """The typed settings of backbone ``name`` from a mapping or an instance (unknown keys refused by
+    name); a backbone whose scene follows the object's scale gets ``object_scale`` unless its settings
+    set one."""
     entry = get_backbone(name)
-    if isinstance(settings, Mapping) and entry.follows_object_scale and object_scale is not None:
-        settings = {"object_scale": object_scale, **settings}
-    return from_mapping(entry.settings, settings, entry.key)
+    typed = from_mapping(entry.settings, settings, entry.key)
+    if entry.follows_object_scale and object_scale is not None and typed.object_scale is None:
+        typed = dataclasses.replace(typed, object_scale=object_scale)
+    return typed
 
 
 def make_backbone(name: str, settings: Mapping[str, Any] | Any | None = None,

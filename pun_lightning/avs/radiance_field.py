@@ -72,7 +72,11 @@ class RadianceFieldConfig:
             of the light per sample step leave the hull (0: no pruning); warm starts do not prune.
         prune_dilation: voxels kept around every voxel above ``prune_alpha``.
         box_margin: the scene box's half-side as a multiple of half the object's diagonal.
-        object_scale: the object's bounding-box diagonal in world units (``objects.scale``).
+        object_scale: the object's bounding-box diagonal in world units (``objects.scale``); None: the
+            object's own, which ``evaluate``, ``select`` and the rollout callback fill in from the
+            environment (a bank's ``object_scale``, a mesh file's scale;
+            ``pun_lightning.avs.backbones.backbone_settings``), and the default framing
+            (``DEFAULT_OBJECT_SCALE``) for a field built outside one.
         render_batch: rays per forward pass when rendering (bounds memory).
         device: torch device of the field (``cpu``, ``cuda``).
         seed: seeds ray batches and sample jitter (a fit is deterministic on one machine).
@@ -96,7 +100,7 @@ class RadianceFieldConfig:
     prune_alpha: float = 1e-3
     prune_dilation: int = 2
     box_margin: float = 1.05
-    object_scale: float = DEFAULT_OBJECT_SCALE
+    object_scale: float | None = None
     render_batch: int = 32_768
     device: str = "cpu"
     seed: int = 0
@@ -119,7 +123,7 @@ class RadianceFieldConfig:
             "prune_alpha": 0.0 <= self.prune_alpha < 1.0,
             "prune_dilation": self.prune_dilation >= 0,
             "box_margin": self.box_margin >= 1.0,
-            "object_scale": self.object_scale > 0,
+            "object_scale": self.object_scale is None or self.object_scale > 0,
             "render_batch": self.render_batch >= 1,
         }
         bad = [name for name, ok in checks.items() if not ok]
@@ -128,7 +132,8 @@ class RadianceFieldConfig:
 
     @property
     def half_side(self) -> float:
-        return self.box_margin * self.object_scale / 2.0
+        scale = DEFAULT_OBJECT_SCALE if self.object_scale is None else self.object_scale
+        return self.box_margin * scale / 2.0
 
     @property
     def channels(self) -> int:

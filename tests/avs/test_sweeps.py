@@ -175,7 +175,12 @@ def test_sweep_configs_are_checked_before_anything_runs(tiny_banks, tmp_path):
     base = {"name": "bad", "out_dir": str(tmp_path / "bad"), "evaluate": str(evaluate)}
     cases = {
         "policy.threshold: a key starts with one of": {"grid": {"policy.threshold": [0.1]}},
-        "evaluate.polcy.threshold: 'polcy' is not an evaluate key": {"grid": {"evaluate.polcy.threshold": [0.1]}},
+        "evaluate.polcy.threshold: evaluate: unknown key(s) ['polcy']": {"grid": {"evaluate.polcy.threshold": [0.1]}},
+        # a typo one level down was taken, and gave a table of identical rows with exit 0
+        "evaluate.policy.treshold: evaluate.policy: unknown key(s) ['treshold']": {
+            "grid": {"evaluate.policy.treshold": [0.1, 0.2]}},
+        "evaluate.radiance_field.iteratons: .*did you mean 'iterations'": {
+            "fixed": {"evaluate.radiance_field.iteratons": 10}},
         "the sweep has no fit config": {"grid": {"fit.data.metric": ["ssim"]}},
         "lists of different lengths": {"zip": [{"evaluate.num_views": [2, 3], "evaluate.seeds": [[0]]}]},
         "expected a non-empty list": {"grid": {"evaluate.num_views": 3}},
@@ -186,8 +191,25 @@ def test_sweep_configs_are_checked_before_anything_runs(tiny_banks, tmp_path):
     for message, keys in cases.items():
         with pytest.raises(SweepError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
             load_sweep_config(_write(tmp_path / "sweep.yaml", {**base, **keys}))
+    # a typo inside the evaluate config itself is refused when the sweep is read, not after the fits
+    typo = _write(tmp_path / "typo.yaml", {**EVALUATE, "banks": str(tiny_banks), "radiance_field": {"iteratons": 3}})
+    with pytest.raises(SweepError, match=r"typo\.yaml: radiance_field: unknown key\(s\) \['iteratons'\]"):
+        load_sweep_config(_write(tmp_path / "sweep.yaml", {**base, "evaluate": str(typo)}))
     zipped = load_sweep_config(_write(tmp_path / "zip.yaml", {**base, "grid": {"evaluate.seeds": [[0], [1]]},
                                                               "zip": [{"evaluate.num_views": [2, 3],
                                                                        "evaluate.score_at": [[2], [3]]}]}))  # fmt: skip
     assert [cell["evaluate.num_views"] for cell in zipped.variants()] == [2, 3, 2, 3]
     assert all(cell["evaluate.score_at"] == [cell["evaluate.num_views"]] for cell in zipped.variants())
+
+
+def test_a_bad_evaluate_value_stops_the_sweep_before_the_first_wave(tiny_banks, tmp_path):
+    """A radiance-field setting that the field refuses used to stop ``sweep run`` only before the cells,
+    after every model had been trained; every cell's config is built before anything runs."""
+    evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(tiny_banks)})
+    config = load_sweep_config(_write(tmp_path / "sweep.yaml", {
+        "name": "bad-value", "out_dir": str(tmp_path / "out"), "evaluate": str(evaluate),
+        "grid": {"evaluate.radiance_field.iterations": [10, 0]}}))  # fmt: skip
+    with pytest.raises(SweepError, match=r"cell \{'evaluate.radiance_field.iterations': 0\}: radiance_field: invalid "
+                                         r"iterations=0"):  # fmt: skip
+        run(config)
+    assert not (tmp_path / "out" / "cells").exists()

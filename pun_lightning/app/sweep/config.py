@@ -30,6 +30,8 @@ from typing import Any
 
 import yaml
 
+from pun_lightning.settings import SettingsError, check_key_path, check_keys
+
 #: The config a key's first part routes it to.
 STAGES = ("generate", "fit", "evaluate")
 #: Keys that name a repetition, not a variant: the table averages over them.
@@ -94,6 +96,13 @@ class SweepConfig:
             path = getattr(self, key)
             if path is not None and not Path(path).is_file():
                 raise SweepError(f"sweep: {key}: {path} does not exist")
+        if self.evaluate is not None:  # the evaluate config's own keys, at every depth, before any cell runs
+            from pun_lightning.app.evaluate import EvaluateConfig
+
+            try:
+                check_keys(EvaluateConfig, yaml.safe_load(Path(self.evaluate).read_text()) or {}, "")
+            except SettingsError as error:
+                raise SweepError(f"sweep: {self.evaluate}: {error}") from None
         groups = [{key: values} for key, values in self.grid.items()] + list(self.zip)
         seen: set[str] = set()
         for group in groups:
@@ -143,9 +152,10 @@ class SweepConfig:
                 raise SweepError(f"sweep: {key}: the sweep has no evaluate config")
             from pun_lightning.app.evaluate import EvaluateConfig
 
-            fields = {field.name for field in dataclasses.fields(EvaluateConfig)}
-            if rest.split(".")[0] not in fields:
-                raise SweepError(f"sweep: {key}: {rest.split('.')[0]!r} is not an evaluate key ({sorted(fields)})")
+            try:  # every level: evaluate.policy.treshold was taken, and gave a table of identical rows
+                check_key_path(EvaluateConfig, rest, "evaluate")
+            except SettingsError as error:
+                raise SweepError(f"sweep: {key}: {error}") from None
             if rest.split(".")[0] in ("out_dir", "ckpt") and self.fit is not None:
                 raise SweepError(f"sweep: {key}: set by the sweep (each cell's folder and model)")
         elif self.fit is None:

@@ -184,13 +184,20 @@ def plan(config: SweepConfig) -> Plan:
     return Plan(config, cells, datasets, models, evaluations)
 
 
+def _evaluate_config(settings: dict[str, Any]):
+    """A cell's ``EvaluateConfig`` (its checkpoint, which the model wave makes, stands in as ``unused``)."""
+    from pun_lightning.app.evaluate import EvaluateConfig
+
+    return EvaluateConfig(**{**settings, "ckpt": settings.get("ckpt") or "unused"})
+
+
 def _prepare_banks(settings: list[dict[str, Any]]) -> None:
     """Render the view banks the evaluations read, once per (folder, bank config, object count)."""
-    from pun_lightning.app.evaluate import EvaluateConfig, prepare_banks
+    from pun_lightning.app.evaluate import prepare_banks
 
     seen = set()
     for entry in settings:
-        config = EvaluateConfig(**{**entry, "ckpt": entry.get("ckpt") or "unused"})
+        config = _evaluate_config(entry)
         for suite in [config.suite(name) for name in config.suites] if config.suites else [config]:
             key = (suite.banks, suite.bank_config, suite.max_objects)
             if suite.banks is not None and suite.bank_config is not None and key not in seen:
@@ -272,6 +279,14 @@ def _run(config: SweepConfig) -> dict[str, Any]:
             path.parent.mkdir(parents=True, exist_ok=True)
             write_json_atomic(path, failure)
 
+    # every cell's evaluate settings are a valid config before the first wave: a bad value (a radiance
+    # field setting, a method) used to stop the sweep only once every model had been trained
+    for name in [cell.name for cell in pending_cells if cell.name is not None]:
+        settings = work.evaluations[name]["evaluate"]
+        try:
+            _evaluate_config(settings)
+        except ValueError as error:
+            raise SweepError(f"sweep: {config.evaluate}, cell {work.evaluations[name]['overrides']}: {error}") from None
     wave("data", run_dataset, pending_data, work.datasets)
     wave("models", run_model, pending_models, work.models)
     names = [cell.name for cell in pending_cells if cell.name is not None]
