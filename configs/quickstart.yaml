@@ -28,8 +28,7 @@ trainer.callbacks:
       num_samples: 4
       every_n_epochs: 5
 model.backbone: vit_tiny_patch16_224
-model.backbone_kwargs:
-  img_size: 64
+model.backbone_kwargs:  # the input size follows data.image_size
   patch_size: 8
 model.pretrained: false
 model.lr: 0.0005

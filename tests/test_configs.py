@@ -71,7 +71,7 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
     from pun_lightning.app.sweep import load_sweep_config, plan
 
     monkeypatch.chdir(REPO)  # config paths are relative to the repository root
-    paths = sorted((REPO / "configs" / "sweeps").rglob("*.yaml"))
+    paths = sorted(path for path in (REPO / "configs" / "sweeps").rglob("*.yaml") if "include" not in path.parts)
     ablations = {"threshold", "policy", "coverage", "metric", "anchors", "data", "generalisation"}
     assert {path.stem for path in paths} >= ablations
     counts = {}
@@ -102,6 +102,21 @@ def test_sweep_configs_plan_their_cells_and_every_cell_is_a_valid_evaluate_confi
                                    "grid": {"generate.objects.instances_per_category": [2, 4]}}))  # fmt: skip
     with pytest.raises(SweepError, match=r"instances_per_category=2: 2 instances per category split 2 / 0 / 0"):
         plan(load_sweep_config(two))
+
+
+def test_every_shipped_config_resolves_to_the_values_it_had_when_written_out_in_full():
+    """The fit configs' links (model.num_anchors, model.image_size), the sweeps' include and the evaluate
+    configs that state only what differs from the defaults resolve to what the configs said in full
+    (tests/fixtures/resolved_configs.json; ``python tests/resolved_configs.py`` rewrites it)."""
+    import json
+
+    from resolved_configs import SNAPSHOT, resolved_configs
+
+    expected = json.loads(SNAPSHOT.read_text())
+    resolved = resolved_configs()
+    assert sorted(resolved) == sorted(expected)
+    for name, values in expected.items():
+        assert resolved[name] == values, name
 
 
 def test_bad_bank_and_evaluate_keys_are_named(tmp_path):

@@ -154,10 +154,25 @@ def test_ckpt_path_last_without_a_checkpoint_starts_a_new_run_and_says_so(tiny_d
     assert f"--ckpt_path last: no last.ckpt under {tmp_path}; starting a new run" in capsys.readouterr().out
 
 
-def test_anchor_count_mismatch_and_missing_metric_are_clear_errors(tiny_dataset, tmp_path):
-    with pytest.raises(ValueError, match=r"model.num_anchors=12 but data.nside=2 gives 48 anchors"):
+def test_anchor_count_mismatch_and_missing_metric_are_clear_errors(tiny_dataset, tmp_path, capsys):
+    # the CLI derives model.num_anchors from data.nside: a config cannot set both
+    with pytest.raises(SystemExit):
         main(["fit", "--config", TINY, "--data.root", str(tiny_dataset), "--model.num_anchors=12",
               "--trainer.fast_dev_run=true", f"--trainer.default_root_dir={tmp_path}"])  # fmt: skip
+    assert "model.num_anchors" in capsys.readouterr().err
+    cli = main(["--config", TINY, "--data.root", str(tiny_dataset), "--data.nside=1",
+                f"--trainer.default_root_dir={tmp_path}"], run=False)  # fmt: skip
+    assert cli.model.hparams.num_anchors == 12 and cli.model.hparams.image_size == 32
+    # in Python, a model and data that disagree are refused when the fit starts
+    import lightning.pytorch as pl
+
+    from pun_lightning.training import NUMDataModule, UPNet
+
+    model = UPNet("vit_tiny_patch16_224", num_anchors=12, image_size=32,
+                  backbone_kwargs={"patch_size": 8, "depth": 1, "embed_dim": 16, "num_heads": 1})  # fmt: skip
+    trainer = pl.Trainer(fast_dev_run=True, logger=False, enable_progress_bar=False, default_root_dir=tmp_path)
+    with pytest.raises(ValueError, match=r"model.num_anchors=12 but data.nside=2 gives 48 anchors"):
+        trainer.fit(model, NUMDataModule(str(tiny_dataset), nside=2, image_size=32, batch_size=4, num_workers=0))
     with pytest.raises(DatasetError, match=r"data.metric='ssim' is not in this dataset \(it has \['psnr', 'mse'\]\)"):
         main(
             [

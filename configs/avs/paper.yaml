@@ -6,18 +6,14 @@
 # radiance field on CUDA at 128³; the paper's own (instant-NGP through nerfstudio, in its own environment)
 # is `--backbone nerfstudio --nerfstudio '{ns_train: /path/to/ns-train, ns_eval: /path/to/ns-eval}'`
 # (docs/avs.md, "Scored with nerfstudio"). Not yet run by this project: no GPU was lent to it so far.
+# Keys not set here are evaluate's defaults (`python -m pun_lightning evaluate --print_config`).
 out_dir: runs/avs/paper
 ckpt: runs/upnet_paper/**/checkpoints/last.ckpt  # newest match
 suites:
   num-inst: {banks: data/banks/paper-test, bank_config: configs/bank/paper_test.yaml}
   num-cat: {banks: data/banks/paper-heldout, bank_config: configs/bank/paper_heldout.yaml}
 methods: [pun, random, uniform, farthest, wd, activenerf, all-eval]
-seeds: [0, 1, 2]
-num_views: 20
-num_candidates: 512
 score_at: [2, 5, 10, 15, 20]
-policy: {filter: small, aggregation: all, threshold: 0.1}
-coverage_px: 512
 backbone: radiance-field
 radiance_field:
   device: cuda
@@ -28,4 +24,3 @@ radiance_field:
   iterations_per_view: 200
   rays_per_step: 8192
   render_batch: 65536
-fuse_cpu: false

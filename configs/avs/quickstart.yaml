@@ -2,18 +2,12 @@
 #   python -m pun_lightning fit --config configs/quickstart.yaml        # first (the model)
 #   python -m pun_lightning evaluate --config configs/avs/quickstart.yaml
 # View banks are rendered on the first run (configs/bank/quickstart.yaml). Results: runs/avs/quickstart.
+# The rest is evaluate's defaults (`python -m pun_lightning evaluate --print_config` shows them): the
+# methods pun, pun-oracle, random, uniform, farthest and all-eval; seeds 0, 1, 2; 20 views from 512
+# candidates; all 14 validation objects (one per non-held-out category); PUN's small+all@0.1 policy;
+# Vis from 512 rays a side (the reference's evaluation resolution: 64 px rays miss small faces).
 out_dir: runs/avs/quickstart
 ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
 banks: data/banks/quickstart-val
 bank_config: configs/bank/quickstart.yaml
-methods: [pun, pun-oracle, random, uniform, farthest, all-eval]
-seeds: [0, 1, 2]
-num_views: 20
-num_candidates: 512
 score_at: [1, 2, 5, 10, 20]
-max_objects: null  # all 14 validation objects: one per non-held-out category (stratified splits)
-policy: {filter: small, aggregation: all, threshold: 0.1}
-cr_threshold: 0.01
-surface_samples: 10000
-coverage_px: 512  # rays per side for Vis: the reference evaluation resolution (64 px rays miss small faces)
-lpips_weights: null

@@ -8,6 +8,7 @@
 # one folder per suite. The retraining baselines cost minutes an object on 2 cores, so they run on each
 # suite's first object only (max_objects_per_method). Measured time: docs/avs.md.
 # The GPU tier at the paper's scale: configs/avs/paper.yaml.
+# Keys not set here are evaluate's defaults (`python -m pun_lightning evaluate --print_config`).
 out_dir: runs/avs/quickstart_protocol
 ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
 suites:
@@ -16,11 +17,7 @@ suites:
 methods: [pun, random, uniform, farthest, wd, activenerf, all-eval]
 max_objects_per_method: {wd: 1, activenerf: 1}
 seeds: [0]
-num_views: 20
-num_candidates: 512
 score_at: [10, 20]
-policy: {filter: small, aggregation: all, threshold: 0.1}
-coverage_px: 512
 backbone: radiance-field
 # A 96³ grid (32³ coarse), 300 Adam steps from scratch, 40 a view warm-started. Chosen on 2 validation
 # objects with 64-sample ground truth (configs/sweeps/upper_bound.yaml): the upper bound is 29.9 dB at the

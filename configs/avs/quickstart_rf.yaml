@@ -5,17 +5,13 @@
 #   python -m pun_lightning evaluate --config configs/avs/quickstart_rf.yaml
 # The NeRF-retraining baselines (wd, activenerf), slower, run on fewer objects:
 #   configs/avs/quickstart_rf_baselines.yaml. Results: runs/avs/quickstart_rf, docs/avs.md.
+# Keys not set here are evaluate's defaults (`python -m pun_lightning evaluate --print_config`).
 out_dir: runs/avs/quickstart_rf
 ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
 banks: data/banks/quickstart-val
 bank_config: configs/bank/quickstart.yaml
 methods: [pun, random, uniform, all-eval]
 seeds: [0]
-num_views: 20
-num_candidates: 512
 score_at: [5, 10, 20]
 max_objects: 4  # 25 min alone on 2 cores (measured); docs/avs.md reports --max_objects 6
-policy: {filter: small, aggregation: all, threshold: 0.1}
-coverage_px: 512
 backbone: radiance-field
-radiance_field: {}  # RadianceFieldConfig defaults: 64³ grid (32³ coarse), 300 Adam steps from scratch

@@ -12,7 +12,6 @@ trainer:
       project: pun-lightning
       offline: true  # runs stay on disk; `wandb sync <save_dir>/wandb/offline-run-*` uploads them later
 model:
-  num_anchors: 48
   weight_decay: 0.0001
 data:
   metric: psnr

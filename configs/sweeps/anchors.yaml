@@ -1,7 +1,7 @@
 # Ablation: the number of anchors, nside 1 / 2 / 3 (12 / 48 / 108), 3 training seeds each, CPU tier:
 # one dataset of 4 instances per category labelled at all three nsides from 4 input views per object
 # (every 12th canonical anchor, one per latitude band: 0, 12, 24, 36), 3-epoch fits, PUN on 2
-# validation objects. nside and num_anchors change together (zip). Four input views, not the
+# validation objects. model.num_anchors follows data.nside. Four input views, not the
 # quickstart's eight, keep the CPU tier under 30 min: the labels cost one render per input view and
 # anchor (12 + 48 + 108 = 168 per view; 8 views took 17 min 52 s of a 31 min run, measured 2026-12-17).
 #   python -m pun_lightning sweep run --config configs/sweeps/anchors.yaml
@@ -18,10 +18,8 @@ fixed:
   evaluate.methods: [pun]
   evaluate.score_at: [20]
   evaluate.max_objects: 2
-zip:
-  - fit.data.nside: [1, 2, 3]
-    fit.model.num_anchors: [12, 48, 108]
 grid:
   fit.seed_everything: [0, 1, 2]
-reference: {fit.data.nside: 2, fit.model.num_anchors: 48}
+  fit.data.nside: [1, 2, 3]  # 12 / 48 / 108 anchors: model.num_anchors follows data.nside (a link)
+reference: {fit.data.nside: 2}
 executor: {name: local, workers: 1}

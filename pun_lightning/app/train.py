@@ -3,7 +3,9 @@
 A ``LightningCLI`` over ``UPNet`` and ``GeneratingNUMDataModule``: every init argument is a config
 key (``--help`` lists them, ``--print_config`` prints the resolved config, several ``--config``
 files layer left to right). ``model.backbone`` also picks the data transform (linked to
-``data.backbone``) and ``data.metric`` is passed to ``model.metric``.
+``data.backbone``); ``data.metric``, ``data.nside`` and ``data.image_size`` set ``model.metric``,
+``model.num_anchors`` (12·nside²) and ``model.image_size`` (links: those model keys are not set in
+configs).
 
 ``GeneratingNUMDataModule`` is the training ``NUMDataModule`` plus the one thing that needs
 ``data_gen``: with ``generate_config`` set, ``prepare_data`` generates the dataset when ``root`` has
@@ -25,6 +27,7 @@ from data_gen.generate import generate
 from pun_lightning.app.resume import resolve_last
 from pun_lightning.formats.checkpoints import CheckpointError, read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE, DatasetError
+from pun_lightning.geometry import num_anchors
 from pun_lightning.training import NUMDataModule, UPNet
 
 
@@ -79,8 +82,12 @@ def check_checkpoint(config, path: str, checkpoint: dict[str, Any]) -> None:
 
 class PUNCLI(LightningCLI):
     def add_arguments_to_parser(self, parser) -> None:
+        """One fact, one key: the data's metric, nside and image size set the model's metric, anchor count
+        and input size; the model's backbone sets the data transform."""
         parser.link_arguments("model.backbone", "data.backbone")
         parser.link_arguments("data.metric", "model.metric")
+        parser.link_arguments("data.nside", "model.num_anchors", compute_fn=num_anchors)
+        parser.link_arguments("data.image_size", "model.image_size")
 
     def parse_arguments(self, parser, args) -> None:
         """Parse, then read a ``--ckpt_path`` file without running code and check it against the config,

@@ -65,6 +65,22 @@ def _split_metrics() -> MetricCollection:
     )
 
 
+def _create_backbone(name: str, pretrained: bool, outputs: int, kwargs: dict[str, Any], image_size: int | None):
+    """``timm.create_model`` with ``img_size`` = ``image_size`` where the model takes an input size (ViTs);
+    a CNN, which takes any size, is made without it."""
+    if image_size is not None:
+        if kwargs.get("img_size", image_size) != image_size:
+            raise ValueError(f"model.backbone_kwargs.img_size={kwargs['img_size']} but data.image_size={image_size}; "
+                             "leave img_size out (it follows data.image_size)")  # fmt: skip
+        try:
+            sized = {**kwargs, "img_size": image_size}
+            return timm.create_model(name, pretrained=pretrained, num_classes=outputs, **sized)
+        except TypeError as error:
+            if "img_size" not in str(error):
+                raise
+    return timm.create_model(name, pretrained=pretrained, num_classes=outputs, **kwargs)
+
+
 class UPNet(pl.LightningModule):
     """The uncertainty-prediction network.
 
@@ -75,8 +91,9 @@ class UPNet(pl.LightningModule):
         pretrained: load timm's pretrained weights (needs the network or a filled timm cache).
         pretrained_path: a local weights file for the backbone (the offline way to pretrain); the head
             is always new.
-        backbone_kwargs: extra ``timm.create_model`` arguments (e.g. ``img_size``, ``patch_size`` for
-            small CPU models).
+        backbone_kwargs: extra ``timm.create_model`` arguments (e.g. ``patch_size`` for small CPU models).
+        image_size: the input side in pixels, for a backbone that takes one (a ViT's ``img_size``); the
+            CLI links it to ``data.image_size``. None: the backbone's own (224 for the paper's ViT-S/16).
         lr, weight_decay: AdamW settings (paper: 1e-4 and 1e-4).
         standardize_targets: train on per-anchor standardised targets (statistics from the train split).
         warmup_epochs: linear warm-up epochs (0: none).
@@ -96,13 +113,12 @@ class UPNet(pl.LightningModule):
         standardize_targets: bool = False,
         warmup_epochs: int = 0,
         cosine: bool = False,
+        image_size: int | None = None,
     ):
         super().__init__()
         self.save_hyperparameters()
         check_metric(metric)
-        self.net = timm.create_model(
-            backbone, pretrained=pretrained, num_classes=num_anchors, **(backbone_kwargs or {})
-        )
+        self.net = _create_backbone(backbone, pretrained, num_anchors, dict(backbone_kwargs or {}), image_size)
         if pretrained_path is not None:
             self._load_backbone(Path(pretrained_path))
         self.register_buffer("target_mean", torch.zeros(num_anchors))

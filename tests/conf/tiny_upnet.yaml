@@ -9,8 +9,7 @@ trainer:
   enable_model_summary: false
 model:
   backbone: vit_tiny_patch16_224
-  backbone_kwargs: {img_size: 32, patch_size: 8, depth: 2, embed_dim: 32, num_heads: 2}
-  num_anchors: 48
+  backbone_kwargs: {patch_size: 8, depth: 2, embed_dim: 32, num_heads: 2}
   lr: 0.001
   standardize_targets: true
 data:

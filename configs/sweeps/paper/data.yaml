@@ -5,6 +5,7 @@
 # paper's optimiser steps (800 / 400 / 200 / 100 epochs); evaluated on configs/avs/paper.yaml's suites,
 # whose test and held-out objects no size trains on. models.md has the test and held-out Pearson.
 #   python -m pun_lightning sweep run --config configs/sweeps/paper/data.yaml
+include: ../include/slurm_gpu.yaml  # the Slurm executor of the GPU tier
 name: paper-data
 out_dir: runs/sweeps/paper-data
 fit: configs/upnet_paper.yaml
@@ -19,12 +20,3 @@ zip:
 grid:
   fit.seed_everything: [0, 1, 2]
 reference: {fit.data.train_objects_per_category: 80}
-executor:
-  name: slurm
-  parameters:
-    slurm_partition: gpu  # your cluster's
-    timeout_min: 720
-    gpus_per_node: 1
-    cpus_per_task: 8
-    mem_gb: 64
-    slurm_array_parallelism: 8

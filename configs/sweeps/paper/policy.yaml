@@ -1,7 +1,9 @@
 # Ablation: the policy's filter × aggregation (the seven rows of the paper's Tab. S3) at the paper's
 # scale (configs/avs/paper.yaml: ShapeNet NUM-inst and NUM-cat, 3 selection seeds, the radiance field on
-# CUDA), one Slurm array task per cell through submitit. Set the partition for your cluster.
+# CUDA), one Slurm array task per cell through submitit (configs/sweeps/include/slurm_gpu.yaml: set the
+# partition for your cluster there).
 #   python -m pun_lightning sweep run --config configs/sweeps/paper/policy.yaml
+include: ../include/slurm_gpu.yaml  # the Slurm executor of the GPU tier
 name: paper-policy
 out_dir: runs/sweeps/paper-policy
 evaluate: configs/avs/paper.yaml
@@ -11,12 +13,3 @@ zip:
   - evaluate.policy.filter: [small, disable, top-k, single, small, small, small]
     evaluate.policy.aggregation: [all, all, all, all, last, diff, add]
 reference: {evaluate.policy.filter: small, evaluate.policy.aggregation: all}
-executor:
-  name: slurm
-  parameters:
-    slurm_partition: gpu  # your cluster's
-    timeout_min: 720
-    gpus_per_node: 1
-    cpus_per_task: 8
-    mem_gb: 64
-    slurm_array_parallelism: 8

@@ -281,14 +281,45 @@ def fit_value(path: Path, keys: tuple[str, ...]) -> Any:
     return None
 
 
+def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` on ``base``: mappings merge key by key, any other value replaces."""
+    merged = dict(base)
+    for key, value in over.items():
+        both = isinstance(value, dict) and isinstance(merged.get(key), dict)
+        merged[key] = _merged(merged[key], value) if both else value
+    return merged
+
+
+def read_with_includes(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """A sweep config file with its ``include`` (a file or a list, relative to it) merged underneath:
+    the included files are the base, in order, and this file's keys override them (mappings merge key
+    by key: ``executor: {parameters: {slurm_array_parallelism: 6}}`` changes one Slurm setting)."""
+    if path.resolve() in chain:
+        raise SweepError(f"sweep: {path}: includes itself ({' → '.join(str(p) for p in (*chain, path.resolve()))})")
+    if not path.is_file():
+        raise SweepError(f"sweep: {chain[-1] if chain else '--config'}: include {path} does not exist")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise SweepError(f"sweep: {path}: expected a mapping of sweep keys, got {type(data).__name__}")
+    includes = data.pop("include", None)
+    base: dict[str, Any] = {}
+    for include in [includes] if isinstance(includes, str) else includes or []:
+        base = _merged(base, read_with_includes(path.parent / include, (*chain, path.resolve())))
+    return _merged(base, data)
+
+
 def load_sweep_config(path: str | Path, **overrides: Any) -> SweepConfig:
-    """Read a sweep config; unknown keys are refused with the list of valid ones."""
+    """Read a sweep config (with its includes, ``read_with_includes``); unknown keys are refused with
+    the list of valid ones."""
     path = Path(path)
     if not path.is_file():
         raise SweepError(f"sweep: --config {path} does not exist")
-    data = {**(yaml.safe_load(path.read_text()) or {}), **overrides}
+    data = {**read_with_includes(path), **overrides}
     fields = {field.name for field in dataclasses.fields(SweepConfig)}
     unknown = sorted(set(data) - fields)
     if unknown:
         raise SweepError(f"{path}: unknown key(s) {unknown}; a sweep config has {sorted(fields)}")
+    missing = [name for name in ("name", "out_dir") if name not in data]
+    if missing:
+        raise SweepError(f"{path}: a sweep config needs {missing} (an included file only supplies shared keys)")
     return SweepConfig(**data)
