@@ -29,6 +29,7 @@ from data_gen.shards import FolderInUseError
 from pun_lightning.formats.banks import BANK_JSON, across_categories, bank_folder_name, is_bank, save_bank
 from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
+from pun_lightning.settings import unknown_keys
 
 INDEX_FILE = "banks.json"
 
@@ -190,8 +191,5 @@ def bank_config_from_yaml(path: str | Path, **overrides: Any) -> BankConfig:
     if not path.is_file():
         raise FileNotFoundError(f"bank_config: {path} does not exist")
     data = {**(yaml.safe_load(path.read_text()) or {}), **overrides}
-    known = {field.name for field in dataclasses.fields(BankConfig)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ValueError(f"{path}: unknown keys {unknown}; known: {sorted(known)}")
+    unknown_keys(BankConfig, data, str(path))
     return BankConfig(**data)

@@ -33,7 +33,6 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -202,12 +201,3 @@ def write_split_dataset(folder: Path, views: Views, eval_views: Views) -> Path:
     path = folder / "transforms.json"
     path.write_text(json.dumps(meta, indent=2))
     return path
-
-
-def nerfstudio_config(settings: dict[str, Any]) -> NerfstudioConfig:
-    """A ``NerfstudioConfig`` from the ``nerfstudio`` settings; unknown keys are refused by name."""
-    known = {field.name for field in dataclasses.fields(NerfstudioConfig)}
-    unknown = sorted(set(settings) - known)
-    if unknown:
-        raise ValueError(f"nerfstudio: unknown key(s) {unknown}; the keys are {sorted(known)}")
-    return NerfstudioConfig(**settings)

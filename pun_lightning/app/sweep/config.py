@@ -30,7 +30,7 @@ from typing import Any
 
 import yaml
 
-from pun_lightning.settings import SettingsError, check_key_path, check_keys
+from pun_lightning.settings import SettingsError, check_key_path, check_keys, unknown_keys
 
 #: The config a key's first part routes it to.
 STAGES = ("generate", "fit", "evaluate")
@@ -315,10 +315,10 @@ def load_sweep_config(path: str | Path, **overrides: Any) -> SweepConfig:
     if not path.is_file():
         raise SweepError(f"sweep: --config {path} does not exist")
     data = {**read_with_includes(path), **overrides}
-    fields = {field.name for field in dataclasses.fields(SweepConfig)}
-    unknown = sorted(set(data) - fields)
-    if unknown:
-        raise SweepError(f"{path}: unknown key(s) {unknown}; a sweep config has {sorted(fields)}")
+    try:
+        unknown_keys(SweepConfig, data, str(path))
+    except SettingsError as error:
+        raise SweepError(str(error)) from None
     missing = [name for name in ("name", "out_dir") if name not in data]
     if missing:
         raise SweepError(f"{path}: a sweep config needs {missing} (an included file only supplies shared keys)")

@@ -8,12 +8,13 @@ process pool and in a Slurm job through submitit.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import time
 from pathlib import Path
 from typing import Any
+
+from pun_lightning.settings import check_keys
 
 #: The result file of each job kind, in its folder.
 DATASET_DONE = "manifest.json"  # written by generate once every chunk is verified
@@ -124,10 +125,7 @@ def run_cell(task: dict[str, Any]) -> str:
     if task["model_dir"] is not None:
         settings["ckpt"] = json.loads((Path(task["model_dir"]) / MODEL_DONE).read_text())["ckpt"]
     settings["out_dir"] = str(out / "evaluate")
-    fields = {field.name for field in dataclasses.fields(EvaluateConfig)}
-    unknown = sorted(set(settings) - fields)
-    if unknown:
-        raise ValueError(f"{task['evaluate_path']}: unknown evaluate key(s) {unknown}")
+    check_keys(EvaluateConfig, settings, task["evaluate_path"])
     config = EvaluateConfig(**settings)
     started = time.perf_counter()
     result = evaluate(config, progress=False)
