@@ -135,14 +135,15 @@ def test_the_adapter_trains_and_reads_ns_eval_back_into_the_table(stand_ins, tin
 @pytest.mark.slow  # evaluate runs whose commands fail
 @pytest.mark.blender
 def test_failing_commands_fail_their_cell_by_name_and_missing_ones_are_refused(stand_ins, tiny_banks, tmp_path,
-                                                                               monkeypatch):  # fmt: skip
+                                                                               monkeypatch, capsys):  # fmt: skip
     from pun_lightning.app.avs_cli import main
 
     with pytest.raises(FileNotFoundError, match=r"nerfstudio.ns_eval: '/nowhere/ns-eval' is not an executable"):
         NerfstudioBackbone(NerfstudioConfig(ns_eval="/nowhere/ns-eval"))
-    with pytest.raises(ValueError, match=r"nerfstudio: unknown key\(s\) \['iterations'\]"):
+    with pytest.raises(SystemExit):  # the typed nerfstudio settings refuse the key when the config is read
         main(["evaluate", "--banks", str(tiny_banks), "--methods", "[random]", "--backbone", "nerfstudio",
               "--nerfstudio", '{"iterations": 5}', "--out_dir", str(tmp_path / "bad")])  # fmt: skip
+    assert "does not accept option 'nerfstudio.iterations'" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
     from pun_lightning.avs.environment import BankEnvironment

@@ -334,7 +334,8 @@ def test_evaluate_records_a_broken_mesh_goes_on_and_exits_non_zero(tmp_path):
 
 
 @pytest.mark.slow  # trains radiance fields: the retraining baseline and the scoring
-def test_evaluate_with_the_radiance_field_backbone_and_the_wd_baseline(tiny_checkpoint, tiny_banks, tmp_path):
+def test_evaluate_with_the_radiance_field_backbone_and_the_wd_baseline(tiny_checkpoint, tiny_banks, tmp_path,
+                                                                        capsys):  # fmt: skip
     import json
 
     from pun_lightning.app.avs_cli import main
@@ -354,8 +355,9 @@ def test_evaluate_with_the_radiance_field_backbone_and_the_wd_baseline(tiny_chec
     assert float(wd_row.split("|")[5]) > 0  # retrain s
     assert "× faster than wd" in timing
     assert "| pun | all-eval |" in (out / "wins.md").read_text()
-    with pytest.raises(ValueError, match=r"radiance_field: unknown key\(s\) \['iteration'\]"):
+    with pytest.raises(SystemExit):  # the typed radiance_field settings refuse the key when the config is read
         main([*args[:-1], str(tmp_path / "bad"), "--radiance_field", '{"iteration": 3}'])
+    assert "does not accept option 'radiance_field.iteration'" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()  # refused before anything is written
     # A field that cannot be trained fails its cells, by name, and the run goes on to the next object.
     broken = tmp_path / "broken"
