@@ -213,3 +213,21 @@ def test_a_bad_evaluate_value_stops_the_sweep_before_the_first_wave(tiny_banks, 
                                          r"iterations=0"):  # fmt: skip
         run(config)
     assert not (tmp_path / "out" / "cells").exists()
+
+
+def test_a_corrupt_result_is_kept_aside_counted_unfinished_and_made_again(tiny_banks, tmp_path, capsys):
+    """A ``result.json`` that is not JSON counted as finished, and ``run`` and ``table`` crashed with a
+    JSONDecodeError that named no file."""
+    config = load_sweep_config(_evaluate_sweep(tmp_path, tiny_banks, "corrupt", grid={"evaluate.num_views": [2, 3]},
+                                               reference={"evaluate.num_views": 3}))  # fmt: skip
+    run(config)
+    results = sorted(Path(config.out_dir).glob("cells/*/result.json"))
+    assert len(results) == 2
+    original = results[0].read_text()
+    results[0].write_text(original[: len(original) // 2])  # cut short
+    assert status(config)["cells"] == (1, 2)
+    assert f"{results[0]} is not a readable record" in capsys.readouterr().err
+    assert results[0].with_name("result.json.corrupt").read_text() == original[: len(original) // 2]  # kept
+    assert "1 of 2 cells finished" in write_table(config).read_text()  # the table of what is readable
+    assert run(config)["submitted"]["cells"] == [results[0].parent.name] and status(config)["cells"] == (2, 2)
+    assert results[0].read_text() != original[: len(original) // 2]

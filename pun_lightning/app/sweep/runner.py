@@ -47,6 +47,7 @@ from pun_lightning.app.sweep.stages import (
     CELL_DONE,
     DATASET_DONE,
     MODEL_DONE,
+    read_record,
     run_cell,
     run_dataset,
     run_model,
@@ -96,7 +97,7 @@ class Plan:
         if kind == "data":
             return (Path(self.datasets[name]["config"]["out_dir"]) / DATASET_DONE).is_file()
         folder, marker = {"models": ("models", MODEL_DONE), "cells": ("cells", CELL_DONE)}[kind]
-        return (self.out / folder / name / marker).is_file()
+        return read_record(self.out / folder / name / marker) is not None
 
 
 def _uses_wandb_logger(fit: Path) -> bool:

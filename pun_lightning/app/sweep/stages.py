@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,29 @@ from pun_lightning.settings import check_keys
 DATASET_DONE = "manifest.json"  # written by generate once every chunk is verified
 MODEL_DONE = "model.json"
 CELL_DONE = "result.json"
+
+
+def read_record(path: Path) -> dict[str, Any] | None:
+    """A finished model's or cell's record (``model.json``, ``result.json``); None when there is none.
+
+    Records are written atomically, so one that is not a JSON object was cut or edited outside the
+    sweep: it is set aside as ``<name>.corrupt`` (kept, not lost), said so naming it, and the job
+    counts as unfinished, so the next ``run`` makes it again (it counted as finished, and ``run`` and
+    ``table`` crashed with a JSONDecodeError that named no file)."""
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+        if isinstance(record, dict):
+            return record
+        reason = f"a JSON {type(record).__name__}, not an object"
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        reason = str(error)
+    aside = path.with_name(path.name + ".corrupt")
+    os.replace(path, aside)
+    print(f"sweep: {path} is not a readable record ({reason}); kept as {aside.name}, and the job counts as "
+          "unfinished: `sweep run` makes it again", file=sys.stderr)  # fmt: skip
+    return None
 
 
 def write_json_atomic(path: Path, value: Any) -> None:
@@ -65,7 +89,7 @@ def run_model(task: dict[str, Any]) -> str:
     from pun_lightning.app.train import main
 
     out = Path(task["dir"])
-    if (out / MODEL_DONE).is_file():
+    if read_record(out / MODEL_DONE) is not None:
         return str(out)
     out.mkdir(parents=True, exist_ok=True)
     if task["wandb"] is not None:
@@ -119,11 +143,14 @@ def run_cell(task: dict[str, Any]) -> str:
     from pun_lightning.app.evaluate import EvaluateConfig, evaluate
 
     out = Path(task["dir"])
-    if (out / CELL_DONE).is_file():
+    if read_record(out / CELL_DONE) is not None:
         return str(out)
     settings = dict(task["evaluate"])
     if task["model_dir"] is not None:
-        settings["ckpt"] = json.loads((Path(task["model_dir"]) / MODEL_DONE).read_text())["ckpt"]
+        model = read_record(Path(task["model_dir"]) / MODEL_DONE)
+        if model is None:
+            raise ValueError(f"{task['model_dir']}: its model is not finished (no readable {MODEL_DONE})")
+        settings["ckpt"] = model["ckpt"]
     settings["out_dir"] = str(out / "evaluate")
     check_keys(EvaluateConfig, settings, task["evaluate_path"])
     config = EvaluateConfig(**settings)

@@ -19,7 +19,7 @@ import numpy as np
 
 from pun_lightning.app.sweep.config import SweepConfig, variant_of
 from pun_lightning.app.sweep.runner import Cell, Plan, plan
-from pun_lightning.app.sweep.stages import CELL_DONE, MODEL_DONE
+from pun_lightning.app.sweep.stages import CELL_DONE, MODEL_DONE, read_record
 from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS
 from pun_lightning.avs.statistics import mean_std_over_seeds, paired_difference
 from pun_lightning.plots import new_figure, save_figure
@@ -86,11 +86,10 @@ def collect(config: SweepConfig) -> tuple[list[dict[str, Any]], int, int]:
     for cell in work.cells:
         if cell.name is None:
             continue
-        path = work.out / "cells" / cell.name / CELL_DONE
-        if not path.is_file():
+        record = read_record(work.out / "cells" / cell.name / CELL_DONE)
+        if record is None:
             continue
         finished += 1
-        record = json.loads(path.read_text())
         variant = variant_of(cell.overrides, config.seed_keys)
         repeat = {key: cell.overrides[key] for key in config.seed_keys if key in cell.overrides}
         for row in _final_rows(record):
@@ -209,13 +208,13 @@ def _write_model_table(config: SweepConfig, stem: str = "table") -> Path:
     groups: dict[str, list[dict[str, float]]] = {}
     seen: set[str] = set()  # cells that differ only in evaluate keys share a model: count it once
     for cell in work.cells:
-        path = work.out / "models" / cell.model / MODEL_DONE
-        if cell.model in seen or not path.is_file():
+        record = None if cell.model in seen else read_record(work.out / "models" / cell.model / MODEL_DONE)
+        if record is None:
             continue
         seen.add(cell.model)
         variant = variant_of(cell.overrides, config.seed_keys)
         variant = {key: value for key, value in variant.items() if not key.startswith("evaluate.")}
-        groups.setdefault(json.dumps(variant), []).append(json.loads(path.read_text()).get("test", {}))
+        groups.setdefault(json.dumps(variant), []).append(record.get("test", {}))
     if not groups:
         raise FileNotFoundError(f"{out}: no finished models yet (python -m pun_lightning sweep run --config ...)")
     keys = sorted({key for members in groups.values() for record in members for key in record})
