@@ -157,10 +157,12 @@ def test_weights_only_false_is_refused(tiny_dataset, tmp_path):
 
 
 @pytest.mark.slow  # a subprocess: the message a user sees, with no traceback
-def test_the_command_line_prints_no_traceback(crafted):
+def test_the_command_line_prints_no_traceback(crafted, tmp_path):
     path, witness = crafted
+    mesh = tmp_path / "object.obj"  # read only after the checkpoint
+    mesh.write_text("v 0 0 0\n")
     run = subprocess.run(
-        [sys.executable, "-m", "pun_lightning", "select", "--ckpt", str(path), "--object", "x"],
+        [sys.executable, "-m", "pun_lightning", "select", "--ckpt", str(path), "--object", str(mesh)],
         capture_output=True,
         text=True,
     )

@@ -266,7 +266,7 @@ def test_select_evaluate_and_the_callback_choose_and_score_alike_for_every_metho
                 "3",
                 "--num-candidates",
                 "16",
-                "--radiance-field",
+                "--radiance_field",
                 json.dumps(TINY_FIELD),
                 "--log",
                 str(tmp_path / f"{method}.json"),
