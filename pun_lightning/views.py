@@ -112,6 +112,25 @@ def upnet_image(rgba: np.ndarray) -> np.ndarray:
     return to_uint8(composite_on_white(np.asarray(rgba, np.float32)))
 
 
+#: PIL modes of more than 8 bits of grey: scaled by their range, not clipped (``image_pixels``).
+HIGH_BIT_GREY_MODES = ("I;16", "I;16B", "I;16L", "I", "F")
+
+
+def image_pixels(image: Image.Image) -> np.ndarray:
+    """A PIL image → (H, W, 3) uint8 RGB or (H, W, 4) uint8 straight RGBA (when it has alpha: RGBA, LA,
+    PA, P with transparency), whatever its mode and bit depth: 16- and 32-bit greyscale are scaled by
+    their full range (PIL's own conversion clips them to white), CMYK and the rest go through PIL's
+    conversion to RGB. ``predict`` and ``next-view`` read files through it."""
+    if image.mode in HIGH_BIT_GREY_MODES:
+        values = np.asarray(image, np.float64)
+        top = 65535.0 if image.mode.startswith("I;16") else max(float(values.max()), 1.0)
+        grey = np.clip(np.rint(values / top * 255.0), 0, 255).astype(np.uint8)
+        return np.repeat(grey[..., None], 3, axis=-1)
+    if image.mode in ("RGBA", "LA", "PA") or (image.mode == "P" and "transparency" in image.info):
+        return np.asarray(image.convert("RGBA"))
+    return np.asarray(image.convert("RGB"))
+
+
 def upnet_input(image: np.ndarray, transform: Callable[[Image.Image], torch.Tensor]) -> torch.Tensor:
     """(H, W, 3) uint8 UPNet image → the model's (3, h, w) input tensor (``transform``: the backbone's)."""
     return transform(Image.fromarray(np.ascontiguousarray(image), "RGB"))

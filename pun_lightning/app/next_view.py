@@ -31,19 +31,21 @@ from pun_lightning.app.sources import load_model_umaps, resolve_checkpoint
 from pun_lightning.avs.methods import NEEDS_TEXT, get_method, list_methods, make_selector, method_names
 from pun_lightning.avs.next_view import CaptureEnvironment, CaptureSession, capture_views
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS
-from pun_lightning.geometry import DEFAULT_FOV_DEG, intrinsics, look_at_directions, read_transforms
+from pun_lightning.geometry import DEFAULT_FOV_DEG, check_intrinsics, intrinsics, look_at_directions, read_transforms
 from pun_lightning.geometry.frames import LOOK_AT_TOLERANCE_DEG, PoseError, WorldFrame
-from pun_lightning.views import Views
+from pun_lightning.views import Views, image_pixels
 
 SESSION_FILE = "session.json"
-CAPTURES_FILE = "captures.npz"
 
 
 def _read_image(image: Any, where: str) -> np.ndarray:
+    """An array as it is, or a file read by its mode and bit depth (``image_pixels``: a 16-bit grey PNG
+    is scaled, not clipped to white), keeping its alpha."""
     if isinstance(image, (str, os.PathLike)):
         try:
             with Image.open(image) as opened:
-                return np.asarray(opened.convert("RGBA" if "A" in opened.getbands() else "RGB"))
+                opened.load()
+                return image_pixels(opened)
         except (OSError, ValueError) as error:
             raise ValueError(f"{where}: {image} cannot be read as an image ({error})") from error
     return np.asarray(image)
@@ -130,6 +132,7 @@ class NextBestView:
             k = intrinsics(fov_deg if fov_deg is not None else DEFAULT_FOV_DEG, width, height)
         else:
             k = np.asarray(intrinsics_px, np.float64)
+        check_intrinsics(k, width, height, where)
         try:
             views = capture_views(pixels, self.frame.to_model(c2w), k, self.image_size_px)
         except ValueError as error:
@@ -147,37 +150,56 @@ class NextBestView:
         return self.frame.from_model(look_at_directions(direction, self.frame.model_radius_m))
 
     def save(self, folder: str | Path) -> Path:
-        """Write the session (settings, and every capture as the model saw it) to ``folder``."""
+        """Write the session (settings, and every capture as the model saw it) to ``folder``.
+
+        One rename commits it: the captures go to a new ``captures-<n>.npz``, then ``session.json``,
+        which names that file, replaces the old one; the older captures file is removed after. An
+        interruption anywhere leaves the previous session (or none) loadable."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         observed = Views.concatenate(self.session.observed) if self.session.observed else None
         arrays = {"c2w_user": np.asarray(self.poses).reshape(-1, 4, 4)}
         if observed is not None:
             arrays.update(rgba=observed.rgba, c2w_model=observed.c2w, image=observed.image)
-        tmp = folder / (CAPTURES_FILE + ".tmp.npz")
+        name = f"captures-{len(self.poses):04d}.npz"
+        tmp = folder / (name + ".tmp.npz")
         np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, folder / CAPTURES_FILE)
-        record = {**self.settings, "image_size_px": self.image_size_px, "captures": len(self.poses)}
+        os.replace(tmp, folder / name)
+        previous = _session_settings(folder).get("captures_file") if (folder / SESSION_FILE).is_file() else None
+        record = {**self.settings, "image_size_px": self.image_size_px, "captures": len(self.poses),
+                  "captures_file": name}  # fmt: skip
         (folder / (SESSION_FILE + ".tmp")).write_text(json.dumps(record, indent=2))
-        os.replace(folder / (SESSION_FILE + ".tmp"), folder / SESSION_FILE)
+        os.replace(folder / (SESSION_FILE + ".tmp"), folder / SESSION_FILE)  # the commit
+        if previous not in (None, name):
+            (folder / previous).unlink(missing_ok=True)
         return folder
 
     @classmethod
     def load(cls, folder: str | Path) -> NextBestView:
-        """The session ``save`` wrote, with its captures observed again (the same next pose)."""
+        """The session ``save`` wrote, with its captures observed again (the same next pose). Every setting
+        must be there: a hand-edited ``session.json`` without ``seed`` would have loaded with seed 0."""
         folder = Path(folder)
+        settings = _session_settings(folder)
         path = folder / SESSION_FILE
-        if not path.is_file():
-            raise FileNotFoundError(f"{folder}: no {SESSION_FILE} (write one with NextBestView.save)")
-        settings = json.loads(path.read_text())
+        missing = sorted(SESSION_KEYS - set(settings))
+        if missing:
+            raise ValueError(f"{path}: lacks {missing}; a session file is written by NextBestView.save")
+        unknown = sorted(set(settings) - SESSION_KEYS)
+        if unknown:
+            raise ValueError(f"{path}: unknown key(s) {unknown}; the keys are {sorted(SESSION_KEYS)}")
         pool = settings.pop("candidate_pool")
         count = settings.pop("captures")
+        captures = folder / settings.pop("captures_file")
         settings.pop("image_size_px")
         nbv = cls.from_checkpoint(**settings, up=None, candidate_pool=None if pool is None else np.asarray(pool))
-        arrays = np.load(folder / CAPTURES_FILE)
-        if len(arrays["c2w_user"]) != count:
-            raise ValueError(f"{folder}: {SESSION_FILE} lists {count} captures, {CAPTURES_FILE} holds "
-                             f"{len(arrays['c2w_user'])}")  # fmt: skip
+        try:
+            with np.load(captures, allow_pickle=False) as data:
+                arrays = {key: data[key] for key in data.files}
+            held = len(arrays["c2w_user"])
+        except (OSError, ValueError, KeyError) as error:
+            raise ValueError(f"{captures}: not a readable captures file ({error})") from None
+        if held != count:
+            raise ValueError(f"{path}: lists {count} captures, {captures.name} holds {held}")
         for index in range(count):
             one = slice(index, index + 1)
             depth = np.full(arrays["rgba"].shape[1:3], np.inf, np.float32)[None]
@@ -185,6 +207,25 @@ class NextBestView:
             views = Views(arrays["c2w_model"][one], arrays["rgba"][one], depth, k, arrays["image"][one])
             nbv._add(views, arrays["c2w_user"][index])
         return nbv
+
+
+#: What ``session.json`` holds (``NextBestView.save``): the ``from_checkpoint`` settings and the captures'.
+SESSION_KEYS = frozenset({"ckpt", "method", "centre", "radius", "rotation", "seed", "num_views", "num_candidates",
+                          "name", "sampler", "policy", "tolerance_deg", "candidate_pool", "image_size_px",
+                          "captures", "captures_file"})  # fmt: skip
+
+
+def _session_settings(folder: Path) -> dict[str, Any]:
+    path = folder / SESSION_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"{folder}: no {SESSION_FILE} (write one with NextBestView.save)")
+    try:
+        settings = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path}: not a readable session file ({error})") from None
+    if not isinstance(settings, dict):
+        raise ValueError(f"{path}: expected a JSON object, got {type(settings).__name__}")
+    return settings
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -208,13 +249,23 @@ def _parser() -> argparse.ArgumentParser:
 def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
     """The next poses for the captures in ``options.captures``; returns the transforms-style JSON."""
     folder = Path(options.captures)
-    cameras = read_transforms(folder / "transforms.json")
+    transforms = folder / "transforms.json"
+    cameras = read_transforms(transforms)
+    for index, path in enumerate(cameras.file_paths):  # the images are the folder's own
+        if Path(path).is_absolute() or not (folder / path).resolve().is_relative_to(folder.resolve()):
+            raise ValueError(f"{transforms}: frame {index}: file_path {path!r} is outside {folder}; captures "
+                             "are read from their own folder")  # fmt: skip
     centre = np.asarray(options.centre if options.centre is not None else (0.0, 0.0, 0.0), np.float64)
-    radius = options.radius or float(np.linalg.norm(cameras.positions - centre, axis=1).mean())
+    if options.radius is not None and not options.radius > 0:
+        raise ValueError(f"--radius {options.radius}: the cameras' distance from the centre is positive")
+    mean_distance = float(np.linalg.norm(cameras.positions - centre, axis=1).mean())
+    radius = options.radius if options.radius is not None else mean_distance
     ckpt = resolve_checkpoint(options.ckpt) if options.ckpt is not None else None
     count = options.count
     if count < 1:
         raise ValueError(f"--count {count}: ask for at least one pose")
+    if options.num_candidates < 1:
+        raise ValueError(f"--num-candidates {options.num_candidates}: at least one candidate a step")
     if count > 1 and get_method(options.method).needs == "model":
         raise ValueError("--count > 1 with pun: PUN's next choice depends on the image taken at the one before, "
                          "so it chooses one pose per capture; run next-view after each capture")  # fmt: skip
@@ -226,6 +277,14 @@ def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
         raise FileNotFoundError(f"{folder / 'transforms.json'}: {len(missing)} of {len(cameras)} images are "
                                 f"missing, first {folder / missing[0]}")  # fmt: skip
     for index, path in enumerate(cameras.file_paths):
+        try:
+            with Image.open(folder / path) as opened:
+                size = opened.size
+        except OSError as error:
+            raise ValueError(f"{transforms}: frame {index}: {folder / path} is not an image ({error})") from None
+        if size != (cameras.width_px, cameras.height_px):
+            raise ValueError(f"{transforms}: frame {index} ({path}) is {size[0]}×{size[1]} px, the file declares "
+                             f"w × h = {cameras.width_px}×{cameras.height_px}")  # fmt: skip
         try:
             nbv.observe(folder / path, cameras.c2w[index], cameras.intrinsics)
         except ValueError as error:

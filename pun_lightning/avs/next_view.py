@@ -16,8 +16,9 @@ import numpy as np
 from PIL import Image
 
 from pun_lightning.avs.environment import EnvironmentBase, draw_from_pool
+from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, candidate_set
-from pun_lightning.avs.selectors import PUNSelector, Selector
+from pun_lightning.avs.selectors import Selector
 from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, intrinsics, look_at, look_at_directions, normalize
 from pun_lightning.geometry.frames import roll_correction
 from pun_lightning.geometry.samplers import SamplerName, sample_directions
@@ -133,6 +134,9 @@ class CaptureSession:
 
     def __init__(self, selector: Selector, env: CaptureEnvironment, seed: int = 0, num_views: int = NUM_VIEWS,
                  num_candidates: int = NUM_CANDIDATES):  # fmt: skip
+        if num_views < 1 or num_candidates < 1:
+            raise ValueError(f"{selector.name}: num_views {num_views} and num_candidates {num_candidates} must be "
+                             "at least 1")  # fmt: skip
         self.selector, self.env = selector, env
         self.seed, self.num_views, self.num_candidates = seed, num_views, num_candidates
         self.selector.reset(env, num_views)
@@ -158,7 +162,7 @@ class CaptureSession:
     def assume(self, direction: np.ndarray) -> None:
         """Take ``direction`` as observed without an image, to plan several views ahead: only for the
         model-free selectors (PUN's next choice needs the image taken there)."""
-        if isinstance(self.selector, PUNSelector):
+        if get_method(self.selector.name).needs == "model":
             raise ValueError(f"{self.selector.name}: the next choice needs the image taken at the last one")
         placeholder = Views(look_at_directions(np.asarray(direction)[None]), np.ones((1, 1, 1, 4), np.float32),
                             np.full((1, 1, 1), np.inf, np.float32), intrinsics(DEFAULT_FOV_DEG, 1))  # fmt: skip

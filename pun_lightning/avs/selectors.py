@@ -156,6 +156,9 @@ class UniformSelector(SelectorBase):
         self._plan = None
 
     def choose(self, candidates: np.ndarray) -> Choice:
+        if len(self.directions) >= self.num_views:  # a capture session may ask past the plan
+            raise ValueError(f"uniform: its plan has num_views = {self.num_views} views and all are chosen; plan "
+                             "more views (num_views) to go on")  # fmt: skip
         if self._plan is None:
             points = fibonacci_sphere(self.num_views)
             rotated = points @ minimal_rotation(points[0], self.directions[0]).T

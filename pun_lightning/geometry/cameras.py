@@ -228,3 +228,20 @@ def camera_rays_torch(c2w: torch.Tensor, intrinsics: torch.Tensor, height: int, 
     offset = unproject_torch(uv, torch.ones_like(uv[:, 0]), c2w, intrinsics) - c2w[:, :3, 3]
     length = offset.norm(dim=-1)
     return c2w[:, :3, 3], offset / length[:, None], 1.0 / length
+
+
+def check_intrinsics(k: np.ndarray, width_px: int, height_px: int, where: str = "camera") -> None:
+    """Refuse a pinhole camera no image can come from: a size that is not positive, a focal length that
+    is not a positive finite number (0 puts every ray at infinity; a negative one turns the image 180°),
+    or a principal point outside the image (``ValueError`` naming ``where``, the value and the bound)."""
+    k = np.asarray(k, np.float64)
+    if not (int(width_px) > 0 and int(height_px) > 0):
+        raise ValueError(f"{where}: image size {width_px}×{height_px} px; expected positive w and h")
+    if k.shape != (3, 3) or not np.isfinite(k).all():
+        raise ValueError(f"{where}: intrinsics {k.tolist()} are not a 3×3 matrix of finite numbers")
+    for name, value in (("fl_x", k[0, 0]), ("fl_y", k[1, 1])):
+        if not value > 0:
+            raise ValueError(f"{where}: {name} = {value:g} px; a focal length is positive")
+    for name, value, size in (("cx", k[0, 2], width_px), ("cy", k[1, 2], height_px)):
+        if not 0.0 <= value <= size:
+            raise ValueError(f"{where}: {name} = {value:g} px is outside the image (0..{size} px)")

@@ -23,6 +23,10 @@ from pun_lightning.geometry.sphere import minimal_rotation
 
 #: Default tolerance of ``check_poses``: a camera must look within this angle of the centre.
 LOOK_AT_TOLERANCE_DEG = 5.0
+#: Default tolerance of ``check_poses`` on the camera distance, as a fraction of ``radius_m``: the model
+#: saw every training view from one distance, so a capture much nearer or farther sees another object
+#: size (a camera at 2 % of the radius sits inside the object).
+DISTANCE_TOLERANCE = 0.25
 
 
 class PoseError(ValueError):
@@ -86,9 +90,11 @@ class WorldFrame:
         out[..., :3, 3] = c2w[..., :3, 3] @ self.rotation / self.scale + self.centre
         return out
 
-    def check_poses(self, c2w: np.ndarray, tolerance_deg: float = LOOK_AT_TOLERANCE_DEG, names=None) -> None:
+    def check_poses(self, c2w: np.ndarray, tolerance_deg: float = LOOK_AT_TOLERANCE_DEG, names=None,
+                    distance_tolerance: float = DISTANCE_TOLERANCE) -> None:  # fmt: skip
         """Raise ``PoseError`` naming the pose (``names[i]``, else its index) that is not finite, not a
-        rigid transform, at the centre, or looking more than ``tolerance_deg`` away from the centre."""
+        rigid transform, at the centre, farther than ``distance_tolerance · radius_m`` from the radius,
+        or looking more than ``tolerance_deg`` away from the centre."""
         c2w = np.asarray(c2w, np.float64).reshape(-1, 4, 4)
         for index, pose in enumerate(c2w):
             name = names[index] if names is not None else f"pose {index}"
@@ -103,6 +109,10 @@ class WorldFrame:
             distance = float(np.linalg.norm(to_centre))
             if distance < 1e-9 * self.radius_m:
                 raise PoseError(f"{name}: the camera is at the centre {self.centre.tolist()}")
+            if abs(distance / self.radius_m - 1.0) > distance_tolerance:
+                raise PoseError(f"{name}: the camera is {distance:.4g} from the centre, {distance / self.radius_m:.0%} "
+                                f"of the radius {self.radius_m:.4g} (tolerance ±{distance_tolerance:.0%}); give "
+                                "the cameras' distance as the radius, or leave out this capture")  # fmt: skip
             angle = np.degrees(np.arccos(np.clip(-rotation[:, 2] @ to_centre / distance, -1.0, 1.0)))
             if angle > tolerance_deg:
                 raise PoseError(f"{name}: the camera looks {angle:.1f}° away from the centre "

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from pun_lightning.geometry.cameras import focal_length_px
+from pun_lightning.geometry.cameras import check_intrinsics, focal_length_px
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +49,7 @@ class CameraSet:
             raise ValueError(f"{len(self.file_paths)} file paths for {len(c2w)} poses")
         object.__setattr__(self, "c2w", c2w)
         object.__setattr__(self, "file_paths", tuple(self.file_paths))
+        check_intrinsics(self.intrinsics, self.width_px, self.height_px)
 
     def __len__(self) -> int:
         return len(self.c2w)
@@ -135,7 +136,10 @@ def read_transforms(path: str | Path) -> CameraSet:
         poses.append(matrix)
     if not poses:
         raise ValueError(f"{path}: 'frames' is empty")
-    return CameraSet(np.stack(poses), width, height, fl_x, fl_y, cx, cy, tuple(file_paths))
+    try:
+        return CameraSet(np.stack(poses), width, height, fl_x, fl_y, cx, cy, tuple(file_paths))
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
 
 
 def write_transforms(path: str | Path, cameras: CameraSet, extra: dict[str, Any] | None = None) -> Path:

@@ -44,7 +44,7 @@ from pun_lightning.formats.shards import (
 )
 from pun_lightning.geometry import num_anchors
 from pun_lightning.metrics import check_metric
-from pun_lightning.views import upnet_image, upnet_input
+from pun_lightning.views import image_pixels, upnet_image, upnet_input
 
 EVAL_SPLITS = ("val", "test", "heldout")
 
@@ -109,14 +109,10 @@ def read_image(path: str | Path) -> np.ndarray:
         image.load()
     except (OSError, ValueError) as error:
         raise DatasetError(f"{path}: not a readable image ({error})") from error
-    if image.mode in ("I;16", "I;16B", "I;16L", "I", "F"):
-        values = np.asarray(image, np.float64)
-        top = 65535.0 if image.mode.startswith("I;16") else max(float(values.max()), 1.0)
-        grey = np.clip(np.rint(values / top * 255.0), 0, 255).astype(np.uint8)
-        return np.repeat(grey[..., None], 3, axis=-1)
-    if image.mode in ("RGBA", "LA", "PA") or (image.mode == "P" and "transparency" in image.info):
-        return upnet_image(np.asarray(image.convert("RGBA"), np.float32) / 255.0)
-    return np.asarray(image.convert("RGB"))
+    pixels = image_pixels(image)
+    if pixels.shape[-1] == 4:  # composited on white as renders are
+        return upnet_image(pixels.astype(np.float32) / 255.0)
+    return pixels
 
 
 def image_paths(folder: Path) -> list[Path]:

@@ -1,0 +1,157 @@
+"""``next-view`` and ``NextBestView`` refuse impossible cameras, images and sessions, in one line each.
+
+Model-free methods (``random``, ``uniform``) need no checkpoint, so every case runs on plain files
+written here; the checks are the same for ``pun``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from pun_lightning.app.next_view import SESSION_FILE, NextBestView, _read_image
+from pun_lightning.app.next_view import main as next_view
+from pun_lightning.geometry import fibonacci_sphere, look_at_directions
+from pun_lightning.training.datamodule import read_image
+
+RADIUS = 2.0
+
+
+def _captures(folder: Path, count: int = 2, size=(32, 32), declared=None, distances=None, **camera) -> Path:
+    """``count`` RGB captures looking at the origin from ``RADIUS`` (or ``distances``), and their
+    ``transforms.json`` (``camera`` overrides its top-level keys; ``declared`` its w × h)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    poses = look_at_directions(fibonacci_sphere(count), RADIUS)
+    if distances is not None:
+        poses[:, :3, 3] *= np.asarray(distances)[:, None] / RADIUS
+    frames = []
+    for index, pose in enumerate(poses):
+        pixels = np.full((size[1], size[0], 3), 255, np.uint8)
+        pixels[size[1] // 4 : size[1] // 2, size[0] // 4 : size[0] // 2] = (40 * index, 90, 160)
+        Image.fromarray(pixels).save(folder / f"{index}.png")
+        frames.append({"file_path": f"{index}.png", "transform_matrix": pose.tolist()})
+    width, height = declared or size
+    data = {"camera_angle_x": np.radians(30.0), "w": width, "h": height, "frames": frames, **camera}
+    (folder / "transforms.json").write_text(json.dumps(data))
+    return folder
+
+
+def _refused(args: list[str], *fragments: str) -> str:
+    with pytest.raises(SystemExit) as refused:
+        next_view(["--method", "random", *args])
+    message = str(refused.value.code)
+    assert message.startswith("next-view: ") and "\n" not in message, message
+    for fragment in fragments:
+        assert fragment in message, (fragment, message)
+    return message
+
+
+@pytest.mark.parametrize(("camera", "fragment"), [
+    ({"fl_x": 0.0}, "fl_x = 0 px; a focal length is positive"),
+    ({"fl_x": -40.0}, "fl_x = -40 px; a focal length is positive"),  # it turned the image 180°
+    ({"w": 0}, "image size 0×32 px"),
+    ({"cx": 500.0}, "cx = 500 px is outside the image (0..32 px)"),
+])  # fmt: skip
+def test_an_impossible_camera_is_refused(camera, fragment, tmp_path):
+    folder = _captures(tmp_path / "captures", **camera)
+    _refused(["--captures", str(folder)], "transforms.json", fragment)
+
+
+def test_an_image_of_another_size_than_declared_is_refused(tmp_path):
+    folder = _captures(tmp_path / "captures", size=(64, 48), declared=(32, 32))
+    _refused(["--captures", str(folder)], "frame 0 (0.png) is 64×48 px, the file declares w × h = 32×32")
+
+
+def test_a_16_bit_grey_capture_is_read_as_predict_reads_it(tmp_path):
+    ramp = (np.linspace(0, 65535, 32 * 32).reshape(32, 32)).astype(np.uint16)
+    path = tmp_path / "grey16.png"
+    Image.fromarray(ramp).save(path)
+    assert Image.open(path).mode.startswith("I;16")
+    ours = _read_image(path, "capture 0")
+    np.testing.assert_array_equal(ours, read_image(path))
+    assert (ours == 255).mean() < 0.01  # it was 66 % white: PIL's conversion clips 16-bit values
+
+
+@pytest.mark.parametrize(("distances", "radius", "fragment"), [
+    ((RADIUS * 0.02, RADIUS), ["--radius", str(RADIUS)], "2% of the radius 2"),  # inside the object
+    ((RADIUS * 100, RADIUS), ["--radius", str(RADIUS)], "10000% of the radius 2"),
+    ((RADIUS, RADIUS, RADIUS * 100), [], "of the radius"),  # the default radius is the mean: 68
+])  # fmt: skip
+def test_a_camera_far_from_the_radius_is_refused(distances, radius, fragment, tmp_path):
+    folder = _captures(tmp_path / "captures", count=len(distances), distances=distances)
+    _refused(["--captures", str(folder), *radius], "the camera is", fragment, "tolerance ±25%")
+
+
+def test_radius_zero_count_beyond_the_plan_and_no_candidates_are_refused(tmp_path):
+    folder = _captures(tmp_path / "captures")
+    _refused(["--captures", str(folder), "--radius", "0"], "--radius 0.0: the cameras' distance")
+    _refused(["--captures", str(folder), "--num-candidates", "0"], "--num-candidates 0")
+    with pytest.raises(SystemExit) as refused:  # uniform plans 20 views: two captures and 19 more is one too many
+        next_view(["--method", "uniform", "--captures", str(folder), "--count", "19"])
+    assert "uniform: its plan has num_views = 20 views and all are chosen" in str(refused.value.code)
+    assert next_view(["--method", "uniform", "--captures", str(folder), "--count", "18",
+                      "--out", str(tmp_path / "next.json")]) == 0  # fmt: skip
+    assert len(json.loads((tmp_path / "next.json").read_text())["frames"]) == 18
+
+
+@pytest.mark.parametrize("path", ["../outside.png", "/etc/hostname"])
+def test_images_outside_the_captures_folder_are_refused(path, tmp_path):
+    folder = _captures(tmp_path / "captures")
+    Image.fromarray(np.full((32, 32, 3), 255, np.uint8)).save(tmp_path / "outside.png")
+    data = json.loads((folder / "transforms.json").read_text())
+    data["frames"][1]["file_path"] = path
+    (folder / "transforms.json").write_text(json.dumps(data))
+    _refused(["--captures", str(folder)], f"frame 1: file_path {path!r} is outside")
+
+
+def _session(tmp_path: Path) -> tuple[NextBestView, Path]:
+    folder = _captures(tmp_path / "captures", count=3)
+    nbv = NextBestView.from_checkpoint(None, "random", radius=RADIUS, seed=5, name="mug/cap")
+    poses = look_at_directions(fibonacci_sphere(3), RADIUS)
+    for index in range(2):
+        nbv.observe(folder / f"{index}.png", poses[index])
+    return nbv, poses[2]
+
+
+def test_a_save_interrupted_before_its_commit_leaves_the_previous_session_loadable(tmp_path, monkeypatch):
+    nbv, third = _session(tmp_path)
+    session = tmp_path / "session"
+    nbv.save(session)
+    expected = nbv.next_pose()
+    nbv.observe(_captures(tmp_path / "more", count=3) / "2.png", third)
+    import pun_lightning.app.next_view as module
+
+    real_replace = module.os.replace
+
+    def dies_at_the_commit(source, target):
+        if Path(target).name == SESSION_FILE:
+            raise OSError("killed")
+        real_replace(source, target)
+
+    monkeypatch.setattr(module.os, "replace", dies_at_the_commit)
+    with pytest.raises(OSError, match="killed"):
+        nbv.save(session)
+    monkeypatch.undo()
+    again = NextBestView.load(session)  # the session of two captures, as saved the first time
+    assert len(again.poses) == 2
+    np.testing.assert_allclose(again.next_pose(), expected)
+    nbv.save(session)  # saved whole: three captures, and only the newest captures file is kept
+    assert len(NextBestView.load(session).poses) == 3
+    assert sorted(path.name for path in session.glob("captures-*.npz")) == ["captures-0003.npz"]
+
+
+def test_a_session_file_without_a_setting_or_unreadable_is_refused_by_name(tmp_path):
+    nbv, _ = _session(tmp_path)
+    session = nbv.save(tmp_path / "session")
+    path = session / SESSION_FILE
+    settings = json.loads(path.read_text())
+    path.write_text(json.dumps({key: value for key, value in settings.items() if key != "seed"}))
+    with pytest.raises(ValueError, match=rf"{path}: lacks \['seed'\]"):  # it loaded with seed 0
+        NextBestView.load(session)
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match=rf"{path}: not a readable session file"):
+        NextBestView.load(session)
