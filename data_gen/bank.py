@@ -26,7 +26,14 @@ from data_gen.objects.sources import ObjectLoadError
 from data_gen.plan import plan_chunks
 from data_gen.settings import LIGHTING_PRESETS
 from data_gen.shards import FolderInUseError
-from pun_lightning.formats.banks import BANK_JSON, across_categories, bank_folder_name, is_bank, save_bank
+from pun_lightning.formats.banks import (
+    BANK_JSON,
+    across_categories,
+    bank_folder_name,
+    incomplete_bank,
+    is_bank,
+    save_bank,
+)
 from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
 from pun_lightning.settings import unknown_keys
@@ -161,6 +168,16 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
             if is_bank(path) and _check_reusable(path, json.loads(json.dumps(settings)), overwrite):
                 banks.append(path.name)
                 continue
+            if path.exists():
+                # an incomplete bank (or another folder): named, not rendered only to be refused by the final
+                # rename (that left a .tmp folder, on every rerun); --overwrite renders an incomplete one again
+                reason = incomplete_bank(path)
+                if overwrite and reason is not None:
+                    shutil.rmtree(path)
+                else:
+                    reason = reason or "a folder that is not a view bank is in the way; move it"
+                    failures.append({"object": ref.name, "reason": f"{path}: {reason}"})
+                    continue
             renderer = renderer or BlenderRenderer(data.render)
             clock = time.perf_counter()
             try:

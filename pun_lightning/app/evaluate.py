@@ -44,7 +44,7 @@ from pun_lightning.avs.policy import PolicyConfig
 from pun_lightning.avs.radiance_field import RadianceFieldConfig, RadianceFieldError
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
-from pun_lightning.formats.banks import BankError, across_categories, find_banks
+from pun_lightning.formats.banks import BankError, across_categories, find_banks, find_incomplete_banks
 from pun_lightning.geometry.samplers import SamplerName
 from pun_lightning.metrics import ImageMetrics
 from pun_lightning.settings import from_mapping
@@ -207,6 +207,10 @@ def _environments(config: EvaluateConfig, failures: list[dict[str, str]], object
     if config.banks is not None:
         root = Path(config.banks)
         prepare_banks(config, failures, progress)
+        if config.bank_config is None:  # with one, the bank run has named them already
+            for path, reason in find_incomplete_banks(root).items():  # they were left out silently, exit 0
+                print(f"{path}: skipped ({reason})", flush=True)
+                failures.append({"object": str(path), "reason": reason})
         banks = {path.name: path for path in find_banks(root)}
         targets = [banks[name] for name in across_categories(list(banks))][: config.max_objects]
     else:

@@ -71,8 +71,12 @@ class ViewBank:
 def save_bank(
     path: str | Path, meta: dict[str, Any], views: Views, eval_views: Views, vertices: np.ndarray, faces: np.ndarray
 ) -> Path:
-    """Write a bank folder atomically (``<path>.tmp`` then rename); returns the folder."""
+    """Write a bank folder atomically (``<path>.tmp`` then rename); returns the folder. A folder already
+    at ``path`` is refused before anything is written (a complete bank, or an incomplete one:
+    ``incomplete_bank``)."""
     path = Path(path)
+    if path.exists():
+        raise FileExistsError(f"{path}: a bank is already there; remove it to rebuild")
     temporary = path.with_name(path.name + ".tmp")
     temporary.mkdir(parents=True, exist_ok=True)
     np.savez(
@@ -94,6 +98,17 @@ def save_bank(
         raise FileExistsError(f"{path}: a bank is already there; remove it to rebuild")
     temporary.rename(path)
     return path
+
+
+def incomplete_bank(path: str | Path) -> str | None:
+    """Why ``path`` is a bank folder cut short (one of ``bank.json`` and ``bank.npz`` without the other),
+    or None (a complete bank, or no bank at all)."""
+    path = Path(path)
+    present = [name for name in (BANK_JSON, BANK_NPZ) if (path / name).is_file()]
+    if len(present) == 1:
+        absent = BANK_NPZ if present == [BANK_JSON] else BANK_JSON
+        return f"an incomplete view bank: {present[0]} without {absent}; remove the folder to render it again"
+    return None
 
 
 def is_bank(path: str | Path) -> bool:
@@ -154,6 +169,13 @@ def across_categories(names: list[str]) -> list[str]:
         by_category.setdefault(category, []).append(name)
     rounds = max((len(group) for group in by_category.values()), default=0)
     return [group[i] for i in range(rounds) for group in by_category.values() if i < len(group)]
+
+
+def find_incomplete_banks(root: str | Path) -> dict[Path, str]:
+    """The incomplete bank folders directly under ``root`` (``incomplete_bank``), with the reason."""
+    root = Path(root)
+    folders = sorted(path for path in root.glob("*") if path.is_dir()) if root.is_dir() else []
+    return {path: reason for path in folders if (reason := incomplete_bank(path)) is not None}
 
 
 def find_banks(root: str | Path) -> list[Path]:

@@ -449,3 +449,34 @@ def test_the_num_light_and_num_cam_dist_banks_change_only_the_light_and_the_came
         BankConfig(str(tmp_path), str(tiny_data_config), lighting="neon")
     with pytest.raises(ValueError, match="radius_m must be a positive distance or null, got -1"):
         BankConfig(str(tmp_path), str(tiny_data_config), radius_m=-1)
+
+
+def test_an_incomplete_bank_is_named_not_skipped_and_not_rendered_again(tiny_banks, tiny_data_config, tmp_path):
+    """A bank folder without its bank.npz: with no bank_config, evaluate left it out silently (exit 0, no
+    failures.json); with one, the bank run rendered it again and failed at the rename, leaving a .tmp
+    folder, on every rerun."""
+    import shutil
+
+    from data_gen.bank import BankConfig, make_banks
+    from pun_lightning.app.avs_cli import main
+
+    banks = tmp_path / "banks"
+    shutil.copytree(tiny_banks, banks)
+    cut = find_banks(banks)[1]
+    (cut / "bank.npz").unlink()
+    out = tmp_path / "eval"
+    args = ["evaluate", "--banks", str(banks), "--methods", "[random]", "--seeds", "[0]", "--num_views", "2",
+            "--num_candidates", "8", "--score_at", "[2]", "--coverage_px", "32", "--surface_samples", "500",
+            "--out_dir", str(out)]  # fmt: skip
+    assert main(args) == 1
+    (failure,) = json.loads((out / "failures.json").read_text())
+    assert failure["object"] == str(cut) and "bank.json without bank.npz" in failure["reason"]
+    assert "1 objects or cells failed" in (out / "table.md").read_text()
+    config = BankConfig(str(banks), str(tiny_data_config), "test", max_objects=2, num_views=96)
+    for _ in range(2):  # the same answer on a rerun, and nothing rendered
+        index = make_banks(config, progress=False)
+        assert len(index["banks"]) == 1 and len(index["failures"]) == 1
+        assert "incomplete view bank" in index["failures"][0]["reason"]
+        assert not list(banks.glob("*.tmp"))
+    make_banks(config, progress=False, overwrite=True)  # --overwrite renders it again
+    assert len(find_banks(banks)) == 2
