@@ -24,7 +24,7 @@ from data_gen.bank import BankConfig, make_banks
 from data_gen.config import GenerateConfig, config_from_dict
 from data_gen.generate import generate
 from data_gen.import_num import import_num
-from data_gen.shards import merge
+from data_gen.shards import FolderInUseError, merge
 from data_gen.splits import SplitConfig
 from data_gen.verify import VerificationError, verify
 
@@ -89,8 +89,16 @@ def main(args: Sequence[str] | None = None) -> int:
     options = namespace[command]
     if command == "generate":
         config = _dataset_config(options)
-        manifest = generate(config, options.workers, options.shard_index, options.num_shards, options.progress,
-                            options.overwrite)  # fmt: skip
+        try:
+            manifest = generate(config, options.workers, options.shard_index, options.num_shards, options.progress,
+                                options.overwrite)  # fmt: skip
+        except KeyboardInterrupt:
+            print(f"generate: interrupted; the finished shards in {config.out_dir} are kept: run the same command "
+                  "to go on", file=sys.stderr)  # fmt: skip
+            return 130
+        except FolderInUseError as error:
+            print(f"generate: {error}", file=sys.stderr)
+            return 2
         if manifest is None:
             print(f"part {options.shard_index + 1}/{options.num_shards} done; run `python -m data_gen merge "
                   f"{config.out_dir}` when every part has finished")  # fmt: skip

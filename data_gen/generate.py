@@ -22,7 +22,9 @@ import json
 import multiprocessing
 import os
 import queue
+import signal
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -39,6 +41,7 @@ from data_gen.shards import (
     chunk_done,
     claim_folder,
     generation_record,
+    hold_folder,
     merge,
     record_folder,
     stale_shard,
@@ -238,7 +241,13 @@ def generate(
     chunks = plan_chunks(config)
     if not chunks:
         raise ValueError("the object source lists no objects")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    with hold_folder(out_dir, record, shard_index, num_shards):
+        return _generate(config, out_dir, record, chunks, workers, shard_index, num_shards, progress)
+
+
+def _generate(config: GenerateConfig, out_dir: Path, record: dict[str, Any], chunks: list[Chunk], workers: int,
+              shard_index: int, num_shards: int, progress: bool) -> dict[str, Any] | None:  # fmt: skip
+    """``generate`` once the folder is held: this part's chunks, then the manifest when every part is done."""
     mine = [chunk for position, chunk in enumerate(chunks) if position % num_shards == shard_index]
     _redo_stale_shards([chunk for chunk in mine if chunk_done(chunk, out_dir)], out_dir)
     todo = [chunk for chunk in mine if not chunk_done(chunk, out_dir)]
@@ -255,12 +264,15 @@ def generate(
         failed += object_failed
         bar.update(1)
         bar.set_postfix(failed=failed, refresh=False)
+        interrupted.check()
 
+    interrupted = _Interrupt()
     if workers == 1 or len(todo) <= 1:
         processor = ObjectProcessor(config)
         try:
-            for chunk in todo:
-                processor.write_chunk(chunk, out_dir, on_object)
+            with interrupted.caught():  # after the renderer exists: Blender's own handler is replaced
+                for chunk in todo:
+                    processor.write_chunk(chunk, out_dir, on_object)
         finally:
             processor.close()
     else:
@@ -288,6 +300,38 @@ def generate(
     except VerificationError as error:
         raise VerificationError(f"generate wrote a dataset that fails verification: {error}") from error
     return manifest
+
+
+class _Interrupt:
+    """Ctrl-C for an in-process generation. Cycles swallows a ``KeyboardInterrupt`` raised while it
+    renders (the run went on, and ended with exit 0, 3 times in 4), so SIGINT only sets a flag here and
+    ``check`` raises the interrupt between objects: the chunk being written is left as its temporary
+    file, the finished shards stay, and the same command resumes."""
+
+    def __init__(self) -> None:
+        self.received = False
+
+    @contextlib.contextmanager
+    def caught(self) -> Iterator[None]:
+        if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+            yield
+            return
+        previous = signal.signal(signal.SIGINT, self._handle)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+    def _handle(self, signum, frame) -> None:
+        if self.received:  # a second Ctrl-C: stop now, wherever it lands
+            raise KeyboardInterrupt("generate: interrupted twice")
+        self.received = True
+        print("generate: interrupted; stopping after the object being made (Ctrl-C again to stop now)",
+              file=sys.stderr, flush=True)  # fmt: skip
+
+    def check(self) -> None:
+        if self.received:
+            raise KeyboardInterrupt("generate: interrupted between objects")
 
 
 def _redo_stale_shards(done: list[Chunk], out_dir: Path) -> None:

@@ -16,9 +16,12 @@ samples alone: the same config gives byte-identical shards on every run and mach
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import platform
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -200,6 +203,49 @@ def claim_folder(out_dir: Path, producer: str, config: dict[str, Any], overwrite
         raise FolderInUseError(f"{out_dir}: holds files of no recorded dataset ({names}); use an empty folder, or "
                                "--overwrite to replace them")  # fmt: skip
     return record
+
+
+#: The files of ``hold_folder`` (hidden, no dataset suffix: ``claim_folder`` does not count them).
+_CLAIM_FILE, _ACTIVE_LOCK, _START_LOCK = ".generate-claim", ".generate-active.lock", ".generate-start.lock"
+
+
+@contextlib.contextmanager
+def hold_folder(out_dir: Path, record: dict[str, Any], part: int = 0, parts: int = 1) -> Iterator[None]:
+    """Hold ``out_dir`` for one ``generate`` run (part ``part`` of ``parts``) while it writes.
+
+    Parts of one job array write one folder at once, so the hold is shared by the runs of one config:
+    a run of another config, or a second run of the same part, is refused (``FolderInUseError``)
+    while one holds it. Two configs written into one folder both started and both failed at the end,
+    and a shard of the wrong config stayed. Advisory ``flock`` locks, let go when the process ends
+    (a killed run holds nothing): ``.generate-active.lock`` (shared by every running part),
+    ``.generate-part-<i>-of-<n>.lock`` (one run per part) and ``.generate-claim`` (the running config).
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    part_lock = out_dir / f".generate-part-{part}-of-{parts}.lock"
+    with open(out_dir / _START_LOCK, "a+") as start, open(out_dir / _ACTIVE_LOCK, "a+") as active, \
+            open(part_lock, "a+") as mine:  # fmt: skip
+        fcntl.flock(start, fcntl.LOCK_EX)  # one run at a time through the checks below
+        try:
+            try:
+                fcntl.flock(active, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                (out_dir / _CLAIM_FILE).write_text(json.dumps(record))  # nobody is writing: the folder is ours
+            except BlockingIOError:  # other runs are writing: they must be parts of this config
+                claimed = json.loads((out_dir / _CLAIM_FILE).read_text() or "{}")
+                if claimed != record:
+                    old, new = claimed.get("config", {}), record["config"]
+                    differing = sorted(key for key in set(old) | set(new) if old.get(key) != new.get(key))
+                    raise FolderInUseError(f"{out_dir}: another generate run is writing this folder with another "
+                                           f"config (keys {differing} differ); wait for it, or use another "
+                                           "out_dir") from None  # fmt: skip
+            fcntl.flock(active, fcntl.LOCK_SH)  # held (shared) until this run ends
+            try:
+                fcntl.flock(mine, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise FolderInUseError(f"{out_dir}: part {part + 1}/{parts} is being written by another generate "
+                                       f"run ({part_lock}); wait for it") from None  # fmt: skip
+        finally:
+            fcntl.flock(start, fcntl.LOCK_UN)
+        yield
 
 
 def record_folder(out_dir: Path, record: dict[str, Any]) -> None:

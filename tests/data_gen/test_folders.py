@@ -98,3 +98,25 @@ def test_a_manifest_that_is_not_json_is_named(tmp_path):
     (tmp_path / "manifest.json").write_text("{}")
     with pytest.raises(DatasetError, match=r"not a NUM manifest \(missing \['metrics'"):
         read_manifest(tmp_path)
+
+
+def test_a_folder_is_held_by_one_config_at_a_time_and_each_part_by_one_run(tmp_path):
+    from data_gen.shards import hold_folder
+
+    out = tmp_path / "data"
+    first = claim_folder(out, "generate", generation_record(config_from_dict({**TINY, "out_dir": str(out)})))
+    other = claim_folder(out, "generate", generation_record(config_from_dict({**TINY, "out_dir": str(out),
+                                                                               "nsides": [2]})))  # fmt: skip
+    with hold_folder(out, first, part=0, parts=2):
+        with pytest.raises(FolderInUseError, match=r"another generate run is writing this folder with another "
+                                                   r"config \(keys \['nsides'\] differ\)"):  # fmt: skip
+            with hold_folder(out, other):
+                pass
+        with pytest.raises(FolderInUseError, match=r"part 1/2 is being written by another generate run"):
+            with hold_folder(out, first, part=0, parts=2):
+                pass
+        with hold_folder(out, first, part=1, parts=2):  # the other part of the same job array: at once
+            pass
+    with hold_folder(out, other):  # once the first run has ended, the folder is free
+        pass
+    assert claim_folder(out, "generate", first["config"]) == first  # the lock files are not dataset files

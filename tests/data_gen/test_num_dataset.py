@@ -274,3 +274,56 @@ def test_generate_does_not_report_success_for_a_dataset_that_verify_rejects(tmp_
                    input_views=[0], nsides=[1])  # fmt: skip
     with pytest.raises(VerificationError, match=r"generate wrote a dataset that fails verification: .*non-finite"):
         generate(config, progress=False)
+
+
+def _run_until_a_shard(command: list[str], out_dir: Path) -> subprocess.Popen:
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(out_dir.glob("*.tar")) and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return process
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_one_worker_generate_and_the_rerun_completes(tmp_path, dataset):
+    """Cycles swallowed the interrupt: the run went on and ended with exit 0, 3 times in 4."""
+    reference_dir, _ = dataset
+    out_dir = tmp_path / "interrupted"
+    config = _write_config(tmp_path / "tiny.yaml", out_dir)
+    command = [sys.executable, "-m", "data_gen", "generate", "--config", str(config), "--workers", "1",
+               "--progress", "false"]  # fmt: skip
+    for _ in range(3):  # the interrupt lands at another point of a render each time
+        shutil.rmtree(out_dir, ignore_errors=True)
+        process = _run_until_a_shard(command, out_dir)
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=60) == 130 and "interrupted" in process.stderr.read()
+        assert not (out_dir / "manifest.json").exists()
+        for shard in out_dir.glob("*.tar"):  # what was finished is intact
+            sidecar = json.loads((out_dir / schema.sidecar_name(shard.name)).read_text())
+            assert schema.file_sha256(shard) == sidecar["sha256"]
+    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    verify(out_dir)
+    assert sorted(_all_samples(out_dir)) == sorted(_all_samples(reference_dir))
+
+
+@pytest.mark.slow
+def test_two_generate_runs_of_two_configs_started_at_once_on_one_folder_one_is_refused(tmp_path):
+    """Both used to start (the folder's record is written after the first object) and both failed at
+    the end, and a shard of the wrong config stayed. Now one holds the folder (``hold_folder``) and the
+    other is refused, by the hold or, once the first object is done, by the record."""
+    out_dir = tmp_path / "shared"
+    first = _write_config(tmp_path / "first.yaml", out_dir)
+    second = tmp_path / "second.yaml"
+    second.write_text(yaml.safe_dump({**TINY, "out_dir": str(out_dir), "render": {"resolution_px": 16, "samples": 2}}))
+    command = [sys.executable, "-m", "data_gen", "generate", "--progress", "false", "--workers", "1", "--config"]
+    runs = [subprocess.Popen([*command, str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            for path in (first, second)]  # fmt: skip
+    codes = [run.wait(timeout=300) for run in runs]
+    errors = [run.stderr.read() for run in runs]
+    assert sorted(codes) == [0, 2], (codes, errors)
+    refused = errors[codes.index(2)]
+    assert "Traceback" not in refused and "keys ['render'] differ" in refused
+    assert "another generate run is writing this folder" in refused or "holds a dataset made with" in refused
+    verify(out_dir)  # the winner's dataset, whole
+    winner = 24 if codes[0] == 0 else 16
+    assert json.loads((out_dir / "generation.json").read_text())["config"]["render"]["resolution_px"] == winner
