@@ -28,6 +28,7 @@ from data_gen.settings import LIGHTING_PRESETS
 from data_gen.shards import FolderInUseError
 from pun_lightning.formats.banks import (
     BANK_JSON,
+    BankError,
     across_categories,
     bank_folder_name,
     incomplete_bank,
@@ -109,7 +110,10 @@ def _check_reusable(path: Path, expected: dict[str, Any], overwrite: bool) -> bo
     A bank made otherwise raises ``FolderInUseError`` naming the keys that differ, or, with
     ``overwrite``, is removed (and returns False, to be rendered again).
     """
-    meta = json.loads((path / BANK_JSON).read_text())
+    try:
+        meta = json.loads((path / BANK_JSON).read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise BankError(f"{path / BANK_JSON}: not valid JSON ({error}); remove the folder to render it again") from None
     differing = sorted(key for key, value in expected.items() if json.loads(json.dumps(meta.get(key))) != value)
     if not differing:
         return True

@@ -15,6 +15,7 @@ lists them with their documentation, ``--print_config`` prints the resolved conf
 from __future__ import annotations
 
 import dataclasses
+import errno
 import sys
 from collections.abc import Sequence
 
@@ -82,7 +83,18 @@ def _dataset_config(namespace) -> GenerateConfig:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status."""
+    """Entry point; returns the exit status. A full disk is one line naming the file."""
+    try:
+        return _main(args)
+    except OSError as error:
+        if error.errno != errno.ENOSPC:
+            raise
+        where = f" writing {error.filename}" if error.filename else ""
+        raise SystemExit(f"data_gen: no space left on the device{where}; free some space and run the same command "
+                         "again: the finished shards are kept") from None  # fmt: skip
+
+
+def _main(args: Sequence[str] | None = None) -> int:
     parser = _parser()
     namespace = parser.parse_args(args)
     command = namespace.command

@@ -25,7 +25,7 @@ from pun_lightning.app.environments import open_environment
 from pun_lightning.app.evaluate import EvaluateConfig, evaluate
 from pun_lightning.app.sources import dataset_config, mesh_object_scale, selection_parts
 from pun_lightning.avs.backbones import backbone_names, backbone_settings, make_backbone
-from pun_lightning.avs.export import export_nerf_dataset
+from pun_lightning.avs.export import export_files, export_nerf_dataset
 from pun_lightning.avs.methods import describe_methods, parse_method
 from pun_lightning.avs.radiance_field import RadianceFieldConfig
 from pun_lightning.avs.rollout import ScoredSelection, log_name, select_and_score
@@ -90,6 +90,8 @@ def _render_settings(data_hparams: dict, overrides: dict):
 def select_command(options) -> ScoredSelection:
     """Select (and score) views of one object as ``select`` does; returns the run."""
     parse_method(options.method)
+    if options.export:
+        export_files(Path(options.export))  # a folder that is not an earlier export is refused before selecting
     target = Path(options.object)
     if not is_bank(target) and not target.is_file():
         raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")

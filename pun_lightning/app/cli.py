@@ -7,6 +7,7 @@ training stack, several seconds). docs/architecture.md lists what each command's
 
 from __future__ import annotations
 
+import errno
 import sys
 from collections.abc import Sequence
 
@@ -32,9 +33,26 @@ def usage() -> str:
     return "\n".join(lines)
 
 
+def no_space(command: str, error: OSError) -> SystemExit:
+    """A full disk, as one line naming the file (a bare ``ENOSPC`` named none): what was finished is
+    kept (every writer writes a temporary file and renames it), so the same command goes on."""
+    where = f" writing {error.filename}" if error.filename else ""
+    return SystemExit(f"{command}: no space left on the device{where}; free some space and run the same command "
+                      "again: what was finished is kept")  # fmt: skip
+
+
 def main(args: Sequence[str] | None = None) -> int:
     """Dispatch on the first argument; returns the exit status."""
     argv = sys.argv[1:] if args is None else list(args)
+    try:
+        return _dispatch(args, argv)
+    except OSError as error:
+        if error.errno != errno.ENOSPC:
+            raise
+        raise no_space(argv[0] if argv else PROG, error) from None
+
+
+def _dispatch(args: Sequence[str] | None, argv: list[str]) -> int:
     first = argv[0] if argv else None
     if first in (None, "-h", "--help"):
         print(usage(), file=sys.stdout if first else sys.stderr)

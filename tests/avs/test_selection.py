@@ -480,3 +480,40 @@ def test_an_incomplete_bank_is_named_not_skipped_and_not_rendered_again(tiny_ban
         assert not list(banks.glob("*.tmp"))
     make_banks(config, progress=False, overwrite=True)  # --overwrite renders it again
     assert len(find_banks(banks)) == 2
+
+
+def test_select_export_replaces_an_earlier_export_whole_and_refuses_other_folders(tiny_banks, tmp_path):
+    """A 4-view export into the folder of a 6-view one left 2 stale images from the earlier run."""
+    from pun_lightning.app.avs_cli import main
+    from pun_lightning.geometry import read_transforms
+
+    bank = str(find_banks(tiny_banks)[0])
+    export = tmp_path / "nerf"
+    base = ["select", "--object", bank, "--method", "random", "--num-candidates", "16", "--score", "false",
+            "--export", str(export)]  # fmt: skip
+    assert main([*base, "--num-views", "6"]) == 0
+    assert main([*base, "--num-views", "4"]) == 0
+    assert sorted(path.name for path in (export / "images").iterdir()) == [f"{i:04d}.png" for i in range(4)]
+    assert len(read_transforms(export / "transforms.json")) == 4
+    assert len(list((export / "eval" / "images").iterdir())) == 40
+    other = tmp_path / "photos"
+    other.mkdir()
+    (other / "holiday.jpg").write_bytes(b"mine")
+    with pytest.raises(SystemExit, match=r"--export .*photos: holds files that are not a selection export "
+                                         r"\(holiday\.jpg\)"):  # fmt: skip
+        main([*base[:-1], str(other), "--num-views", "4"])
+    assert [path.name for path in other.iterdir()] == ["holiday.jpg"]  # nothing removed, nothing written
+
+
+def test_a_bank_json_that_is_not_json_is_named(tiny_banks, tiny_data_config, tmp_path):
+    import shutil
+
+    from data_gen.bank import BankConfig, make_banks
+
+    banks = tmp_path / "banks"
+    shutil.copytree(tiny_banks, banks)
+    broken = find_banks(banks)[0] / "bank.json"
+    broken.write_text("{cut")
+    config = BankConfig(str(banks), str(tiny_data_config), "test", max_objects=2, num_views=96)
+    with pytest.raises(BankError, match=rf"{broken}: not valid JSON"):
+        make_banks(config, progress=False)

@@ -231,3 +231,30 @@ def test_a_corrupt_result_is_kept_aside_counted_unfinished_and_made_again(tiny_b
     assert "1 of 2 cells finished" in write_table(config).read_text()  # the table of what is readable
     assert run(config)["submitted"]["cells"] == [results[0].parent.name] and status(config)["cells"] == (2, 2)
     assert results[0].read_text() != original[: len(original) // 2]
+
+
+def test_refusals_of_sweep_run_are_one_line(tiny_banks, tmp_path, monkeypatch):
+    """A second concurrent ``sweep run`` printed a traceback; a full disk was a bare ENOSPC naming no file."""
+    import errno
+    import fcntl
+
+    from pun_lightning.app import cli
+    from pun_lightning.app.sweep import runner
+
+    path = _evaluate_sweep(tmp_path, tiny_banks, "held")
+    out = Path(load_sweep_config(path).out_dir)
+    out.mkdir(parents=True)
+    with open(out / runner.LOCK_FILE, "a+") as lock:  # another run holds the folder
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        with pytest.raises(SystemExit) as refused:
+            cli.main(["sweep", "run", "--config", str(path)])
+    assert "is being written by another sweep run" in str(refused.value.code) and "\n" not in str(refused.value.code)
+
+    def disk_full(config):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / "cells" / "abc" / "result.json.tmp"))
+
+    monkeypatch.setattr(runner, "run", disk_full)  # the disk cannot be filled here: the write that fails is
+    with pytest.raises(SystemExit) as refused:
+        cli.main(["sweep", "run", "--config", str(path)])
+    assert str(refused.value.code) == (f"sweep: no space left on the device writing {out}/cells/abc/result.json.tmp; "
+                                       "free some space and run the same command again: what was finished is kept")

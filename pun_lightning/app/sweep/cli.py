@@ -43,26 +43,23 @@ def main(args: Sequence[str] | None = None) -> int:
         overrides[key] = yaml.safe_load(value)
     try:
         config = load_sweep_config(options.config, **overrides)
-    except SweepError as error:
-        raise SystemExit(str(error)) from error
-    if options.action == "status":
-        work = plan(config)
-        tasks = {"data": work.datasets, "models": work.models, "cells": work.evaluations}
-        for kind, (done, total) in status(config).items():
-            failed = sum(work.error(kind, name) is not None and not work.done(kind, name) for name in tasks[kind])
-            print(f"{kind}: {done} / {total} finished" + (f", {failed} failed (error.json)" if failed else ""))
-        return 0
-    if options.action == "table":
-        print(write_table(config).read_text())
-        return 0
-    result = run(config)
-    if any(status(config)[kind][0] for kind in ("cells", "models")):
-        path = write_table(config)
-        print(path.read_text())
+        if options.action == "status":
+            work = plan(config)
+            tasks = {"data": work.datasets, "models": work.models, "cells": work.evaluations}
+            for kind, (done, total) in status(config).items():
+                failed = sum(work.error(kind, name) is not None and not work.done(kind, name) for name in tasks[kind])
+                print(f"{kind}: {done} / {total} finished" + (f", {failed} failed (error.json)" if failed else ""))
+            return 0
+        if options.action == "table":
+            print(write_table(config).read_text())
+            return 0
+        result = run(config)
+        if any(status(config)[kind][0] for kind in ("cells", "models")):
+            print(write_table(config).read_text())
+    except SweepError as error:  # a refused config, or a folder another run holds: one line, no traceback
+        raise SystemExit(str(error)) from None
     if result["failures"]:
-        print(
-            f"sweep: {len(result['failures'])} jobs failed ({config.out_dir}/{FAILURES}); a rerun runs them again",
-            file=sys.stderr,
-        )
+        print(f"sweep: {len(result['failures'])} jobs failed ({config.out_dir}/{FAILURES}); a rerun runs them again",
+              file=sys.stderr)  # fmt: skip
         return 1
     return 0
