@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+import typing
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,17 +23,63 @@ from jsonargparse import ActionConfigFile, ArgumentParser
 
 from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import open_environment
-from pun_lightning.app.evaluate import EvaluateConfig, evaluate
+from pun_lightning.app.evaluate import EvaluateConfig, SelectionSettings, evaluate
 from pun_lightning.app.sources import dataset_config, mesh_object_scale, selection_parts
 from pun_lightning.avs.backbones import backbone_names, backbone_settings, make_backbone
 from pun_lightning.avs.export import export_files, export_nerf_dataset
 from pun_lightning.avs.methods import describe_methods, parse_method
-from pun_lightning.avs.radiance_field import RadianceFieldConfig
 from pun_lightning.avs.rollout import ScoredSelection, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import is_bank
 from pun_lightning.formats.checkpoints import read_checkpoint
-from pun_lightning.geometry.samplers import SamplerName
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SelectConfig(SelectionSettings):
+    """One object's selection (``select``); the selection settings are evaluate's (``SelectionSettings``).
+
+    Attributes:
+        object: a view bank folder or a mesh file.
+        method: the method (``--help`` lists them); PUN variants as ``pun:small+all@0.1``.
+        seed: the selection seed (candidates and first view).
+        log: where to write the selection log (default: beside the export, else ``runs/select``).
+        export: write a NeRF / nerfstudio dataset of the chosen views and the evaluation views here.
+        score: print coverage and reconstruction scores of the chosen views.
+    """
+
+    object: str
+    method: str = "pun"
+    seed: int = 0
+    log: str | None = None
+    export: str | None = None
+    score: bool = True
+
+
+def _field_help(cls: type) -> dict[str, str]:
+    """Each field's line of the ``Attributes:`` sections of ``cls`` and its bases (the ``--help`` texts)."""
+    import docstring_parser
+
+    helps: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        for param in docstring_parser.parse(klass.__doc__ or "").params:
+            helps[param.arg_name] = " ".join((param.description or "").split())
+    return helps
+
+
+def _add_fields(parser: ArgumentParser, cls: type, extra_help: dict[str, str]) -> None:
+    """The options of a settings dataclass: ``--num-views`` and ``--num_views`` for each field, a group
+    for a nested dataclass (``--radiance_field.iterations``), the types and defaults the class declares."""
+    hints, helps = typing.get_type_hints(cls), {**_field_help(cls), **extra_help}
+    for field in dataclasses.fields(cls):
+        kind = hints[field.name]
+        if dataclasses.is_dataclass(kind):
+            parser.add_class_arguments(kind, field.name, as_group=True)
+            continue
+        names = [f"--{field.name.replace('_', '-')}"] + ([f"--{field.name}"] if "_" in field.name else [])
+        default = field.default_factory() if field.default_factory is not dataclasses.MISSING else field.default
+        required = default is dataclasses.MISSING
+        parser.add_argument(*names, dest=field.name, type=kind, required=required,
+                            default=None if required else default, help=helps.get(field.name, ""))  # fmt: skip
 
 
 def _parser() -> ArgumentParser:
@@ -40,34 +87,10 @@ def _parser() -> ArgumentParser:
     commands = parser.add_subcommands(dest="command")
 
     choose = ArgumentParser(description="Select views of one object and write the selection log.")
-    choose.add_argument("--ckpt", type=str | None, default=None, help="UPNet checkpoint (path or glob) for pun")
-    choose.add_argument("--object", type=str, required=True, help="a view bank folder or a mesh file")
-    choose.add_argument("--num-views", "--num_views", dest="num_views", type=int, default=20)
-    choose.add_argument("--method", type=str, default="pun",
-                        help="one of: " + "; ".join(describe_methods().splitlines())
-                        + ". PUN variants as pun:small+all@0.1")  # fmt: skip
-    choose.add_argument("--seed", type=int, default=0)
-    choose.add_argument("--num-candidates", "--num_candidates", dest="num_candidates", type=int, default=512)
-    choose.add_argument("--log", type=str | None, default=None, help="where to write the selection log")
-    choose.add_argument("--export", type=str | None, default=None, help="write a NeRF/nerfstudio dataset here")
-    choose.add_argument("--score", type=bool, default=True, help="print coverage and reconstruction scores")
-    choose.add_argument("--backbone", type=str, default="fused-points",
-                        help=f"the reconstruction --score uses: one of {', '.join(backbone_names())}")  # fmt: skip
-    # the radiance field (radiance-field backbone, wd, activenerf): evaluate's typed settings, same keys
-    choose.add_class_arguments(RadianceFieldConfig, "radiance_field", as_group=True)
-    choose.add_argument("--render", type=dict, default={}, help="RenderSettings for a mesh file")
-    choose.add_argument(
-        "--object-scale",
-        "--object_scale",
-        dest="object_scale",
-        type=float | None,
-        default=None,
-        help="bounding-box diagonal of a mesh file in the world (default: the model's data, else 2)",
-    )
-    choose.add_argument("--sampler", type=SamplerName, default="area_uniform",
-                        help="candidate directions: area_uniform, or the reference's polar_uniform")  # fmt: skip
-    choose.add_argument("--fuse-cpu", "--fuse_cpu", dest="fuse_cpu", type=bool, default=False,
-                        help="run UPNet through oneDNN-fused TorchScript (about 20 %% faster on a CPU)")  # fmt: skip
+    methods = "; ".join(describe_methods().splitlines())
+    _add_fields(choose, SelectConfig, {"method": f"one of: {methods}. PUN variants as pun:small+all@0.1",
+                                       "backbone": f"the reconstruction --score uses: one of "
+                                                   f"{', '.join(backbone_names())}"})  # fmt: skip
     commands.add_subcommand("select", choose, help="choose views for one object")
 
     bench = ArgumentParser(description="Methods × objects × seeds → logs, scores, tables and a figure.")
@@ -77,17 +100,12 @@ def _parser() -> ArgumentParser:
     return parser
 
 
-def _mapping(namespace) -> dict:
-    """A parsed group (a jsonargparse ``Namespace``) as a plain mapping."""
-    return namespace.as_dict() if hasattr(namespace, "as_dict") else dict(namespace or {})
-
-
 def _render_settings(data_hparams: dict, overrides: dict):
     """Render settings of the model's dataset (its manifest, when found), updated with ``overrides``."""
     return RenderSettings(**{**dataset_config(data_hparams).get("render", {}), **overrides})
 
 
-def select_command(options) -> ScoredSelection:
+def select_command(options: SelectConfig) -> ScoredSelection:
     """Select (and score) views of one object as ``select`` does; returns the run."""
     parse_method(options.method)
     if options.export:
@@ -95,7 +113,7 @@ def select_command(options) -> ScoredSelection:
     target = Path(options.object)
     if not is_bank(target) and not target.is_file():
         raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
-    field = backbone_settings("radiance-field", _mapping(options.radiance_field))
+    field = options.radiance_field
     parts = selection_parts([options.method], options.ckpt, radiance_field=field, fuse_cpu=options.fuse_cpu)
     if parts.model is not None:
         data_hparams = parts.model.data_hparams
@@ -137,19 +155,29 @@ def select_command(options) -> ScoredSelection:
     return run
 
 
+def _config(cls: type, options):
+    """A parsed subcommand's options as its settings dataclass (``SelectConfig``, ``EvaluateConfig``)."""
+    data = options.as_dict()
+    return cls(**{field.name: data[field.name] for field in dataclasses.fields(cls)})
+
+
+def select_config(args: Sequence[str]) -> SelectConfig:
+    """``select``'s settings from its command line (``args`` after ``select``)."""
+    return _config(SelectConfig, _parser().parse_args(["select", *args])["select"])
+
+
 def main(args: Sequence[str] | None = None) -> int:
     parser = _parser()
     namespace = parser.parse_args(list(args) if args is not None else None)
     options = namespace[namespace.command]
     if namespace.command == "select":
         try:
-            select_command(options)
+            select_command(_config(SelectConfig, options))
             return 0
         except (ValueError, FileNotFoundError) as error:  # bad input: the message names it; no traceback
             raise SystemExit(f"select: {error}") from error
-    data = options.as_dict()
     try:
-        config = EvaluateConfig(**{field.name: data[field.name] for field in dataclasses.fields(EvaluateConfig)})
+        config = _config(EvaluateConfig, options)
         result = evaluate(config)
     except (ValueError, FileNotFoundError) as error:  # bad input (a checkpoint, a bank, a training object)
         raise SystemExit(f"evaluate: {error}") from error

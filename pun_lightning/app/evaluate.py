@@ -54,21 +54,58 @@ DEFAULT_METHODS = method_names(default=True)
 
 
 @dataclasses.dataclass(frozen=True)
-class EvaluateConfig:
-    """An evaluation run; every field is a config key.
+class SelectionSettings:
+    """What a selection takes, the same keys for ``select`` and ``evaluate`` (both configs derive from it).
+
+    Attributes:
+        ckpt: the UPNet checkpoint of the methods that need a model; a glob
+            (``runs/quickstart/**/last.ckpt``) takes the newest match.
+        render: Blender settings for mesh files (over those of the model's training data).
+        num_views: views per selection.
+        num_candidates: candidates per step.
+        object_scale: bounding-box diagonal of a mesh file in the world; null: the model's dataset's
+            ``objects.scale``, else 2 (``mesh_object_scale``). A view bank has its own.
+        sampler: candidate directions, ``area_uniform`` or the reference's ``polar_uniform``.
+        backbone: the reconstruction scored at the evaluation views: ``fused-points`` (the chosen
+            views' RGB-D fused and splatted; fast, saturates with many views) or ``radiance-field``
+            (a voxel field trained from scratch on the chosen views' colour and alpha,
+            ``pun_lightning.avs.radiance_field``) or ``nerfstudio`` (``ns-train`` and ``ns-eval`` of an
+            external nerfstudio, the paper's instant-NGP); docs/avs.md compares them.
+        radiance_field: the radiance field (``RadianceFieldConfig``) of ``backbone: radiance-field`` and
+            of the retraining baselines ``wd`` and ``activenerf``; its box follows each object's scale
+            unless ``radiance_field.object_scale`` is set.
+        fuse_cpu: run UPNet through oneDNN-fused TorchScript (``ModelUMaps``; about 20 % faster on a CPU).
+    """
+
+    ckpt: str | None = None
+    render: dict[str, Any] = dataclasses.field(default_factory=dict)
+    num_views: int = NUM_VIEWS
+    num_candidates: int = NUM_CANDIDATES
+    object_scale: float | None = None
+    sampler: SamplerName = "area_uniform"
+    backbone: str = "fused-points"
+    radiance_field: RadianceFieldConfig = dataclasses.field(default_factory=RadianceFieldConfig)
+    fuse_cpu: bool = False
+
+    def __post_init__(self) -> None:
+        # nested settings given as mappings (a YAML file, a sweep, Python) become their dataclasses here
+        object.__setattr__(self, "radiance_field", from_mapping(RadianceFieldConfig, self.radiance_field,
+                                                                "radiance_field"))  # fmt: skip
+        if self.backbone not in backbone_names():
+            raise ValueError(f"backbone {self.backbone!r} is not one of {list(backbone_names())}")
+
+
+@dataclasses.dataclass(frozen=True)
+class EvaluateConfig(SelectionSettings):
+    """An evaluation run; every field is a config key (those of ``SelectionSettings`` too).
 
     Attributes:
         out_dir: where logs, scores, tables and the figure go.
-        ckpt: the UPNet checkpoint of ``pun`` methods; a glob (``runs/quickstart/**/last.ckpt``)
-            takes the newest match.
         banks: a folder of view banks (or one bank); mutually exclusive with ``objects``.
         bank_config: a ``python -m data_gen bank`` config run first when ``banks`` has no banks yet.
         objects: mesh files rendered on demand with Blender (``render`` settings).
-        render: Blender settings for ``objects`` (those of the model's training data).
         methods: method names (``pun_lightning.avs.methods``), PUN variants as ``pun:small+all@0.1``.
         seeds: selection seeds (candidates and first view).
-        num_views: views per selection.
-        num_candidates: candidates per step.
         score_at: numbers of views at which to score.
         max_objects: use at most this many objects, one category at a time (``across_categories``:
             three held-out objects are a car, a chair and a car), whatever else the bank folder holds.
@@ -81,20 +118,8 @@ class EvaluateConfig:
         coverage_px: rays per image side for Vis and Vis. A. (``Scorer``; null: the views' resolution).
         lpips_weights: local LPIPS-VGG weights (adds the ``lpips`` column).
         lpips_alex_weights: local LPIPS-AlexNet weights (adds ``lpips_alex``, the reference's evaluation LPIPS).
-        object_scale: bounding-box diagonal of ``objects`` (mesh files) in the world; null: the model's
-            dataset's ``objects.scale``, else 2 (``mesh_object_scale``). A view bank has its own.
-        sampler: candidate directions, ``area_uniform`` or the reference's ``polar_uniform``.
-        backbone: the reconstruction scored at the evaluation views: ``fused-points`` (the chosen
-            views' RGB-D fused and splatted; fast, saturates with many views) or ``radiance-field``
-            (a voxel field trained from scratch on the chosen views' colour and alpha,
-            ``pun_lightning.avs.radiance_field``) or ``nerfstudio`` (``ns-train`` and ``ns-eval`` of an
-            external nerfstudio, the paper's instant-NGP); docs/avs.md compares them.
-        radiance_field: the radiance field (``RadianceFieldConfig``) of ``backbone: radiance-field`` and
-            of the retraining baselines ``wd`` and ``activenerf``; its box follows each object's scale
-            unless ``radiance_field.object_scale`` is set.
         nerfstudio: the ``NerfstudioConfig`` of ``backbone: nerfstudio`` (an external nerfstudio
             found through ``ns_train`` / ``ns_eval``; ``pun_lightning.avs.nerfstudio``).
-        fuse_cpu: run UPNet through oneDNN-fused TorchScript (``ModelUMaps``; about 20 % faster on a CPU).
         logs: a folder of selection logs to score instead of selecting.
         max_objects_per_method: run a method on only its first N objects (``{wd: 1}``: the retraining
             baselines cost minutes an object on a CPU); the table names each method's object count.
@@ -104,15 +129,11 @@ class EvaluateConfig:
     """
 
     out_dir: str = "runs/avs"
-    ckpt: str | None = None
     banks: str | None = None
     bank_config: str | None = None
     objects: list[str] | None = None
-    render: dict[str, Any] = dataclasses.field(default_factory=dict)
     methods: list[str] = dataclasses.field(default_factory=lambda: list(DEFAULT_METHODS))
     seeds: list[int] = dataclasses.field(default_factory=lambda: [0, 1, 2])
-    num_views: int = NUM_VIEWS
-    num_candidates: int = NUM_CANDIDATES
     score_at: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3, 5, 10, 15, 20])
     max_objects: int | None = None
     policy: dict[str, Any] = dataclasses.field(default_factory=dict)
@@ -122,12 +143,7 @@ class EvaluateConfig:
     coverage_px: int | None = 512
     lpips_weights: str | None = None
     lpips_alex_weights: str | None = None
-    object_scale: float | None = None
-    sampler: SamplerName = "area_uniform"
-    backbone: str = "fused-points"
-    radiance_field: RadianceFieldConfig = dataclasses.field(default_factory=RadianceFieldConfig)
     nerfstudio: NerfstudioConfig = dataclasses.field(default_factory=NerfstudioConfig)
-    fuse_cpu: bool = False
     logs: str | None = None
     max_objects_per_method: dict[str, int] = dataclasses.field(default_factory=dict)
     suites: dict[str, dict[str, Any]] | None = None
@@ -136,9 +152,7 @@ class EvaluateConfig:
     MAPPINGS: ClassVar[dict[str, type]] = {"policy": PolicyConfig}
 
     def __post_init__(self) -> None:
-        # nested settings given as mappings (a YAML file, a sweep, Python) become their dataclasses here
-        object.__setattr__(self, "radiance_field", from_mapping(RadianceFieldConfig, self.radiance_field,
-                                                                "radiance_field"))  # fmt: skip
+        super().__post_init__()
         object.__setattr__(self, "nerfstudio", from_mapping(NerfstudioConfig, self.nerfstudio, "nerfstudio"))
         from_mapping(PolicyConfig, self.policy, "policy")  # unknown keys and bad values fail here
         for spec in self.methods:
@@ -164,8 +178,6 @@ class EvaluateConfig:
         needs_model = [spec for spec in self.methods if get_method(spec).needs == "model"]
         if needs_model and self.ckpt is None and self.logs is None:
             raise ValueError(f"evaluate: methods {needs_model} need a UPNet checkpoint but ckpt is not set")
-        if self.backbone not in backbone_names():
-            raise ValueError(f"evaluate: backbone {self.backbone!r} is not one of {list(backbone_names())}")
         if self.backbone == "nerfstudio":
             make_backbone("nerfstudio", self.nerfstudio)  # its commands must exist before anything runs
         if self.coverage_px is not None and self.coverage_px < 1:

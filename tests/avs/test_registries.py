@@ -116,9 +116,8 @@ def test_a_method_added_in_one_place_reaches_every_command(toy_methods, tiny_che
     assert "| toy-last | 3 |" in (tmp_path / "eval" / "table.md").read_text()
     assert "| toy-last | random |" in (tmp_path / "eval" / "wins.md").read_text()
     # select runs it
-    options = avs_cli._parser().parse_args(
+    options = avs_cli.select_config(
         [
-            "select",
             "--ckpt",
             checkpoint,
             "--object",
@@ -132,7 +131,7 @@ def test_a_method_added_in_one_place_reaches_every_command(toy_methods, tiny_che
             "--log",
             str(tmp_path / "toy.json"),
         ]
-    )["select"]
+    )
     run = avs_cli.select_command(options)
     assert len(run.views) == 3 and run.log.checkpoint == checkpoint
     # next-view accepts it by its traits (step by step, from images and a model), and refuses toy-retrain
@@ -202,9 +201,8 @@ def test_a_backbone_added_in_one_place_runs_through_evaluate_and_select(one_bank
         result = evaluate(config, progress=False)
         assert "reconstruction: a grey image (a test)" in (tmp_path / "eval" / "table.md").read_text()
         grey_psnr = result["rows"][0]["psnr"]
-        options = avs_cli._parser().parse_args(
+        options = avs_cli.select_config(
             [
-                "select",
                 "--object",
                 str(find_banks(one_bank)[0]),
                 "--method",
@@ -218,7 +216,7 @@ def test_a_backbone_added_in_one_place_runs_through_evaluate_and_select(one_bank
                 "--log",
                 str(tmp_path / "r.json"),
             ]
-        )["select"]
+        )
         run = avs_cli.select_command(options)
         assert run.scores[2]["psnr"] == pytest.approx(grey_psnr)
     finally:
@@ -253,9 +251,8 @@ def test_select_evaluate_and_the_callback_choose_and_score_alike_for_every_metho
     for method in methods:
         log = (tmp_path / "eval" / "logs").glob(f"*__{method}__s0.json")
         logged = np.asarray(json.loads(next(log).read_text())["steps"][0]["c2w"])
-        options = avs_cli._parser().parse_args(
+        options = avs_cli.select_config(
             [
-                "select",
                 "--ckpt",
                 checkpoint,
                 "--object",
@@ -271,7 +268,7 @@ def test_select_evaluate_and_the_callback_choose_and_score_alike_for_every_metho
                 "--log",
                 str(tmp_path / f"{method}.json"),
             ]
-        )["select"]
+        )
         selected = avs_cli.select_command(options)
         np.testing.assert_array_equal(selected.views.c2w[0], logged)
         np.testing.assert_allclose(selected.views.directions, chosen[method], err_msg=method)
