@@ -37,6 +37,16 @@ TINY_FIELD = {
 }
 
 
+#: What every small evaluate of these tests shares: one seed, coarse coverage, few surface samples.
+SMALL = {"seeds": [0], "coverage_px": 32, "surface_samples": 500}
+
+
+def select(bank, method: str, views: int, candidates: int, log, *extra: str):
+    """``select``'s settings for one bank (``select_config``: the command line's parsing)."""
+    return avs_cli.select_config(["--object", str(bank), "--method", method, "--num-views", str(views),
+                                  "--num-candidates", str(candidates), "--log", str(log), *extra])  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def one_bank(tiny_banks, tmp_path_factory):
     """A folder with one of the tiny banks: every caller sees the same single object."""
@@ -104,34 +114,17 @@ def test_a_method_added_in_one_place_reaches_every_command(toy_methods, tiny_che
         ckpt=checkpoint,
         banks=str(one_bank),
         methods=["toy-last", "random"],
-        seeds=[0],
         num_views=3,
         num_candidates=16,
         score_at=[3],
-        coverage_px=32,
-        surface_samples=500,
+        **SMALL,
     )
     result = evaluate(config, progress=False)
     assert {row["method"] for row in result["rows"]} == {"toy-last", "random"}
     assert "| toy-last | 3 |" in (tmp_path / "eval" / "table.md").read_text()
     assert "| toy-last | random |" in (tmp_path / "eval" / "wins.md").read_text()
     # select runs it
-    options = avs_cli.select_config(
-        [
-            "--ckpt",
-            checkpoint,
-            "--object",
-            str(find_banks(one_bank)[0]),
-            "--method",
-            "toy-last",
-            "--num-views",
-            "3",
-            "--num-candidates",
-            "16",
-            "--log",
-            str(tmp_path / "toy.json"),
-        ]
-    )
+    options = select(find_banks(one_bank)[0], "toy-last", 3, 16, tmp_path / "toy.json", "--ckpt", checkpoint)
     run = avs_cli.select_command(options)
     assert len(run.views) == 3 and run.log.checkpoint == checkpoint
     # next-view accepts it by its traits (step by step, from images and a model), and refuses toy-retrain
@@ -190,33 +183,16 @@ def test_a_backbone_added_in_one_place_runs_through_evaluate_and_select(one_bank
             out_dir=str(tmp_path / "eval"),
             banks=str(one_bank),
             methods=["random"],
-            seeds=[0],
             num_views=2,
             num_candidates=8,
             score_at=[2],
-            coverage_px=32,
-            surface_samples=500,
             backbone="toy-grey",
+            **SMALL,
         )
         result = evaluate(config, progress=False)
         assert "reconstruction: a grey image (a test)" in (tmp_path / "eval" / "table.md").read_text()
         grey_psnr = result["rows"][0]["psnr"]
-        options = avs_cli.select_config(
-            [
-                "--object",
-                str(find_banks(one_bank)[0]),
-                "--method",
-                "random",
-                "--num-views",
-                "2",
-                "--num-candidates",
-                "8",
-                "--backbone",
-                "toy-grey",
-                "--log",
-                str(tmp_path / "r.json"),
-            ]
-        )
+        options = select(find_banks(one_bank)[0], "random", 2, 8, tmp_path / "r.json", "--backbone", "toy-grey")
         run = avs_cli.select_command(options)
         assert run.scores[2]["psnr"] == pytest.approx(grey_psnr)
     finally:
@@ -251,24 +227,9 @@ def test_select_evaluate_and_the_callback_choose_and_score_alike_for_every_metho
     for method in methods:
         log = (tmp_path / "eval" / "logs").glob(f"*__{method}__s0.json")
         logged = np.asarray(json.loads(next(log).read_text())["steps"][0]["c2w"])
-        options = avs_cli.select_config(
-            [
-                "--ckpt",
-                checkpoint,
-                "--object",
-                str(find_banks(one_bank)[0]),
-                "--method",
-                method,
-                "--num-views",
-                "3",
-                "--num-candidates",
-                "16",
-                "--radiance_field",
-                json.dumps(TINY_FIELD),
-                "--log",
-                str(tmp_path / f"{method}.json"),
-            ]
-        )
+        field = json.dumps(TINY_FIELD)
+        options = select(find_banks(one_bank)[0], method, 3, 16, tmp_path / f"{method}.json", "--ckpt", checkpoint,
+                         "--radiance_field", field)  # fmt: skip
         selected = avs_cli.select_command(options)
         np.testing.assert_array_equal(selected.views.c2w[0], logged)
         np.testing.assert_allclose(selected.views.directions, chosen[method], err_msg=method)
