@@ -1,0 +1,168 @@
+"""Where one protocol fit of the radiance field spends its time (issue: the scorer twice as fast).
+
+    python benchmarks/radiance_field_profile.py [--bank data/banks/quickstart-val/<object>] [--views 20]
+
+One fit from scratch at the protocol's settings (``configs/avs/quickstart_protocol.yaml``: 96³, 300
+steps) on ``--views`` uniform views of a bank, then the 40 evaluation views rendered, with each phase
+timed by wrapping the field's own functions (wall clock, torch's threads included):
+
+- ``hull``: carving the visual hull from the views' masks, and the rays' spans through it;
+- ``sampling``: placing the samples along the rays, inside the hull (``RadianceField._samples``);
+- ``lookup``: the trilinear ``grid_sample`` of density and colour (forward);
+- ``composite``: the rest of ``render_rays`` (softplus, transmittance, colour, segment sums);
+- ``backward``: ``loss.backward()`` (every forward op's gradient, ``grid_sample``'s included);
+- ``optimizer``: Adam's step;
+- ``other``: the rest of the fit (the loss, total variation, pruning, upsampling, checks);
+- ``render eval``: the 40 evaluation views at their size, after the fit.
+
+Beside them it prints the floor: the same number of ``grid_sample`` lookups of the same grid, with
+their backward pass, in a bare loop. Run it on an idle machine: the shares are what the next
+optimisation should take on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import contextlib
+import functools
+import time
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+
+from pun_lightning.avs import radiance_field as rf
+from pun_lightning.avs.backbones import backbone_settings
+from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.formats.banks import find_banks
+from pun_lightning.geometry import fibonacci_sphere
+from pun_lightning.metrics import ImageMetrics
+
+PROTOCOL = {"resolution": 96, "hull_resolution": 96}  # configs/avs/quickstart_protocol.yaml's radiance_field
+
+
+class Phases:
+    """Seconds per phase, from wrapped functions; nested phases are charged to the innermost."""
+
+    def __init__(self) -> None:
+        self.stage = "fit"  # the phases of the fit and of the evaluation render are kept apart
+        self.seconds: dict[str, float] = collections.defaultdict(float)
+        self.calls: dict[str, int] = collections.defaultdict(int)
+        self.lookups = 0  # grid_sample points looked up in training
+        self._stack: list[list[float]] = []
+
+    @contextlib.contextmanager
+    def phase(self, name: str):
+        self._stack.append([0.0])
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            spent = time.perf_counter() - start
+            inner = self._stack.pop()[0]
+            self.seconds[f"{self.stage}: {name}"] += spent - inner
+            self.calls[f"{self.stage}: {name}"] += 1
+            if self._stack:
+                self._stack[-1][0] += spent
+
+    def wrap(self, owner, attribute: str, name: str) -> None:
+        original = getattr(owner, attribute)
+
+        @functools.wraps(original)
+        def timed(*args, **kwargs):
+            with self.phase(name):
+                return original(*args, **kwargs)
+
+        setattr(owner, attribute, timed)
+
+
+def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, float, rf.RadianceField]:
+    env = BankEnvironment(bank)
+    chosen = env.observe(fibonacci_sphere(views))
+    config = backbone_settings("radiance-field", settings, env.object_scale)
+    phases = Phases()
+    lookup = rf.RadianceField._lookup
+
+    def counted_lookup(self, grid, points):
+        if torch.is_grad_enabled() and grid.requires_grad:
+            phases.lookups += len(points)
+        with phases.phase("lookup"):
+            return lookup(self, grid, points)
+
+    rf.RadianceField._lookup = counted_lookup
+    phases.wrap(rf, "carve_hull", "hull")
+    phases.wrap(rf.RadianceField, "ray_spans", "hull")
+    phases.wrap(rf.RadianceField, "_samples", "sampling")
+    phases.wrap(rf.RadianceField, "render_rays", "composite")
+    phases.wrap(torch.Tensor, "backward", "backward")
+    phases.wrap(torch.optim.Adam, "step", "optimizer")
+    phases.wrap(rf, "_total_variation", "total variation")
+    start = time.perf_counter()
+    with phases.phase("other"):
+        field = rf.RadianceFieldBackbone(config).fit(chosen)
+    fit_s = time.perf_counter() - start
+    eval_views = env.eval_views()
+    phases.stage = "render 40 views"
+    start = time.perf_counter()
+    with phases.phase("other"), torch.no_grad():
+        images = field.render(eval_views.c2w, eval_views.intrinsics, *eval_views.rgba.shape[1:3])
+    render_s = time.perf_counter() - start
+    psnr = float(ImageMetrics()(torch.from_numpy(images), torch.from_numpy(eval_views.on_white))["psnr"].mean())
+    print(
+        f"{env.name}: {views} views, {config.resolution}³ ({config.coarse_resolution}³ coarse), "
+        f"{config.iterations} steps: fit {fit_s:.2f} s, render 40 views {render_s:.2f} s, PSNR {psnr:.2f} dB"
+    )
+    return phases, fit_s, render_s, field
+
+
+def floor(field: rf.RadianceField, lookups: int, steps: int) -> float:
+    """Seconds of ``lookups`` trilinear lookups of the field's final grid with their backward pass,
+    spread over ``steps`` calls as in training: the least a fit's lookups can cost here."""
+    grid = field.grid.detach().clone().requires_grad_(True)
+    per_step = max(1, lookups // max(1, steps))
+    points = (torch.rand((1, per_step, 1, 1, 3), generator=torch.Generator().manual_seed(0)) * 2 - 1).to(grid)
+    start = time.perf_counter()
+    for _ in range(steps):
+        values = F.grid_sample(grid, points, mode="bilinear", align_corners=True, padding_mode="border")
+        values.sum().backward()
+    return time.perf_counter() - start
+
+
+def tv_floor(field: rf.RadianceField, steps: int) -> float:
+    """Seconds of the total-variation term of the final grid, forward and backward, ``steps`` times."""
+    grid = field.grid.detach().clone().requires_grad_(True)
+    start = time.perf_counter()
+    for _ in range(steps):
+        rf._total_variation(grid).backward()
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bank", type=Path, default=None, help="a view bank (default: the first quickstart val bank)")
+    parser.add_argument("--views", type=int, default=20)
+    options = parser.parse_args()
+    bank = options.bank or find_banks(Path("data/banks/quickstart-val"))[0]
+    torch.manual_seed(0)
+    phases, fit_s, render_s, field = profile_fit(bank, options.views, PROTOCOL)
+    steps = phases.calls["fit: optimizer"]
+    total = fit_s + render_s
+    print("\n| phase | seconds | share of fit + render | calls |\n|---|---:|---:|---:|")
+    for name in sorted(phases.seconds, key=lambda key: (not key.startswith("fit"), key)):
+        seconds = phases.seconds[name]
+        print(f"| {name} | {seconds:.2f} | {seconds / total:.0%} | {phases.calls[name]} |")
+    bare = floor(field, phases.lookups, steps)
+    tv = tv_floor(field, steps)
+    print(
+        f"\nfloor: {phases.lookups / 1e6:.1f} M grid_sample lookups with their backward pass in {steps} calls: "
+        f"{bare:.2f} s, {fit_s / bare:.1f}× less than the fit ({torch.get_num_threads()} threads)"
+    )
+    print(
+        f"total variation of the whole final grid, forward and backward, {steps} times: {tv:.2f} s "
+        f"({tv / fit_s:.0%} of the fit's time, an upper bound: the coarse stage's grid is smaller)"
+    )
+
+
+if __name__ == "__main__":
+    main()
