@@ -231,3 +231,13 @@ def test_on_a_textured_sphere_psnr_rises_with_views_and_a_warm_start_continues()
     except RadianceFieldError:
         restart = -np.inf
     assert score(warm) > six - 0.5 and score(warm) > restart + 3, (six, score(warm), restart)
+
+
+def test_the_closed_form_total_variation_gradient_is_autograds():
+    from pun_lightning.avs.radiance_field import _total_variation, _total_variation_grad
+
+    grid = torch.randn((1, 4, 7, 5, 6), generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    grid.requires_grad_(True)
+    _total_variation(grid).backward()
+    with torch.no_grad():
+        torch.testing.assert_close(_total_variation_grad(grid), grid.grad, rtol=1e-12, atol=1e-14)
