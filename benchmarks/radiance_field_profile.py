@@ -12,6 +12,7 @@ timed by wrapping the field's own functions (wall clock, torch's threads include
 - ``composite``: the rest of ``render_rays`` (softplus, transmittance, colour, segment sums);
 - ``backward``: ``loss.backward()`` (every forward op's gradient, ``grid_sample``'s included);
 - ``optimizer``: Adam's step;
+- ``total variation``: the closed-form gradient of the smoothness term;
 - ``other``: the rest of the fit (the loss, total variation, pruning, upsampling, checks);
 - ``render eval``: the 40 evaluation views at their size, after the fit.
 
@@ -97,7 +98,7 @@ def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, 
     phases.wrap(rf.RadianceField, "render_rays", "composite")
     phases.wrap(torch.Tensor, "backward", "backward")
     phases.wrap(torch.optim.Adam, "step", "optimizer")
-    phases.wrap(rf, "_total_variation", "total variation")
+    phases.wrap(rf, "_total_variation_grad", "total variation")
     start = time.perf_counter()
     with phases.phase("other"):
         field = rf.RadianceFieldBackbone(config).fit(chosen)
@@ -130,7 +131,8 @@ def floor(field: rf.RadianceField, lookups: int, steps: int) -> float:
 
 
 def tv_floor(field: rf.RadianceField, steps: int) -> float:
-    """Seconds of the total-variation term of the final grid, forward and backward, ``steps`` times."""
+    """Seconds of the total-variation term of the final grid through autograd, forward and backward,
+    ``steps`` times: what the fit spent on it before its gradient was written in closed form."""
     grid = field.grid.detach().clone().requires_grad_(True)
     start = time.perf_counter()
     for _ in range(steps):
@@ -159,8 +161,8 @@ def main() -> None:
         f"{bare:.2f} s, {fit_s / bare:.1f}× less than the fit ({torch.get_num_threads()} threads)"
     )
     print(
-        f"total variation of the whole final grid, forward and backward, {steps} times: {tv:.2f} s "
-        f"({tv / fit_s:.0%} of the fit's time, an upper bound: the coarse stage's grid is smaller)"
+        f"the total variation through autograd, forward and backward on the final grid, {steps} times: {tv:.2f} s "
+        "(as the fit computed it before; an upper bound: the coarse stage's grid is smaller)"
     )
 
 
