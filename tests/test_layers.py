@@ -241,11 +241,9 @@ def side_effects(modules: list[str], cwd: Path, pythonpath: str | None = None) -
         "import importlib, os, sys, torch, lightning, timm, webdataset, matplotlib\n"
         f"for module in {modules!r}:\n"
         "    before = dict(os.environ); backend = matplotlib.rcParams._get_backend_or_none()\n"
-
         "    importlib.import_module(module)\n"
         "    changed = sorted(set(os.environ.items()) ^ set(before.items()))\n"
         "    if changed: print(module, 'changed the environment', changed)\n"
-
         "    if matplotlib.rcParams._get_backend_or_none() != backend: print(module, 'chose a backend')\n"
         "    if 'bpy' in sys.modules: print(module, 'imported bpy'); break\n"
         "import pun_lightning.geometry\n"

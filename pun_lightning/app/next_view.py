@@ -234,8 +234,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--captures", required=True, help="a folder with transforms.json and its images")
     parser.add_argument("--count", type=int, default=1, help="poses to write (more than 1: model-free methods)")
     parser.add_argument("--out", default=None, help="where to write the poses (default: print them)")
-    parser.add_argument("--method", default="pun",
-                        help=f"one of {', '.join(method_names(captures=True))} (PUN variants as pun:small+all@0.1)")
+    parser.add_argument(
+        "--method",
+        default="pun",
+        help=f"one of {', '.join(method_names(captures=True))} (PUN variants as pun:small+all@0.1)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--centre", type=float, nargs=3, default=None, help="object centre (default: the origin)")
     parser.add_argument("--radius", type=float, default=None,

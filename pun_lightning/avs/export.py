@@ -69,8 +69,10 @@ def export_files(folder: Path) -> list[Path]:
     if others:
         first = others[0].relative_to(folder)
         more = " ..." if len(others) > 1 else ""
-        raise ValueError(f"--export {folder}: holds files that are not a selection export ({first}{more}); export "
-                         "into an empty folder or into an earlier export")
+        raise ValueError(
+            f"--export {folder}: holds files that are not a selection export ({first}{more}); export "
+            "into an empty folder or into an earlier export"
+        )
     return [path for path in present if path in owned]
 
 

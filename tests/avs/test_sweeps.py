@@ -178,9 +178,11 @@ def test_sweep_configs_are_checked_before_anything_runs(tiny_banks, tmp_path):
         "evaluate.polcy.threshold: evaluate: unknown key(s) ['polcy']": {"grid": {"evaluate.polcy.threshold": [0.1]}},
         # a typo one level down was taken, and gave a table of identical rows with exit 0
         "evaluate.policy.treshold: evaluate.policy: unknown key(s) ['treshold']": {
-            "grid": {"evaluate.policy.treshold": [0.1, 0.2]}},
+            "grid": {"evaluate.policy.treshold": [0.1, 0.2]}
+        },
         "evaluate.radiance_field.iteratons: .*did you mean 'iterations'": {
-            "fixed": {"evaluate.radiance_field.iteratons": 10}},
+            "fixed": {"evaluate.radiance_field.iteratons": 10}
+        },
         "the sweep has no fit config": {"grid": {"fit.data.metric": ["ssim"]}},
         "lists of different lengths": {"zip": [{"evaluate.num_views": [2, 3], "evaluate.seeds": [[0]]}]},
         "expected a non-empty list": {"grid": {"evaluate.num_views": 3}},
@@ -256,5 +258,7 @@ def test_refusals_of_sweep_run_are_one_line(tiny_banks, tmp_path, monkeypatch):
     monkeypatch.setattr(runner, "run", disk_full)  # the disk cannot be filled here: the write that fails is
     with pytest.raises(SystemExit) as refused:
         cli.main(["sweep", "run", "--config", str(path)])
-    assert str(refused.value.code) == (f"sweep: no space left on the device writing {out}/cells/abc/result.json.tmp; "
-                                       "free some space and run the same command again: what was finished is kept")
+    assert str(refused.value.code) == (
+        f"sweep: no space left on the device writing {out}/cells/abc/result.json.tmp; "
+        "free some space and run the same command again: what was finished is kept"
+    )
