@@ -103,9 +103,9 @@ class AVSRollout(pl.Callback):
         sums: dict[str, list[float]] = {}
         figures = {}
         self.last_reused = 0
+        base = SelectorParts(model, oracle, radiance_field=backbone_settings("radiance-field", self.radiance_field))
         for env, scorer in self._prepare():
-            parts = SelectorParts(model, oracle, radiance_field=backbone_settings(
-                "radiance-field", self.radiance_field, env.object_scale))  # fmt: skip
+            parts = base.at_scale(env.object_scale)
             chosen = {}
             for spec in self.methods:
                 if (env.name, spec) in self._model_free:

@@ -167,6 +167,11 @@ def _dataset_files(out_dir: Path) -> list[Path]:
     return sorted(path for pattern in ("*.tar", "*.tar.tmp", "*.json", "*.json.tmp") for path in out_dir.glob(pattern))
 
 
+def differing_keys(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """The top-level keys whose values differ between two recorded configs (for the refusals)."""
+    return sorted(key for key in set(old) | set(new) if old.get(key) != new.get(key))
+
+
 def claim_folder(out_dir: Path, producer: str, config: dict[str, Any], overwrite: bool = False) -> dict[str, Any]:
     """Check that ``out_dir`` is empty or holds ``producer``'s data made with ``config``; return the record.
 
@@ -192,8 +197,7 @@ def claim_folder(out_dir: Path, producer: str, config: dict[str, Any], overwrite
             raise FolderInUseError(f"{path}: this folder holds a dataset made by `{recorded['producer']}`, not "
                                    f"`{producer}`; use another folder, or --overwrite to replace it")  # fmt: skip
         if recorded != record:
-            old, new = recorded.get("config", {}), record["config"]
-            differing = sorted(key for key in set(old) | set(new) if old.get(key) != new.get(key))
+            differing = differing_keys(recorded.get("config", {}), record["config"])
             raise FolderInUseError(
                 f"{path}: this folder holds a dataset made with a different config (keys {differing} differ); "
                 "use another out_dir, the same config to resume, or --overwrite to replace it"
@@ -232,8 +236,7 @@ def hold_folder(out_dir: Path, record: dict[str, Any], part: int = 0, parts: int
             except BlockingIOError:  # other runs are writing: they must be parts of this config
                 claimed = json.loads((out_dir / _CLAIM_FILE).read_text() or "{}")
                 if claimed != record:
-                    old, new = claimed.get("config", {}), record["config"]
-                    differing = sorted(key for key in set(old) | set(new) if old.get(key) != new.get(key))
+                    differing = differing_keys(claimed.get("config", {}), record["config"])
                     raise FolderInUseError(f"{out_dir}: another generate run is writing this folder with another "
                                            f"config (keys {differing} differ); wait for it, or use another "
                                            "out_dir") from None  # fmt: skip

@@ -25,13 +25,12 @@ from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import open_environment
 from pun_lightning.app.evaluate import EvaluateConfig, SelectionSettings, evaluate
 from pun_lightning.app.sources import dataset_config, mesh_object_scale, selection_parts
-from pun_lightning.avs.backbones import backbone_names, backbone_settings, make_backbone
+from pun_lightning.avs.backbones import backbone_names, get_backbone, make_backbone
 from pun_lightning.avs.export import export_files, export_nerf_dataset
 from pun_lightning.avs.methods import describe_methods, parse_method
 from pun_lightning.avs.rollout import ScoredSelection, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import is_bank
-from pun_lightning.formats.checkpoints import read_checkpoint
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -113,25 +112,19 @@ def select_command(options: SelectConfig) -> ScoredSelection:
     target = Path(options.object)
     if not is_bank(target) and not target.is_file():
         raise SystemExit(f"select: --object {target} is neither a view bank folder nor a mesh file")
-    field = options.radiance_field
-    parts = selection_parts([options.method], options.ckpt, radiance_field=field, fuse_cpu=options.fuse_cpu)
-    if parts.model is not None:
-        data_hparams = parts.model.data_hparams
-    elif parts.checkpoint is not None:
-        data_hparams = read_checkpoint(parts.checkpoint).get("datamodule_hyper_parameters", {})
-    else:
-        data_hparams = {}
+    parts = selection_parts([options.method], options.ckpt, radiance_field=options.radiance_field,
+                            fuse_cpu=options.fuse_cpu, data=not is_bank(target))  # fmt: skip
     if is_bank(target):
         env = open_environment(target, options.sampler)
     else:
-        env = open_environment(target, options.sampler, render=_render_settings(data_hparams, options.render),
-                               object_scale=mesh_object_scale(data_hparams, options.object_scale))  # fmt: skip
+        data = parts.data_hparams  # a mesh file is rendered as the model's data was
+        env = open_environment(target, options.sampler, render=_render_settings(data, options.render),
+                               object_scale=mesh_object_scale(data, options.object_scale))  # fmt: skip
     try:
-        # the object's own scale sizes the radiance fields (the scored one and a retrained baseline's)
-        parts = dataclasses.replace(parts, radiance_field=backbone_settings("radiance-field", field, env.object_scale))
+        parts = parts.at_scale(env.object_scale)  # the object's scale sizes the retrained field's box
         scorer = None
-        if options.score:
-            settings = field if options.backbone == "radiance-field" else None
+        if options.score:  # the backbone's settings are the key its entry names (radiance_field), if any
+            settings = getattr(options, get_backbone(options.backbone).key, None)
             backbone = make_backbone(options.backbone, settings, env.object_scale)
             scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone)
         run = select_and_score(env, scorer, options.method, parts, options.num_views, options.seed,

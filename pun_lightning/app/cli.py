@@ -1,7 +1,7 @@
 """``python -m pun_lightning <command>``: one entry point, eight commands (``COMMANDS``).
 
 The first argument picks the command's module, imported only then: ``--help`` here lists the
-commands from this file alone, without torch or Lightning (about 0.1 s; ``fit --help`` imports the
+commands from this file alone, without torch or Lightning (0.02 s; ``fit --help`` imports the
 training stack, several seconds). docs/architecture.md lists what each command's ``--help`` costs.
 """
 

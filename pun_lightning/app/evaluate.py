@@ -36,7 +36,7 @@ from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import BlenderEnvironment
 from pun_lightning.app.reports import PAPER_PSNR, write_protocol, write_reports
 from pun_lightning.app.sources import mesh_object_scale, selection_parts, training_objects
-from pun_lightning.avs.backbones import backbone_names, backbone_settings, get_backbone, make_backbone
+from pun_lightning.avs.backbones import backbone_names, get_backbone, make_backbone
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import get_method, method_names, parse_method
 from pun_lightning.avs.nerfstudio import NerfstudioConfig, NerfstudioError
@@ -262,9 +262,8 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "failures": [{**failure, "suite": name} for name, result in results.items()
                              for failure in result["failures"]]}  # fmt: skip
     out = Path(config.out_dir)
-    field = backbone_settings("radiance-field", config.radiance_field)
     parts = selection_parts([] if config.logs is not None else config.methods, config.ckpt, policy=config.policy,
-                            radiance_field=field, oracle_nside=config.oracle_nside,
+                            radiance_field=config.radiance_field, oracle_nside=config.oracle_nside,
                             lpips_weights=config.lpips_weights, fuse_cpu=config.fuse_cpu)  # fmt: skip
     trained_on = training_objects(parts.model) if parts.model is not None else None
     if parts.model is not None and trained_on is None:
@@ -272,13 +271,13 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
               "is not here, so nothing checks that the evaluated objects were not its training objects",
               flush=True)  # fmt: skip
     (out / "logs").mkdir(parents=True, exist_ok=True)  # after the checkpoint is read: a refused one writes nothing
-    data_hparams = parts.model.data_hparams if parts.model is not None else {}
     image_metrics = ImageMetrics(config.lpips_weights, config.lpips_alex_weights)
     rows: list[dict[str, Any]] = []
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
     failures: list[dict[str, str]] = []
     started = time.perf_counter()
-    environments = _environments(config, failures, mesh_object_scale(data_hparams, config.object_scale), progress)
+    environments = _environments(config, failures, mesh_object_scale(parts.data_hparams, config.object_scale),
+                                 progress)  # fmt: skip
     for position, env in enumerate(environments):
         if trained_on is not None and env.name in trained_on[0]:
             raise ValueError(
@@ -286,9 +285,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "a score on it measures memory, not selection; evaluate on val, test or held-out objects "
                 "(the bank config's split)"
             )
-        # the object's own scale sizes the radiance fields (the scored one and the retrained baselines')
-        env_parts = dataclasses.replace(parts, radiance_field=backbone_settings(
-            "radiance-field", config.radiance_field, env.object_scale))  # fmt: skip
+        env_parts = parts.at_scale(env.object_scale)  # the object's scale sizes the retrained field's box
         # the backbone's settings are the config key its entry names (radiance_field, nerfstudio), if any
         settings = getattr(config, get_backbone(config.backbone).key, None)
         backbone = make_backbone(config.backbone, settings, env.object_scale)

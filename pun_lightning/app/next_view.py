@@ -165,7 +165,10 @@ class NextBestView:
         tmp = folder / (name + ".tmp.npz")
         np.savez_compressed(tmp, **arrays)
         os.replace(tmp, folder / name)
-        previous = _session_settings(folder).get("captures_file") if (folder / SESSION_FILE).is_file() else None
+        try:  # the captures file of the session being replaced (none, or an unreadable session file: kept)
+            previous = _session_settings(folder).get("captures_file")
+        except (FileNotFoundError, ValueError):
+            previous = None
         record = {**self.settings, "image_size_px": self.image_size_px, "captures": len(self.poses),
                   "captures_file": name}  # fmt: skip
         (folder / (SESSION_FILE + ".tmp")).write_text(json.dumps(record, indent=2))
@@ -280,18 +283,16 @@ def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
         raise FileNotFoundError(f"{folder / 'transforms.json'}: {len(missing)} of {len(cameras)} images are "
                                 f"missing, first {folder / missing[0]}")  # fmt: skip
     for index, path in enumerate(cameras.file_paths):
-        try:
-            with Image.open(folder / path) as opened:
-                size = opened.size
-        except OSError as error:
-            raise ValueError(f"{transforms}: frame {index}: {folder / path} is not an image ({error})") from None
-        if size != (cameras.width_px, cameras.height_px):
-            raise ValueError(f"{transforms}: frame {index} ({path}) is {size[0]}×{size[1]} px, the file declares "
+        where = f"{transforms}: frame {index} ({path})"
+        pixels = _read_image(folder / path, where)  # read once: its size is checked, then it is observed
+        height, width = pixels.shape[:2]
+        if (width, height) != (cameras.width_px, cameras.height_px):
+            raise ValueError(f"{where} is {width}×{height} px, the file declares "
                              f"w × h = {cameras.width_px}×{cameras.height_px}")  # fmt: skip
         try:
-            nbv.observe(folder / path, cameras.c2w[index], cameras.intrinsics)
+            nbv.observe(pixels, cameras.c2w[index], cameras.intrinsics)
         except ValueError as error:
-            raise ValueError(f"{folder / 'transforms.json'}: frame {index} ({path}): {error}") from error
+            raise ValueError(f"{where}: {error}") from error
     poses = []
     for _ in range(count):
         pose = nbv.next_pose()

@@ -108,27 +108,28 @@ def make_oracle(metric: str = "psnr", nside: int = 2, lpips_weights: str | None 
 
 def selection_parts(methods: Sequence[str], ckpt: str | None = None, *, policy: Mapping[str, Any] | None = None,
                     radiance_field: RadianceFieldConfig | None = None, oracle_nside: int | None = None,
-                    lpips_weights: str | None = None, fuse_cpu: bool = False) -> SelectorParts:  # fmt: skip
+                    lpips_weights: str | None = None, fuse_cpu: bool = False,
+                    data: bool = False) -> SelectorParts:  # fmt: skip
     """What ``methods`` need, by the rule of the module docstring. The checkpoint (a path or glob) is
-    loaded as a model when a method needs one, and read for its metric, anchors and dataset when only
-    the oracle does."""
+    loaded as a model when a method needs one, and read (once) for its metric, anchors and data
+    settings when only the oracle does, or when ``data`` asks for the settings of the model's data
+    (a mesh file is rendered with them)."""
     needs = {get_method(spec).needs for spec in methods}
-    checkpoint = resolve_checkpoint(ckpt) if ckpt and needs & {"model", "oracle"} else None
+    checkpoint = resolve_checkpoint(ckpt) if ckpt and (data or needs & {"model", "oracle"}) else None
     if "model" in needs and checkpoint is None:
         model_methods = [spec for spec in methods if get_method(spec).needs == "model"]
         raise ValueError(f"methods {model_methods} need a UPNet checkpoint: set ckpt (--ckpt)")
     model = load_model_umaps(checkpoint, fuse_cpu=fuse_cpu) if "model" in needs else None
+    if model is not None:
+        metric, anchors, data_hparams = model.metric, model.num_anchors, model.data_hparams
+    elif checkpoint is not None:
+        saved = read_checkpoint(checkpoint)
+        metric, anchors = saved["hyper_parameters"].get("metric", "psnr"), saved["hyper_parameters"].get("num_anchors")
+        data_hparams = saved.get("datamodule_hyper_parameters") or {}
+    else:
+        metric, anchors, data_hparams = (policy or {}).get("metric", "psnr"), None, {}
     oracle = None
     if "oracle" in needs:
-        if model is not None:
-            metric, anchors, data_hparams = model.metric, model.num_anchors, model.data_hparams
-        elif checkpoint is not None:
-            saved = read_checkpoint(checkpoint)
-            hparams = saved["hyper_parameters"]
-            metric, anchors = hparams.get("metric", "psnr"), hparams.get("num_anchors")
-            data_hparams = saved.get("datamodule_hyper_parameters") or {}
-        else:
-            metric, anchors, data_hparams = (policy or {}).get("metric", "psnr"), None, {}
         nside = oracle_nside or (nside_for_num_anchors(anchors) if anchors else 2)
         oracle = make_oracle(metric, nside, lpips_weights, data_hparams)
-    return SelectorParts(model, oracle, dict(policy or {}), radiance_field, checkpoint)
+    return SelectorParts(model, oracle, dict(policy or {}), radiance_field, checkpoint, dict(data_hparams))

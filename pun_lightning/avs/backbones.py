@@ -96,7 +96,7 @@ def make_backbone(name: str, settings: Mapping[str, Any] | Any | None = None,
 
 
 register_backbone(BackboneEntry(
-    "fused-points", FusedPointsConfig, lambda settings: FusedPoints(**dataclasses.asdict(settings)),
+    "fused-points", FusedPointsConfig, FusedPoints,
     "fused points (the chosen views' RGB-D splatted; pun_lightning.avs.scoring)", "fused_points"))  # fmt: skip
 register_backbone(BackboneEntry(
     "radiance-field", RadianceFieldConfig, RadianceFieldBackbone,

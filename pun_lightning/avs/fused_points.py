@@ -26,7 +26,16 @@ from pun_lightning.views import Views
 
 @dataclasses.dataclass(frozen=True)
 class FusedPointsConfig:
-    """Settings of the fused-point backbone (``FusedPoints`` arguments)."""
+    """Settings of the fused-point backbone.
+
+    Attributes:
+        footprint: disc radius in source pixels (the labels' ``DepthSplatSynthesizer`` uses 0.85
+            for one view; with many views the discs overlap anyway, and larger discs widen silhouettes).
+        surface_thickness, max_radius_px: the splatting settings (``pun_lightning.geometry.splat``).
+        min_alpha: coverage a pixel needs to become a point.
+        edge_slope: the depth range of a 3×3 neighbourhood, in pixel footprints, that marks a depth edge.
+        carve: clear rendered pixels outside the input views' visual hull (``FusedPointCloud``).
+    """
 
     footprint: float = 0.6
     surface_thickness: float = 0.02
@@ -144,29 +153,22 @@ class FusedPoints:
     front of the surface; they only fill pixels no reliable point reaches.
 
     Args:
-        footprint: disc radius in source pixels (the labels' ``DepthSplatSynthesizer`` uses 0.85
-            for one view; with many views the discs overlap anyway, and larger discs widen silhouettes).
-        surface_thickness, max_radius_px: the splatting settings (``pun_lightning.geometry.splat``).
-        min_alpha: coverage a pixel needs to become a point.
-        edge_slope: the depth range of a 3×3 neighbourhood, in pixel footprints, that marks a depth edge.
-        carve: clear rendered pixels outside the input views' visual hull (``FusedPointCloud``).
+        config: the settings (``FusedPointsConfig``); ``overrides`` change some of them.
     """
 
     name = "fused-points"
     needs_eval_views = False
     scores_itself = False
 
-    def __init__(self, footprint: float = 0.6, surface_thickness: float = 0.02, max_radius_px: int = 3,
-                 min_alpha: float = 0.99, edge_slope: float = 8.0, carve: bool = True):  # fmt: skip
-        self.footprint, self.surface_thickness, self.max_radius_px = footprint, surface_thickness, max_radius_px
-        self.min_alpha, self.edge_slope, self.carve = min_alpha, edge_slope, carve
+    def __init__(self, config: FusedPointsConfig | None = None, **overrides):
+        self.config = dataclasses.replace(config or FusedPointsConfig(), **overrides)
 
     def view_points(self, rgba: np.ndarray, depth: np.ndarray, c2w: np.ndarray, k: np.ndarray):
         """Points of one view: ``(xyz, rgba, pixel size)`` of the reliable pixels and of the edge pixels."""
         window = depth_neighbourhood(depth)
         with np.errstate(invalid="ignore"):
-            flat = (window.max(axis=0) - window.min(axis=0)) < self.edge_slope * depth / k[0, 0]
-        reliable = (rgba[..., 3] >= self.min_alpha) & np.isfinite(depth) & flat
+            flat = (window.max(axis=0) - window.min(axis=0)) < self.config.edge_slope * depth / k[0, 0]
+        reliable = (rgba[..., 3] >= self.config.min_alpha) & np.isfinite(depth) & flat
         filled = fill_silhouette_depth(depth, rgba[..., 3])
         edge = ~reliable & (rgba[..., 3] > 0) & np.isfinite(filled)
 
@@ -191,6 +193,7 @@ class FusedPoints:
             return (*columns, torch.as_tensor(source, dtype=torch.float32))
 
         (xyz, rgba, pixel, source), (edge_xyz, edge_rgba, edge_pixel, edge_source) = stack(0), stack(1)
-        return FusedPointCloud(xyz, rgba, pixel * self.footprint, edge_xyz, edge_rgba, edge_pixel * self.footprint,
-                               source, edge_source, views if self.carve else None, self.surface_thickness,
-                               self.max_radius_px)  # fmt: skip
+        config = self.config
+        return FusedPointCloud(xyz, rgba, pixel * config.footprint, edge_xyz, edge_rgba, edge_pixel * config.footprint,
+                               source, edge_source, views if config.carve else None, config.surface_thickness,
+                               config.max_radius_px)  # fmt: skip

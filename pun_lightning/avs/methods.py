@@ -40,6 +40,7 @@ import re
 from collections.abc import Callable, Mapping
 from typing import Any, Literal
 
+from pun_lightning.avs.backbones import backbone_settings
 from pun_lightning.avs.nerf_selectors import RetrainingSelector
 from pun_lightning.avs.policy import PolicyConfig
 from pun_lightning.avs.radiance_field import RadianceFieldConfig
@@ -73,6 +74,8 @@ class SelectorParts:
         policy: PUN policy settings over the defaults (``PolicyConfig`` fields), for ``takes_policy``.
         radiance_field: the field a ``backbone`` method retrains (None: ``RadianceFieldConfig()``).
         checkpoint: where ``model`` came from (selection logs record it).
+        data_hparams: the settings of the data the checkpoint was trained on (its ``root`` names the
+            dataset whose render settings, scale and synthesizer a mesh file and the oracle take).
     """
 
     model: UMapSource | None = None
@@ -80,6 +83,13 @@ class SelectorParts:
     policy: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     radiance_field: RadianceFieldConfig | None = None
     checkpoint: str | None = None
+    data_hparams: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    def at_scale(self, object_scale: float) -> SelectorParts:
+        """These parts for one object: the retrained field's box follows its scale unless set
+        (``backbones.backbone_settings``, the one rule for every field)."""
+        field = backbone_settings("radiance-field", self.radiance_field, object_scale)
+        return dataclasses.replace(self, radiance_field=field)
 
 
 #: ``factory(spec, policy_overrides, parts) -> Selector``: ``spec`` is the full name (``pun:small+all``).
@@ -167,8 +177,12 @@ def make_selector(spec: str, model_umaps: UMapSource | None = None, oracle: UMap
                   ) -> Selector:  # fmt: skip
     """A selector from a method name (module docstring); ``policy`` gives the PUN defaults to override,
     ``radiance_field`` the field the retraining baselines train."""
+    return selector_from_parts(spec, SelectorParts(model_umaps, oracle, dict(policy or {}), radiance_field))
+
+
+def selector_from_parts(spec: str, parts: SelectorParts) -> Selector:
+    """A selector from a method name and the parts it is built from (``select_and_score``'s way)."""
     name, overrides = parse_method(spec)
-    parts = SelectorParts(model_umaps, oracle, dict(policy or {}), radiance_field)
     return _REGISTRY[name].factory(spec, overrides, parts)
 
 

@@ -36,7 +36,7 @@ import numpy as np
 import torch
 
 from pun_lightning.avs.environment import Environment
-from pun_lightning.avs.methods import SelectorParts, get_method, make_selector
+from pun_lightning.avs.methods import SelectorParts, get_method, make_selector, selector_from_parts
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.avs.selectors import Selector
 from pun_lightning.seeding import name_key
@@ -230,7 +230,7 @@ def select_and_score(
     without a ``scorer``); with ``log``, its views are observed again (``replay``) instead of
     selecting. The log records ``parts.checkpoint`` when the method reads the model."""
     if log is None:
-        selector = make_selector(spec, parts.model, parts.oracle, parts.policy, parts.radiance_field)
+        selector = selector_from_parts(spec, parts)
         log, views = rollout(env, selector, num_views, seed, num_candidates, progress=progress)
         log.checkpoint = parts.checkpoint if get_method(spec).needs == "model" else None
     else:
