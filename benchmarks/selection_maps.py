@@ -27,12 +27,20 @@ def main() -> None:
     parser.add_argument("--first", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="docs/images/protocol_selections.png")
+    parser.add_argument("--max_objects", type=int, default=None, help="the first N objects only")
     options = parser.parse_args()
     logs = Path(options.logs)
     objects = sorted({path.name.split("__")[0] + "__" + path.name.split("__")[1] for path in logs.glob("*.json")})
+    objects = objects[: options.max_objects]
     figure = new_figure(figsize=(3.2 * len(objects), 2.8))
-    markers = dict(zip(options.methods, ("o", "s", "^", "D"), strict=False))
-    colours = dict(zip(options.methods, ("tab:red", "tab:blue", "tab:green", "tab:purple"), strict=False))
+    markers = dict(zip(options.methods, ("o", "s", "^", "D", "v", "P", "X"), strict=False))
+    colours = dict(
+        zip(
+            options.methods,
+            ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:olive"),
+            strict=False,
+        )
+    )
     for column, name in enumerate(objects):
         axes = figure.add_subplot(1, len(objects), column + 1)
         for method in options.methods:

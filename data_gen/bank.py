@@ -33,7 +33,9 @@ from pun_lightning.formats.banks import (
     bank_folder_name,
     incomplete_bank,
     is_bank,
+    pool_file,
     save_bank,
+    save_pool,
 )
 from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
@@ -68,6 +70,11 @@ class BankConfig:
         radius_m: put the cameras at this distance instead of the data config's: 1.8213 (2.732 / 1.5)
             is the paper's NUM-cam-dist variant. Candidates and evaluation views move together; the
             object, its scale and the field of view stay. None: the data config's.
+        pool_radii: render the same dense directions again at each of these camera distances, as the
+            bank's view pools (``pool-r<R>.npz``; ``pun_lightning.formats.banks``): the radius a method
+            observes at when it is not the bank's (the reference's baselines at 2,
+            ``pun_lightning.avs.reference``). Rendered once per bank and shared by every method and
+            seed; adding a radius to a config whose banks exist renders only the new pools.
     """
 
     out_dir: str
@@ -80,8 +87,12 @@ class BankConfig:
     eval_samples: int | None = None
     lighting: str | None = None
     radius_m: float | None = None
+    pool_radii: list[float] = dataclasses.field(default_factory=list)
 
     def __post_init__(self) -> None:
+        bad = [radius for radius in self.pool_radii if not (isinstance(radius, (int, float)) and radius > 0)]
+        if bad:
+            raise ValueError(f"pool_radii: {bad} are not positive camera distances")
         if self.lighting is not None and self.lighting not in LIGHTING_PRESETS:
             raise ValueError(f"lighting: unknown preset {self.lighting!r}; known: {', '.join(LIGHTING_PRESETS)} "
                              "(or null for the data config's)")  # fmt: skip
@@ -144,7 +155,8 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
         refs = [ref for ref in refs if ref.name in chosen]
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    dense = look_at_directions(fibonacci_sphere(config.num_views), data.radius_m)
+    dense_directions = fibonacci_sphere(config.num_views)
+    dense = look_at_directions(dense_directions, data.radius_m)
     eval_poses = eval_c2w(data.radius_m)
     banks, failures = [], []
     iterator = refs
@@ -170,6 +182,15 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
             if config.eval_samples is not None:  # recorded only when set: older banks stay reusable
                 settings["eval_samples"] = config.eval_samples
             if is_bank(path) and _check_reusable(path, json.loads(json.dumps(settings)), overwrite):
+                missing = [radius for radius in config.pool_radii if not (path / pool_file(radius)).is_file()]
+                if missing:
+                    renderer = renderer or BlenderRenderer(data.render)
+                    try:
+                        renderer.load(ref)
+                    except ObjectLoadError as error:
+                        failures.append({"object": ref.name, "reason": str(error)})
+                        continue
+                    _render_pools(renderer, path, dense_directions, missing, config.seed)
                 banks.append(path.name)
                 continue
             if path.exists():
@@ -195,6 +216,7 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
             meta = {**settings, "data_config": str(config.data_config),
                     "render_s": round(time.perf_counter() - clock, 3)}  # fmt: skip
             save_bank(path, meta, views, eval_views, vertices, faces)
+            _render_pools(renderer, path, dense_directions, config.pool_radii, config.seed)
             banks.append(path.name)
     finally:
         if renderer is not None:
@@ -204,6 +226,12 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
     temporary.write_text(json.dumps(index, indent=2))
     temporary.replace(out / INDEX_FILE)
     return index
+
+
+def _render_pools(renderer, path: Path, directions, radii: list[float], seed: int) -> None:
+    """Render the loaded object's view pools at ``radii`` into the bank at ``path``."""
+    for radius in radii:
+        save_pool(path, radius, renderer.render(look_at_directions(directions, radius), seed=seed))
 
 
 def bank_config_from_yaml(path: str | Path, **overrides: Any) -> BankConfig:

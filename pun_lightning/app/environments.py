@@ -57,11 +57,17 @@ class BlenderEnvironment(EnvironmentBase):
             return self.renderer.render(c2w, seed=self.seed)
 
     def observe(self, directions: np.ndarray) -> Views:
+        return self.observe_at(directions, self.radius_m)
+
+    def observe_at(self, directions: np.ndarray, radius_m: float) -> Views:
         directions = normalize(np.asarray(directions, np.float64).reshape(-1, 3))
-        return self.observe_poses(look_at_directions(directions, self.radius_m))
+        return self.observe_poses(look_at_directions(directions, radius_m))
 
     def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
-        return sample_directions(self.sampler, count, rng)
+        return self.candidates_with(self.sampler, count, rng)
+
+    def candidates_with(self, sampler: SamplerName, count: int, rng: np.random.Generator) -> np.ndarray:
+        return sample_directions(sampler, count, rng)
 
     def max_views(self) -> int:
         return MAX_RENDERED_VIEWS

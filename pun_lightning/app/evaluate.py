@@ -25,6 +25,7 @@ numbers (``PAPER_PSNR``).
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -126,6 +127,13 @@ class EvaluateConfig(SelectionSettings):
         suites: named object sets, each evaluated in turn into ``out_dir/<name>``, with its own
             ``SUITE_KEYS`` (``banks``, ``bank_config``, ``objects``, ``max_objects``) over the top-level
             ones; ``protocol.md`` gathers them (``{num-inst: {banks: ..., bank_config: ...}, num-cat: ...}``).
+        seeds_per_method: a method's own seeds instead of ``seeds`` (``{tammes-ref: [0]}`` for a method that
+            draws nothing; ``{uniform-rotation: [0, 1, 2, 3, 4, 5, 6, 7]}``: 8 rotations).
+        score_at_per_method: a method's own numbers of views to score at instead of ``score_at``.
+        resume: keep the cells (object × method × seed) already scored in ``out_dir/cells/`` with the same
+            settings, so a killed run goes on where it stopped; a cell scored with other settings stops
+            the run, naming the keys that differ (another ``out_dir``, or remove the folder). Every run
+            writes its cells, whether or not it resumes.
     """
 
     out_dir: str = "runs/avs"
@@ -147,6 +155,9 @@ class EvaluateConfig(SelectionSettings):
     logs: str | None = None
     max_objects_per_method: dict[str, int] = dataclasses.field(default_factory=dict)
     suites: dict[str, dict[str, Any]] | None = None
+    seeds_per_method: dict[str, list[int]] = dataclasses.field(default_factory=dict)
+    score_at_per_method: dict[str, list[int]] = dataclasses.field(default_factory=dict)
+    resume: bool = False
 
     #: Fields held as mappings of a settings class's fields (what differs from its defaults).
     MAPPINGS: ClassVar[dict[str, type]] = {"policy": PolicyConfig}
@@ -162,6 +173,12 @@ class EvaluateConfig(SelectionSettings):
                 raise ValueError(f"max_objects_per_method: {spec!r} is not one of the methods {self.methods}")
             if not isinstance(count, int) or count < 1:
                 raise ValueError(f"max_objects_per_method: {spec}: {count!r} is not a positive object count")
+        for key in ("seeds_per_method", "score_at_per_method"):
+            for spec, values in getattr(self, key).items():
+                if spec not in self.methods:
+                    raise ValueError(f"{key}: {spec!r} is not one of the methods {self.methods}")
+                if not (isinstance(values, list) and values and all(isinstance(v, int) and v >= 0 for v in values)):
+                    raise ValueError(f"{key}: {spec}: {values!r} is not a list of non-negative integers")
         if self.suites is not None:
             if not self.suites:
                 raise ValueError("suites: empty; name at least one object set, or leave suites out")
@@ -183,6 +200,43 @@ class EvaluateConfig(SelectionSettings):
         if self.coverage_px is not None and self.coverage_px < 1:
             raise ValueError(f"evaluate: coverage_px must be a positive pixel count or null, got {self.coverage_px}")
 
+    def method_seeds(self, spec: str) -> list[int]:
+        return self.seeds_per_method.get(spec, self.seeds)
+
+    def all_seeds(self) -> list[int]:
+        """Every seed some method runs, in order of first appearance."""
+        return list(dict.fromkeys([*self.seeds, *(s for seeds in self.seeds_per_method.values() for s in seeds)]))
+
+    def cell_settings(self, spec: str, checkpoint: str | None = None) -> dict[str, Any]:
+        """What a cell's scores depend on besides its object, method and seed (``resume`` compares them):
+        the checkpoint file read (for a method that reads the model), the settings of selection and of
+        scoring, and the method's numbers of views."""
+        keys = (
+            "render",
+            "num_views",
+            "num_candidates",
+            "object_scale",
+            "sampler",
+            "backbone",
+            "radiance_field",
+            "policy",
+            "oracle_nside",
+            "cr_threshold",
+            "surface_samples",
+            "coverage_px",
+            "lpips_weights",
+            "lpips_alex_weights",
+            "nerfstudio",
+        )
+        settings = {key: getattr(self, key) for key in keys}
+        settings = json.loads(json.dumps(settings, default=lambda value: dataclasses.asdict(value)))
+        model = get_method(spec).needs == "model"
+        return {
+            **settings,
+            "checkpoint": checkpoint if model else None,
+            "score_at": self.score_at_per_method.get(spec, self.score_at),
+        }
+
     def suite(self, name: str) -> EvaluateConfig:
         """The config of one suite: its keys over the top-level ones, output in ``out_dir/<name>``."""
         keys = self.suites[name]
@@ -192,6 +246,41 @@ class EvaluateConfig(SelectionSettings):
 
 #: What a suite may set; everything else is shared by all suites of a run.
 SUITE_KEYS = ("banks", "bank_config", "objects", "max_objects")
+
+
+#: The folder of ``out_dir`` that holds one record per scored cell (``resume``).
+CELLS = "cells"
+
+
+def read_cell(path: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
+    """The record of a cell scored before with ``settings`` (None: not scored yet, or an unreadable record,
+    which is moved aside to ``<name>.corrupt`` and scored again); one scored with other settings raises
+    ``ValueError`` naming the keys that differ."""
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+        before = record["settings"]
+        _ = record["scores"], record["timing"]  # a record lacking them is corrupt
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as error:
+        path.replace(path.with_name(path.name + ".corrupt"))
+        print(f"{path}: unreadable ({error}); moved to {path.name}.corrupt and scored again", flush=True)
+        return None
+    differing = sorted(key for key in {*before, *settings} if before.get(key) != settings.get(key))
+    if differing:
+        raise ValueError(
+            f"{path}: scored with other settings (keys {differing} differ); resume needs the "
+            "settings of the run it continues: use another out_dir, or remove that folder"
+        )
+    return record
+
+
+def write_cell(path: Path, record: dict[str, Any]) -> None:
+    """Write a cell's record atomically (a killed run leaves none half-written)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(json.dumps(record, indent=1))
+    temporary.replace(path)
 
 
 def prepare_banks(config: EvaluateConfig, failures: list[dict[str, str]], progress: bool = True) -> None:
@@ -292,32 +381,64 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
         scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
                         surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
                         coverage_px=config.coverage_px)  # fmt: skip
-        for seed in config.seeds:
+        for seed in config.all_seeds():
             for spec in config.methods:
                 if position >= config.max_objects_per_method.get(spec, position + 1):
                     continue
-                path = out / "logs" / log_name(env.name, spec, seed)
-                try:
-                    logged = SelectionLog.load(Path(config.logs) / path.name) if config.logs is not None else None
-                    run = select_and_score(env, scorer, spec, env_parts, config.num_views, seed, config.num_candidates,
-                                           config.score_at, log=logged)  # fmt: skip
-                    if logged is None:
-                        run.log.save(path)
-                except (RadianceFieldError, NerfstudioError) as error:  # this cell has no score; the others go on
-                    print(f"{env.name} seed {seed} {spec}: failed ({error})", flush=True)
-                    failures.append({"object": env.name, "method": spec, "seed": seed, "reason": str(error)})
+                if seed not in config.method_seeds(spec):
                     continue
-                log, scores = run.log, run.scores
+                path = out / "logs" / log_name(env.name, spec, seed)
+                cell = out / CELLS / path.name
+                settings = config.cell_settings(spec, parts.checkpoint)
+                record = read_cell(cell, settings) if config.resume else None
+                if record is None:
+                    try:
+                        logged = SelectionLog.load(Path(config.logs) / path.name) if config.logs is not None else None
+                        run = select_and_score(
+                            env,
+                            scorer,
+                            spec,
+                            env_parts,
+                            config.num_views,
+                            seed,
+                            config.num_candidates,
+                            settings["score_at"],
+                            log=logged,
+                        )
+                        if logged is None:
+                            run.log.save(path)
+                    except (RadianceFieldError, NerfstudioError) as error:  # this cell has no score; the others go on
+                        print(f"{env.name} seed {seed} {spec}: failed ({error})", flush=True)
+                        failures.append({"object": env.name, "method": spec, "seed": seed, "reason": str(error)})
+                        continue
+                    log = run.log
+                    record = {
+                        "method": spec,
+                        "settings": settings,
+                        "scores": {str(k): v for k, v in run.scores.items()},
+                        "timing": {
+                            **log.timings,
+                            **log.resources,
+                            "score_s": run.score_s,
+                            "fallbacks": log.fallbacks,
+                            "object": env.name,
+                            "seed": seed,
+                        },
+                    }
+                    write_cell(cell, record)
+                scores = {int(k): values for k, values in record["scores"].items()}
                 for k, values in scores.items():
                     rows.append({"object": env.name, "method": spec, "seed": seed, "views": k, **values})
-                timing[spec].append({**log.timings, **log.resources, "score_s": run.score_s,
-                                     "fallbacks": log.fallbacks, "object": env.name, "seed": seed})  # fmt: skip
+                timing[spec].append(record["timing"])
                 if progress:
                     at = scores[max(scores)]
-                    print(f"{env.name} seed {seed} {spec:>24}: {max(scores)} views  PSNR {at['psnr']:.2f}  "
-                          f"Vis {at['vis']:.3f}  select {log.timings['total_s']:.2f}s  score {run.score_s:.2f}s "
-                          f"[{time.perf_counter() - started:.0f}s]", flush=True)  # fmt: skip
-    return write_reports(out, rows, timing, config.methods, config.seeds, config.backbone, failures)
+                    print(
+                        f"{env.name} seed {seed} {spec:>24}: {max(scores)} views  PSNR {at['psnr']:.2f}  "
+                        f"Vis {at['vis']:.3f}  select {record['timing']['total_s']:.2f}s  score "
+                        f"{record['timing']['score_s']:.2f}s [{time.perf_counter() - started:.0f}s]",
+                        flush=True,
+                    )
+    return write_reports(out, rows, timing, config.methods, config.all_seeds(), config.backbone, failures)
 
 
 __all__ = [

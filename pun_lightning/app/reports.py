@@ -156,6 +156,7 @@ def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str,
             lines.append(f"| {method} | {entry['views']} | {count} | " + " | ".join(cells) + " |")
         lines += ["", "± is the std over seeds of the per-seed mean over objects (0 with one seed); the paper's "
                   "column is its 20-view PSNR (instant-NGP, ShapeNet objects at 512 px).", ""]  # fmt: skip
+        lines += [verdict_md(result["rows"]), ""]
         lines += ["Paired differences (wins.md):", "", result["wins_md"].strip(), ""]
         if result["speed_md"]:
             lines += [result["speed_md"].strip(), ""]
@@ -164,6 +165,120 @@ def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str,
     path = out / "protocol.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def per_object(rows: list[dict[str, Any]], method: str, views: int, column: str = "psnr") -> dict[str, float]:
+    """Each object's mean over seeds of ``column`` for ``method`` at ``views`` (objects it ran on)."""
+    values: dict[str, list[float]] = {}
+    for row in rows:
+        if row["method"] == method and row["views"] == views and np.isfinite(row.get(column, np.nan)):
+            values.setdefault(row["object"], []).append(float(row[column]))
+    return {name: float(np.mean(v)) for name, v in values.items()}
+
+
+def object_difference(a: dict[str, float], b: dict[str, float], resamples: int = 10_000) -> str:
+    """Mean over the objects both have of a − b, its 95 % bootstrap interval over objects, the wins and
+    the object count: ``+0.12 [−0.30, +0.51], 7 of 12``."""
+    common = sorted(set(a) & set(b))
+    if not common:
+        return "–"
+    difference = np.array([a[name] - b[name] for name in common])
+    draws = np.random.default_rng(0).integers(0, len(difference), (resamples, len(difference)))
+    low, high = np.percentile(difference[draws].mean(axis=1), [2.5, 97.5])
+    return f"{difference.mean():+.2f} [{low:+.2f}, {high:+.2f}], {int((difference > 0).sum())} of {len(common)}"
+
+
+def reference_baselines(methods: list[str]) -> list[str]:
+    """The methods of ``methods`` that are the reference's baselines, at their radius or moved."""
+    return [m for m in methods if get_method(m).radius_m is not None or "@r" in m]
+
+
+def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20)) -> str:
+    """The paper's Table 1 layout (every method, PSNR at each number of views, the reference's two PSNR
+    conventions at the largest), PUN's paired differences with 95 % bootstrap intervals over objects
+    (seeds averaged per object first), and the headroom of 8 rotations of the uniform lattice."""
+    methods = list(dict.fromkeys(row["method"] for row in rows))
+    present = sorted({row["views"] for row in rows})
+    views = tuple(k for k in views if k in present) or tuple(present[-1:])
+    top = max(views)
+    lines = [
+        "Table 1 layout (mean over objects of the mean over seeds; all-eval at its 40 views):",
+        "",
+        "| method | objects | "
+        + " | ".join(f"PSNR@{k}" for k in views)
+        + f" | pooled@{top} | 32 poses@{top} | SSIM@{top} | Vis@{top} |",
+        "|---|---:|" + "---:|" * (len(views) + 4),
+    ]
+
+    def mean_at(method: str, k: int, column: str = "psnr") -> float | None:
+        values = per_object(rows, method, k, column)
+        return float(np.mean(list(values.values()))) if values else None
+
+    def cell(value: float | None, digits: int = 2) -> str:
+        return "" if value is None else f"{value:.{digits}f}"
+
+    for method in methods:
+        last = max(r["views"] for r in rows if r["method"] == method) if get_method(method).fixed_set else top
+        ks = [None] * (len(views) - 1) + [last] if get_method(method).fixed_set else list(views)
+        cells = [cell(mean_at(method, k)) if k is not None else "" for k in ks]
+        cells += [
+            cell(mean_at(method, last, c), d)
+            for c, d in (("psnr_pooled", 2), ("psnr_distinct", 2), ("ssim", 3), ("vis", 3))
+        ]
+        count = len(per_object(rows, method, last))
+        lines.append(f"| {method} | {count} | " + " | ".join(cells) + " |")
+    puns = [m for m in methods if get_method(m).takes_policy]
+    if puns:
+        better = max(
+            (m for m in ("uniform", "farthest") if m in methods),
+            key=lambda m: np.mean(list(per_object(rows, m, top).values()) or [-np.inf]),
+            default=None,
+        )
+        against = [m for m in ("uniform", "uniform-budget", "farthest", "random") if m in methods]
+        against += reference_baselines(methods)
+        lines += [
+            "",
+            "PSNR differences, method − baseline: mean over objects [95 % bootstrap interval over "
+            "objects], wins of the objects both ran:",
+            "",
+            "| method | baseline | " + " | ".join(f"{k} views" for k in views) + " |",
+            "|---|---|" + "---|" * len(views),
+        ]
+        for pun in puns:
+            for position, base in enumerate(([better] if better else []) + against):
+                label = f"the better of uniform and farthest ({base})" if position == 0 and better else base
+                cells = [object_difference(per_object(rows, pun, k), per_object(rows, base, k)) for k in views]
+                lines.append(f"| {pun} | {label} | " + " | ".join(cells) + " |")
+        pooled = [
+            (c, object_difference(per_object(rows, "pun", top, c), per_object(rows, "uniform", top, c)))
+            for c in ("psnr_pooled", "psnr_distinct")
+            if "pun" in methods and "uniform" in methods
+        ]
+        if pooled:
+            lines += [
+                "",
+                f"pun − uniform at {top} views in the reference's conventions: "
+                + "; ".join(f"{c}: {d}" for c, d in pooled),
+            ]
+    rotations = [r for r in rows if r["method"] == "uniform-rotation" and r["views"] == top]
+    if rotations:
+        by_object: dict[str, list[float]] = {}
+        for row in rotations:
+            by_object.setdefault(row["object"], []).append(float(row["psnr"]))
+        spans = [max(v) - np.mean(v) for v in by_object.values()]
+        stds = [np.std(v) for v in by_object.values()]
+        counts = sorted({len(v) for v in by_object.values()})
+        lines += [
+            "",
+            f"Headroom at {top} views: {counts} rotations of the uniform lattice on {len(by_object)} "
+            f"objects; the best is {np.mean(spans):.2f} dB above their mean (std over rotations "
+            f"{np.mean(stds):.2f} dB).",
+        ]
+        upper = per_object(rows, "all-eval", 40) or {}
+        if upper:
+            gaps = [upper[name] - np.mean(v) for name, v in by_object.items() if name in upper]
+            lines[-1] += f" all-eval is {np.mean(gaps):.2f} dB above the rotations' mean."
+    return "\n".join(lines)
 
 
 def speed_ratios(timing: dict[str, list[dict[str, float]]]) -> str:

@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from pun_lightning.formats.banks import ViewBank, load_bank
+from pun_lightning.formats.banks import ViewBank, load_bank, load_pool
 from pun_lightning.geometry import normalize
 from pun_lightning.geometry.samplers import SAMPLERS, SamplerName, sample_polar_uniform
 from pun_lightning.timing import Stopwatch
@@ -51,6 +51,15 @@ class Environment(Protocol):
 
     def observe_poses(self, c2w: np.ndarray) -> Views:
         """Observations at (N, 4, 4) logged poses (``rollout.replay``): the same views a selection got."""
+        ...
+
+    def observe_at(self, directions: np.ndarray, radius_m: float) -> Views:
+        """Observations at (N, 3) directions from camera distance ``radius_m`` (a method's own radius,
+        ``MethodEnvironment``); an environment that cannot raises ``ValueError`` naming what is missing."""
+        ...
+
+    def candidates_with(self, sampler: SamplerName, count: int, rng: np.random.Generator) -> np.ndarray:
+        """(count, 3) candidates drawn with another sampler than the environment's (a method's own)."""
         ...
 
     def max_views(self) -> int:
@@ -95,9 +104,26 @@ class EnvironmentBase(abc.ABC):
         """Observations at (N, 3) directions (see ``Environment``)."""
 
     def observe_poses(self, c2w: np.ndarray) -> Views:
-        """The observations at the directions of (N, 4, 4) poses (every pose looks at the origin)."""
+        """The observations at the directions and distances of (N, 4, 4) poses (every pose looks at the
+        origin); poses at another distance than ``radius_m`` are observed there (``observe_at``)."""
         centres = np.asarray(c2w, np.float64).reshape(-1, 4, 4)[:, :3, 3]
-        return self.observe(centres / np.linalg.norm(centres, axis=-1, keepdims=True))
+        distance = np.linalg.norm(centres, axis=-1)
+        directions = centres / distance[:, None]
+        radii = np.round(distance, 3)
+        if np.allclose(distance, self.radius_m, atol=1e-3):
+            return self.observe(directions)
+        parts = {}
+        for radius in np.unique(radii):
+            rows = np.flatnonzero(radii == radius)
+            parts[radius] = (rows, self.observe_at(directions[rows], float(radius)))
+        order = np.argsort(np.concatenate([rows for rows, _ in parts.values()]), kind="stable")
+        return Views.concatenate([views for _, views in parts.values()])[order]
+
+    def observe_at(self, directions: np.ndarray, radius_m: float) -> Views:
+        """Observations from camera distance ``radius_m`` (see ``Environment``): here only ``radius_m``."""
+        if abs(radius_m - self.radius_m) < 1e-3:
+            return self.observe(directions)
+        raise ValueError(f"{self.name}: this environment observes only at radius {self.radius_m}, not {radius_m}")
 
     @abc.abstractmethod
     def max_views(self) -> int:
@@ -105,6 +131,32 @@ class EnvironmentBase(abc.ABC):
 
     def close(self) -> None:
         return None
+
+
+class MethodEnvironment:
+    """``env`` as one method sees it: observed from its own camera distance (``radius_m``: the
+    reference's baselines observe at 2, ``pun_lightning.avs.reference``) and with its own candidate
+    sampler (``sampler``: ``pun-polar`` draws the reference's polar-uniform candidates), either None
+    for the environment's. The evaluation views, the mesh and everything else are those of ``env``."""
+
+    def __init__(self, env: Environment, radius_m: float | None = None, sampler: SamplerName | None = None):
+        self.env, self._radius, self._sampler = env, radius_m, sampler
+        self.radius_m = env.radius_m if radius_m is None else float(radius_m)
+
+    def __getattr__(self, name: str):
+        return getattr(self.env, name)
+
+    def observe(self, directions: np.ndarray) -> Views:
+        return self.env.observe(directions) if self._radius is None else self.env.observe_at(directions, self._radius)
+
+    def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        if self._sampler is None:
+            return self.env.candidates(count, rng)
+        return self.env.candidates_with(self._sampler, count, rng)
+
+    def describe(self) -> dict:
+        extra = {"observe_radius_m": self._radius} if self._radius is not None else {}
+        return {**self.env.describe(), **extra, **({"sampler": self._sampler} if self._sampler else {})}
 
 
 def draw_from_pool(pool: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -129,6 +181,18 @@ class BankEnvironment(EnvironmentBase):
         if sampler not in SAMPLERS:
             raise ValueError(f"sampler: unknown {sampler!r}; expected one of {', '.join(SAMPLERS)}")
         self.sampler = sampler
+        self._pools: dict[float, Views] = {}
+
+    def observe_at(self, directions: np.ndarray, radius_m: float) -> Views:
+        """The nearest views of the bank's pool at ``radius_m`` (``formats.banks.load_pool``: the same
+        dense directions, rendered there); the bank's own views at its radius."""
+        if abs(radius_m - self.radius_m) < 1e-3:
+            return self.observe(directions)
+        key = round(float(radius_m), 3)
+        if key not in self._pools:
+            self._pools[key] = load_pool(self.bank, key)
+        with self.stopwatch("render"):
+            return self._pools[key][self.nearest(directions)]
 
     def nearest(self, directions: np.ndarray) -> np.ndarray:
         """Indices of the bank views nearest to (N, 3) directions."""
@@ -144,10 +208,16 @@ class BankEnvironment(EnvironmentBase):
             return self.bank.views[self.nearest(directions)]
 
     def candidates(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        return self.candidates_with(self.sampler, count, rng)
+
+    def candidates_with(self, sampler: SamplerName, count: int, rng: np.random.Generator) -> np.ndarray:
+        """``count`` candidates drawn with ``sampler`` (``candidates`` uses the environment's own)."""
+        if sampler not in SAMPLERS:
+            raise ValueError(f"sampler: unknown {sampler!r}; expected one of {', '.join(SAMPLERS)}")
         if count > len(self._directions):
             raise ValueError(f"{self.bank.path}: {count} candidates requested but the bank has only "
                              f"{len(self._directions)} views")  # fmt: skip
-        if self.sampler == "area_uniform":
+        if sampler == "area_uniform":
             return draw_from_pool(self._directions, count, rng)
         chosen: dict[int, None] = {}  # insertion-ordered set of bank indices
         while len(chosen) < count:

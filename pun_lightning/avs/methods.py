@@ -13,6 +13,16 @@ A method's traits (``Method``):
 - ``fixed_set``: it returns one whole set of views (``Selector.fixed_views``) instead of choosing
   step by step; its score is that set's, at its own size (``all-eval``: the 40 evaluation views).
 - ``takes_policy``: it runs the PUN policy, so ``name:F+A@τ`` variants exist.
+- ``planned``: it plans its whole set at once from the seed (``PlannedSelector.plan``: the reference's
+  baselines, ``uniform-rotation``) instead of choosing from the candidates step by step.
+- ``budgeted``: its set depends on its size, so it is planned again for each number of views scored
+  (``uniform-budget``: a lattice of exactly ``k``); the others are scored by the prefixes of one
+  ``num_views`` selection.
+- ``sampler``: the candidate sampler it draws from (``pun-polar``: the reference's ``polar_uniform``);
+  None: the environment's (evaluate's ``sampler``). Its first view is then its own sampler's.
+- ``radius_m``: the camera distance it observes from (the reference's baselines: 2); None: the
+  environment's. Any method's spec may set it: ``uniform@r2`` is uniform observed at radius 2,
+  ``random-ref@r2.732`` the reference's random draws at the evaluation views' radius.
 - ``default``: ``evaluate`` runs it when no ``methods`` are given.
 - derived: ``cacheable`` (a training-time rollout may keep its first selection: it does not read the
   model being trained) and ``captures`` (it can choose from a user's own captures, ``next-view``:
@@ -21,6 +31,7 @@ A method's traits (``Method``):
 =====================  ========================================================================
 ``pun[:F+A[@τ]]``      the PUN policy (``pun_lightning.avs.policy``) on UPNet's predicted UMaps;
                        ``F`` filter, ``A`` aggregation, ``τ`` threshold, e.g. ``pun:small+all@0.1``
+``pun-polar[:...]``    PUN on the reference's candidates: polar angle uniform (denser at the poles)
 ``pun-oracle[:...]``   the same policy on ground-truth UMaps computed at the chosen views by the
                        NUM labels' function (the upper bound of a perfect UPNet)
 ``random``             a uniformly random candidate
@@ -30,6 +41,12 @@ A method's traits (``Method``):
 ``all-eval``           the 40 evaluation views themselves (the upper bound; not a selection)
 ``wd``                 weight-distribution entropy of a radiance field retrained after every view
 ``activenerf``         ActiveNeRF's variance reduction, same retraining (``nerf_selectors``)
+``uniform-budget``     ``uniform`` told the budget: a lattice of exactly ``k`` views for each ``k`` scored
+``uniform-rotation``   a Fibonacci lattice under a random rotation from the seed (the headroom check)
+``random-ref``         the reference's random: draws with replacement from the 48 HEALPix directions, radius 2
+``tammes-ref``         the reference's discrete Tammes: farthest-point over the 48 from index 0, radius 2
+``tammes-ref-continuous`` the reference's Coulomb-repulsion Tammes set (seed 42), radius 2
+``fibonacci-ref``      the reference's Fibonacci set, point 0 at +Z, radius 2 (``pun_lightning.avs.reference``)
 =====================  ========================================================================
 """
 
@@ -44,6 +61,14 @@ from pun_lightning.avs.backbones import backbone_settings
 from pun_lightning.avs.nerf_selectors import RetrainingSelector
 from pun_lightning.avs.policy import PolicyConfig
 from pun_lightning.avs.radiance_field import RadianceFieldConfig
+from pun_lightning.avs.reference import (
+    REFERENCE_RADIUS_M,
+    FibonacciReferenceSelector,
+    ReferenceRandomSelector,
+    TammesContinuousSelector,
+    TammesSelector,
+    UniformRotationSelector,
+)
 from pun_lightning.avs.selectors import (
     AllEvalSelector,
     FarthestSelector,
@@ -107,6 +132,10 @@ class Method:
     fixed_set: bool = False
     takes_policy: bool = False
     default: bool = False
+    budgeted: bool = False
+    radius_m: float | None = None
+    sampler: str | None = None
+    planned: bool = False
 
     @property
     def cacheable(self) -> bool:
@@ -115,13 +144,16 @@ class Method:
 
     @property
     def captures(self) -> bool:
-        """It can choose the next view of a user's own captures: step by step, from images alone."""
-        return not self.fixed_set and self.needs in ("model", "nothing")
+        """It can choose the next view of a user's own captures: step by step, from images alone (not a
+        set planned at once, nor a protocol variant bound to a budget, a radius or a sampler)."""
+        variant = self.fixed_set or self.planned or self.budgeted or self.radius_m is not None or self.sampler
+        return not variant and self.needs in ("model", "nothing")
 
 
 _REGISTRY: dict[str, Method] = {}
 _SPEC = re.compile(
-    r"^(?P<method>[a-z0-9-]+)(?::(?P<filter>[a-z-]+)\+(?P<aggregation>[a-z]+)(?:@(?P<threshold>[0-9.]+))?)?$"
+    r"^(?P<method>[a-z0-9-]+)(?::(?P<filter>[a-z-]+)\+(?P<aggregation>[a-z]+)(?:@(?P<threshold>[0-9.]+))?)?"
+    r"(?:@r(?P<radius>[0-9]+(?:\.[0-9]+)?))?$"
 )
 
 
@@ -155,8 +187,13 @@ def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
     """``pun:small+all@0.1`` → ``("pun", {"filter": "small", "aggregation": "all", "threshold": 0.1})``."""
     match = _SPEC.match(spec)
     if match is None or match["method"] not in _REGISTRY:
-        raise ValueError(f"method {spec!r}: expected one of {method_names()}, PUN variants as "
-                         "pun[:<filter>+<aggregation>[@<threshold>]] (e.g. pun:small+all@0.1)")  # fmt: skip
+        raise ValueError(
+            f"method {spec!r}: expected one of {method_names()}, PUN variants as "
+            "pun[:<filter>+<aggregation>[@<threshold>]] (e.g. pun:small+all@0.1), and any "
+            "method at another camera distance as <method>@r<radius> (e.g. uniform@r2)"
+        )
+    if match["radius"] is not None and not float(match["radius"]) > 0:
+        raise ValueError(f"method {spec!r}: the radius must be a positive distance")
     overrides: dict[str, Any] = {}
     if match["filter"]:
         if not _REGISTRY[match["method"]].takes_policy:
@@ -165,6 +202,14 @@ def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
         if match["threshold"]:
             overrides["threshold"] = float(match["threshold"])
     return match["method"], overrides
+
+
+def observation_radius(spec: str) -> float | None:
+    """The camera distance method ``spec`` observes from: its ``@r<radius>``, else its entry's
+    ``radius_m`` (None: the environment's)."""
+    parse_method(spec)
+    radius = _SPEC.match(spec)["radius"]
+    return float(radius) if radius is not None else _REGISTRY[_SPEC.match(spec)["method"]].radius_m
 
 
 def get_method(spec: str) -> Method:
@@ -213,6 +258,16 @@ def _plain(cls: Callable[[], Selector]) -> Factory:
 
 register_method(Method("pun", _pun_factory("model"), "model", "the PUN policy on UPNet's UMaps",
                        takes_policy=True, default=True))  # fmt: skip
+register_method(
+    Method(
+        "pun-polar",
+        _pun_factory("model"),
+        "model",
+        "the PUN policy on UPNet's UMaps, from the reference's polar-uniform candidates",
+        takes_policy=True,
+        sampler="polar_uniform",
+    )
+)
 register_method(Method("pun-oracle", _pun_factory("oracle"), "oracle", "the PUN policy on true UMaps",
                        takes_policy=True, default=True))  # fmt: skip
 register_method(Method("random", _plain(RandomSelector), "nothing", "a uniformly random candidate", default=True))
@@ -224,3 +279,64 @@ register_method(Method("all-eval", _plain(AllEvalSelector), "nothing", "the 40 e
                        fixed_set=True, default=True))  # fmt: skip
 register_method(Method("wd", _retraining, "backbone", "weight-distribution entropy of a retrained field"))
 register_method(Method("activenerf", _retraining, "backbone", "ActiveNeRF's variance reduction"))
+register_method(
+    Method(
+        "uniform-budget",
+        _plain(lambda: UniformSelector("uniform-budget")),
+        "nothing",
+        "a Fibonacci lattice of exactly the views scored, visited farthest-first",
+        budgeted=True,
+    )
+)
+register_method(
+    Method(
+        "uniform-rotation",
+        _plain(UniformRotationSelector),
+        "nothing",
+        "a Fibonacci lattice under a random rotation from the seed",
+        budgeted=True,
+        planned=True,
+    )
+)
+register_method(
+    Method(
+        "random-ref",
+        _plain(ReferenceRandomSelector),
+        "nothing",
+        "the reference's random: 48 HEALPix directions drawn with replacement",
+        radius_m=REFERENCE_RADIUS_M,
+        planned=True,
+    )
+)
+register_method(
+    Method(
+        "tammes-ref",
+        _plain(TammesSelector),
+        "nothing",
+        "the reference's discrete Tammes: farthest-point over the 48 HEALPix directions",
+        radius_m=REFERENCE_RADIUS_M,
+        planned=True,
+    )
+)
+register_method(
+    Method(
+        "tammes-ref-continuous",
+        _plain(TammesContinuousSelector),
+        "nothing",
+        "the reference's Coulomb-repulsion Tammes set",
+        budgeted=True,
+        radius_m=REFERENCE_RADIUS_M,
+        planned=True,
+    )
+)
+register_method(
+    Method(
+        "fibonacci-ref",
+        _plain(FibonacciReferenceSelector),
+        "nothing",
+        "the reference's Fibonacci set, point 0 at +Z",
+        budgeted=True,
+        radius_m=REFERENCE_RADIUS_M,
+        planned=True,
+    )
+)

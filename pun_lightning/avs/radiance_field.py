@@ -43,6 +43,7 @@ from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, camera_rays_torch, proj
 from pun_lightning.views import Views
 
 _SH_C0, _SH_C1 = 0.28209479177387814, 0.4886025119029199
+_SH_C2 = (1.0925484305920792, -1.0925484305920792, 0.31539156525252005, -1.0925484305920792, 0.5462742152960396)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,10 +65,21 @@ class RadianceFieldConfig:
             instead of rendering as grey haze.
         opacity_weight: weight of the squared error between rendered opacity and the views' alpha.
         tv_weight: weight of the total variation of the grid (mean squared neighbour difference).
-        sh_degree: 0 (view-independent colour) or 1 (four spherical-harmonic coefficients per channel).
+        sh_degree: 0 (view-independent colour), 1 or 2 (4 or 9 spherical-harmonic coefficients per
+            channel: view-dependent colour, for highlights).
+        sh_step: the coefficients above degree 0 enter the colour multiplied by this. Adam moves every
+            value by about ``lr`` a step whatever its gradient, so this is their learning rate relative
+            to ``lr`` (at 1 they swing the colour of a voxel from view to view and overfit the views).
+        sh_weight: weight of the mean square of the coefficients above degree 0 (a penalty that keeps
+            colour view-independent where the views do not ask otherwise; 0: none).
         hull: carve empty space from the views' masks (False: the whole box is sampled).
         hull_resolution: voxels per side of the hull grid.
         hull_alpha: a view sees background where its alpha, dilated by one pixel, is below this.
+        hull_votes: a voxel is carved when at least this many of the views that see it see background
+            there (1: any view, the classic visual hull; more: a consensus, so that a thin part that a
+            few views miss through partial pixel coverage is not carved).
+        hull_fraction: and when at least this share of the views that see it do (0: no share asked),
+            so the consensus grows with the number of views.
         prune_alpha: after the coarse stage, hull voxels whose density stops less than this fraction
             of the light per sample step leave the hull (0: no pruning); warm starts do not prune.
         prune_dilation: voxels kept around every voxel above ``prune_alpha``.
@@ -94,9 +106,13 @@ class RadianceFieldConfig:
     opacity_weight: float = 1.0
     tv_weight: float = 0.2
     sh_degree: int = 0
+    sh_step: float = 1.0
+    sh_weight: float = 0.0
     hull: bool = True
     hull_resolution: int = 64
     hull_alpha: float = 0.5
+    hull_votes: int = 1
+    hull_fraction: float = 0.0
     prune_alpha: float = 1e-3
     prune_dilation: int = 2
     box_margin: float = 1.05
@@ -117,9 +133,13 @@ class RadianceFieldConfig:
             "lr": self.lr > 0,
             "opacity_weight": self.opacity_weight >= 0,
             "tv_weight": self.tv_weight >= 0,
-            "sh_degree": self.sh_degree in (0, 1),
+            "sh_degree": self.sh_degree in (0, 1, 2),
+            "sh_weight": self.sh_weight >= 0,
+            "sh_step": self.sh_step > 0,
             "hull_resolution": self.hull_resolution >= 4,
             "hull_alpha": 0.0 < self.hull_alpha <= 1.0,
+            "hull_votes": self.hull_votes >= 1,
+            "hull_fraction": 0.0 <= self.hull_fraction <= 1.0,
             "prune_alpha": 0.0 <= self.prune_alpha < 1.0,
             "prune_dilation": self.prune_dilation >= 0,
             "box_margin": self.box_margin >= 1.0,
@@ -294,10 +314,21 @@ class RadianceField:
     def _colour(self, coefficients: torch.Tensor, directions: torch.Tensor) -> torch.Tensor:
         if self.config.sh_degree == 0:
             return torch.sigmoid(coefficients)
-        c = coefficients.view(-1, 3, 4)
+        c = coefficients.view(len(coefficients), 3, -1)
         x, y, z = directions.unbind(-1)
-        basis = torch.stack([torch.full_like(x, _SH_C0), -_SH_C1 * y, _SH_C1 * z, -_SH_C1 * x], dim=-1)
-        return torch.sigmoid((c * basis[:, None]).sum(dim=-1) / _SH_C0)
+        basis = [torch.full_like(x, _SH_C0), -_SH_C1 * y, _SH_C1 * z, -_SH_C1 * x]
+        if self.config.sh_degree == 2:  # the real harmonics of degree 2, in 3D Gaussian splatting's order
+            basis += [
+                _SH_C2[0] * x * y,
+                _SH_C2[1] * y * z,
+                _SH_C2[2] * (2 * z * z - x * x - y * y),
+                _SH_C2[3] * x * z,
+                _SH_C2[4] * (x * x - y * y),
+            ]
+        basis = torch.stack(basis, dim=-1)[:, None]
+        if self.config.sh_step != 1.0:
+            basis = torch.cat([basis[..., :1], basis[..., 1:] * self.config.sh_step], dim=-1)
+        return torch.sigmoid((c * basis).sum(dim=-1) / _SH_C0)
 
     @torch.no_grad()
     def render_maps(self, c2w: np.ndarray, intrinsics: np.ndarray, height: int, width: int,
@@ -388,9 +419,11 @@ def _voxel_centres(size: int, half: float, device: torch.device) -> torch.Tensor
 def carve_hull(views: Views, config: RadianceFieldConfig, device: torch.device) -> torch.Tensor:
     """(R_h, R_h, R_h) bool visual hull of the views' masks, indexed [z, y, x].
 
-    A voxel centre is outside when some view projects it inside its image onto a pixel whose alpha,
+    A view votes a voxel centre out when it projects it inside its image onto a pixel whose alpha,
     dilated by one pixel (3×3 maximum), is below ``hull_alpha``; views that do not see it do not
-    carve it. The result is dilated by one voxel, so that a surface between voxel centres is inside.
+    vote. The voxel is outside when at least ``hull_votes`` views, and at least ``hull_fraction`` of
+    those that see it, vote it out (1 and 0: any one view, the classic hull). The result is dilated
+    by one voxel, so that a surface between voxel centres is inside.
     """
     size = config.hull_resolution
     points = _voxel_centres(size, config.half_side, device)
@@ -399,15 +432,18 @@ def carve_hull(views: Views, config: RadianceFieldConfig, device: torch.device) 
     height, width = dilated.shape[1:]
     c2w = torch.as_tensor(views.c2w, dtype=torch.float32, device=device)
     k = torch.as_tensor(views.intrinsics, dtype=torch.float32, device=device)
-    inside = torch.ones(len(points), dtype=torch.bool, device=device)
+    votes = torch.zeros(len(points), dtype=torch.int32, device=device)
+    seen_by = torch.zeros(len(points), dtype=torch.int32, device=device)
     for index in range(len(views)):
         uv, depth = project_torch(points, c2w[index : index + 1], k)
         col, row = uv[0, :, 0].floor().long(), uv[0, :, 1].floor().long()
         seen = (depth[0] > 1e-6) & (col >= 0) & (col < width) & (row >= 0) & (row < height)
         background = torch.zeros_like(seen)
         background[seen] = dilated[index][row[seen], col[seen]] < config.hull_alpha
-        inside &= ~background
-    hull = inside.view(1, 1, size, size, size).float()
+        votes += background
+        seen_by += seen
+    outside = (votes >= config.hull_votes) & (votes >= config.hull_fraction * seen_by)
+    hull = (~outside).view(1, 1, size, size, size).float()
     return F.max_pool3d(hull, 3, stride=1, padding=1)[0, 0] > 0
 
 
@@ -501,6 +537,10 @@ class RadianceFieldBackbone:
             if config.tv_weight:  # the total variation's gradient, in closed form (autograd's took half the fit)
                 with torch.no_grad():
                     field.grid.grad.add_(_total_variation_grad(field.grid), alpha=config.tv_weight)
+            if config.sh_weight and config.sh_degree:  # d/dc of w·mean(c²) over the higher-order coefficients
+                with torch.no_grad():
+                    higher = _higher_harmonics(field.grid)
+                    _higher_harmonics(field.grid.grad).add_(higher, alpha=2.0 * config.sh_weight / higher.numel())
             optimizer.step()
             field.steps += 1
 
@@ -560,6 +600,12 @@ def _upsample(field: RadianceField, resolution: int) -> None:
     field.grid = F.interpolate(field.grid.detach(), size=size, mode="trilinear", align_corners=True)
     if field.variance is not None:
         field.variance = F.interpolate(field.variance.detach(), size=size, mode="trilinear", align_corners=True)
+
+
+def _higher_harmonics(grid: torch.Tensor) -> torch.Tensor:
+    """The view of a (1, 1 + 3·n, R, R, R) grid's colour coefficients above degree 0 (n > 1 per channel)."""
+    per_channel = (grid.shape[1] - 1) // 3
+    return grid[:, 1:].unflatten(1, (3, per_channel))[:, :, 1:]
 
 
 def _total_variation(grid: torch.Tensor) -> torch.Tensor:

@@ -35,8 +35,14 @@ from typing import Any
 import numpy as np
 import torch
 
-from pun_lightning.avs.environment import Environment
-from pun_lightning.avs.methods import SelectorParts, get_method, make_selector, selector_from_parts
+from pun_lightning.avs.environment import Environment, MethodEnvironment
+from pun_lightning.avs.methods import (
+    SelectorParts,
+    get_method,
+    make_selector,
+    observation_radius,
+    selector_from_parts,
+)
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.avs.selectors import Selector
 from pun_lightning.seeding import name_key
@@ -114,6 +120,12 @@ def candidate_set(env: Environment, seed: int, step: int, count: int = NUM_CANDI
     return env.candidates(count, np.random.default_rng([seed, name_key(env.name), step]))
 
 
+def plan_rng(env: Environment, seed: int, method: str) -> np.random.Generator:
+    """The draws of a planned method (``random-ref``, ``uniform-rotation``) on ``env``'s object with ``seed``:
+    their own stream, apart from the candidates'."""
+    return np.random.default_rng([seed, name_key(env.name), name_key(method)])
+
+
 def peak_rss_mb() -> float:
     """The process's peak resident memory so far (Linux reports KiB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -137,11 +149,18 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
     selector.reset(env, num_views)
     steps: list[dict[str, Any]] = []
     fixed = selector.fixed_views(env)
+    plan = getattr(selector, "plan", None)  # a planned selector (``avs.reference``): its whole set at once
     if fixed is not None:
         observed = fixed
         selector.observe(observed)
         for index in range(len(observed)):
             steps.append(_step(index, observed.directions[index], observed.c2w[index], {}, 0.0, 0.0, 0.0))
+    elif plan is not None:
+        directions = plan(num_views, plan_rng(env, seed, selector.name))
+        observed = env.observe(directions)
+        selector.observe(observed)
+        for index in range(len(observed)):
+            steps.append(_step(index, directions[index], observed.c2w[index], {}, 0.0, 0.0, 0.0))
     else:
         first = candidate_set(env, seed, 0, num_candidates)[0]
         parts = [_observe(env, selector, first, None, steps, 0, {}, 0.0, 0.0)]
@@ -228,7 +247,18 @@ def select_and_score(
 ) -> ScoredSelection:
     """Select with method ``spec`` (built from ``parts``) and score the prefixes of ``score_at`` (none
     without a ``scorer``); with ``log``, its views are observed again (``replay``) instead of
-    selecting. The log records ``parts.checkpoint`` when the method reads the model."""
+    selecting. The log records ``parts.checkpoint`` when the method reads the model.
+
+    A method with its own radius (``methods.observation_radius``) or candidate sampler (its entry's
+    ``sampler``) sees the environment through ``MethodEnvironment``. A
+    ``budgeted`` method is selected again for each smaller number of views scored, and each set is
+    scored whole; the log returned is its ``num_views`` one (the smaller ones are planned again on
+    replay: they depend on nothing but the seed)."""
+    radius, sampler = observation_radius(spec), get_method(spec).sampler
+    if radius is not None and abs(radius - env.radius_m) < 1e-3:
+        radius = None
+    if radius is not None or sampler is not None:
+        env = MethodEnvironment(env, radius, sampler)
     if log is None:
         selector = selector_from_parts(spec, parts)
         log, views = rollout(env, selector, num_views, seed, num_candidates, progress=progress)
@@ -237,5 +267,15 @@ def select_and_score(
         views = replay(log, env)
     clock = time.perf_counter()
     prefixes = score_prefixes(spec, score_at, len(views))
-    scores = scorer.score(views, prefixes) if scorer is not None and prefixes else {}
+    if scorer is None or not prefixes:
+        scores = {}
+    elif get_method(spec).budgeted:
+        scores = {}
+        for k in prefixes:
+            chosen = (
+                views if k == len(views) else rollout(env, selector_from_parts(spec, parts), k, seed, num_candidates)[1]
+            )
+            scores[k] = scorer.score(chosen, [k])[k]
+    else:
+        scores = scorer.score(views, prefixes)
     return ScoredSelection(log, views, scores, time.perf_counter() - clock)

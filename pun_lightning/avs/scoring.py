@@ -14,7 +14,9 @@
   ``pun_lightning.avs.backbones`` registers them by name (``make_backbone``).
 - **Image metrics** at the 40 evaluation views against their renders: PSNR, SSIM, MSE (and LPIPS
   with local weights), per view, then averaged (``pun_lightning.metrics.ImageMetrics``); and
-  ``psnr_pooled``, the reference's PSNR: of the MSE averaged over the 40 views.
+  ``psnr_pooled``, the reference's PSNR: of the MSE averaged over the 40 views; ``psnr_distinct``, the
+  mean per-view PSNR over the 32 distinct evaluation poses (in the 40 frames each pole is 5 of them,
+  so the poles weigh 25 % in ``psnr``, 6 % here).
 - **Mesh metrics** (iMAP / NICE-SLAM): ``acc`` = mean distance from reconstruction points to points
   sampled on the true surface, ``comp`` = mean distance the other way, ``cr`` = fraction of true
   surface points within ``cr_threshold`` times the mesh's bounding-box diagonal (0.01: 0.02 world
@@ -36,15 +38,38 @@ from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
 #: Direction of every score (True: higher is better); image metrics take theirs from ``pun_lightning.metrics``.
-HIGHER_IS_BETTER = {**HIGHER_IS_CERTAIN, "psnr_pooled": True, "lpips_alex": False, "acc": False, "comp": False,
-                    "cr": True, "vis": True, "vis_a": True}  # fmt: skip
+HIGHER_IS_BETTER = {
+    **HIGHER_IS_CERTAIN,
+    "psnr_pooled": True,
+    "psnr_distinct": True,
+    "lpips_alex": False,
+    "acc": False,
+    "comp": False,
+    "cr": True,
+    "vis": True,
+    "vis_a": True,
+}
 #: Column order of the paper's table, each reference convention beside this project's: ``psnr`` (mean of
 #: per-view PSNR) then ``psnr_pooled`` (the reference's), ``lpips`` (VGG) then ``lpips_alex`` (the reference's).
-TABLE_COLUMNS = ("psnr", "psnr_pooled", "ssim", "lpips", "lpips_alex", "mse", "acc", "comp", "cr", "vis", "vis_a")
+TABLE_COLUMNS = (
+    "psnr",
+    "psnr_pooled",
+    "psnr_distinct",
+    "ssim",
+    "lpips",
+    "lpips_alex",
+    "mse",
+    "acc",
+    "comp",
+    "cr",
+    "vis",
+    "vis_a",
+)
 #: What each column is, for the notes under the tables.
 COLUMN_NOTES = {
     "psnr": "mean over the 40 views of per-view PSNR",
     "psnr_pooled": "PSNR of the MSE pooled over the 40 views (the reference's)",
+    "psnr_distinct": "mean per-view PSNR over the 32 distinct evaluation poses (each pole once)",
     "lpips": "LPIPS-VGG (the labels' network)",
     "lpips_alex": "LPIPS-AlexNet (the reference's evaluation)",
     "cr": "surface points within 0.01 of the object's diagonal",
@@ -177,7 +202,7 @@ class Scorer:
         # The 40 evaluation poses repeat (each pole 5 times, equal to rounding): render each pose once.
         rounded = np.round(eval_views.c2w.reshape(len(eval_views), -1), 6)  # a micron at the camera
         _, first, self._pose_of_view = np.unique(rounded, axis=0, return_index=True, return_inverse=True)
-        self._distinct_c2w = eval_views.c2w[first]
+        self._distinct_c2w, self._first_of_pose = eval_views.c2w[first], first
         self.stopwatch = Stopwatch("fit", "score")  # seconds fitting the backbone and scoring its renders
         self._seen: dict[bytes, np.ndarray] = {}  # faces seen per pose: methods and seeds share bank views
 
@@ -224,6 +249,8 @@ class Scorer:
         values = {name: float(value.mean()) for name, value in per_view.items()}
         # The reference's PSNR: of the MSE pooled over the evaluation views (``psnr`` is the mean of per-view PSNR).
         values["psnr_pooled"] = float(-10 * torch.log10(per_view["mse"].double().mean().clamp_min(1e-10)))
+        # PSNR over the distinct poses (32 of the 40: each pole is 5 frames, 25 % of the plain mean).
+        values["psnr_distinct"] = float(per_view["psnr"][torch.as_tensor(self._first_of_pose)].mean())
         values.update(surface_metrics(reconstruction.points(), self.surface, self.cr_distance))
         values.update(self.coverage.scores(seen))
         return values

@@ -147,8 +147,8 @@ def farthest_first_order(directions: np.ndarray, start: int = 0) -> np.ndarray:
 class UniformSelector(SelectorBase):
     """A Fibonacci sphere of ``num_views`` points, rotated onto the first view, visited farthest-first."""
 
-    def __init__(self):
-        super().__init__("uniform")
+    def __init__(self, name: str = "uniform"):
+        super().__init__(name)
         self._plan: np.ndarray | None = None
 
     def reset(self, env: Environment, num_views: int) -> None:
@@ -157,7 +157,7 @@ class UniformSelector(SelectorBase):
 
     def choose(self, candidates: np.ndarray) -> Choice:
         if len(self.directions) >= self.num_views:  # a capture session may ask past the plan
-            raise ValueError(f"uniform: its plan has num_views = {self.num_views} views and all are chosen; plan "
+            raise ValueError(f"{self.name}: its plan has num_views = {self.num_views} views and all are chosen; plan "
                              "more views (num_views) to go on")  # fmt: skip
         if self._plan is None:
             points = fibonacci_sphere(self.num_views)

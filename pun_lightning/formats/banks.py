@@ -16,6 +16,11 @@ file              content
                   ``eval_image``, ``eval_depth``: the 40 evaluation views
                   (``pun_lightning.geometry.load_eval_poses``) at the bank's resolution;
                   ``vertices`` (V, 3) float64 and ``faces`` (F, 3) int64: the normalised mesh
+``pool-r<R>.npz``  optional: a view pool, the same dense directions rendered at camera distance
+                  ``R`` (three decimals, ``pool-r2.000.npz``): ``c2w``, ``rgba``, ``image``, ``depth``
+                  as above. Made by the bank config's ``pool_radii``, read by a method that observes
+                  at another radius than the bank's (the reference's baselines at radius 2,
+                  ``pun_lightning.avs.reference``); the evaluation views stay at ``radius_m``.
 ================  ==============================================================================
 
 Colour is in the space the model was trained on (the data config's ``render.color_space``, sRGB by
@@ -98,6 +103,48 @@ def save_bank(
         raise FileExistsError(f"{path}: a bank is already there; remove it to rebuild")
     temporary.rename(path)
     return path
+
+
+def pool_file(radius_m: float) -> str:
+    """The file name of a bank's view pool at ``radius_m`` (``pool-r2.000.npz``)."""
+    return f"pool-r{radius_m:.3f}.npz"
+
+
+def save_pool(path: str | Path, radius_m: float, views: Views) -> Path:
+    """Write the view pool of the bank at ``path`` at ``radius_m`` (through a temporary file and a rename,
+    so a killed run leaves no half-written pool); returns the file."""
+    target = Path(path) / pool_file(radius_m)
+    temporary = target.with_name(target.name + ".tmp.npz")
+    np.savez(
+        temporary, c2w=views.c2w, rgba=to_uint8(views.rgba), image=views.image, depth=views.depth.astype(np.float32)
+    )
+    temporary.replace(target)
+    return target
+
+
+def load_pool(bank: ViewBank, radius_m: float) -> Views:
+    """The bank's view pool at ``radius_m``; raises ``BankError`` naming the file and the config key that
+    renders it when it is absent, and when its cameras are not at that distance."""
+    path = bank.path / pool_file(radius_m)
+    if not path.is_file():
+        raise BankError(
+            f"{path}: this bank has no view pool at radius {radius_m:g} (a method observes there); "
+            f"add {radius_m:g} to the bank config's pool_radii and run `python -m data_gen bank "
+            "--config ...` again: it renders only the missing pools"
+        )
+    try:
+        with np.load(path) as data:
+            c2w, rgba, image, depth = (data[key] for key in ("c2w", "rgba", "image", "depth"))
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+        raise BankError(f"{path}: cannot be read ({error}); remove it and run the bank config again") from error
+    distance = np.linalg.norm(c2w[:, :3, 3], axis=-1)
+    if len(c2w) != len(rgba) or not np.allclose(distance, radius_m, atol=1e-4):
+        raise BankError(
+            f"{path}: {len(c2w)} poses at distances {distance.min():.4f}–{distance.max():.4f} "
+            f"for {len(rgba)} images, expected radius {radius_m}"
+        )
+    k = intrinsics(bank.meta["fov_deg"], bank.meta["resolution_px"])
+    return Views(c2w.astype(np.float64), rgba.astype(np.float32) / 255.0, depth.astype(np.float32), k, image)
 
 
 def incomplete_bank(path: str | Path) -> str | None:

@@ -51,8 +51,10 @@ def test_packed_compositing_equals_the_dense_product_of_transmittances():
 
 
 def test_config_refuses_bad_values_and_unknown_keys():
-    with pytest.raises(ValueError, match=r"radiance_field: invalid sh_degree=2"):
-        RadianceFieldConfig(sh_degree=2)
+    with pytest.raises(ValueError, match=r"radiance_field: invalid sh_degree=3"):
+        RadianceFieldConfig(sh_degree=3)
+    with pytest.raises(ValueError, match=r"radiance_field: invalid hull_votes=0, hull_fraction=1.5"):
+        RadianceFieldConfig(hull_votes=0, hull_fraction=1.5)
     with pytest.raises(ValueError, match=r"radiance_field: unknown key\(s\) \['iteration'\]"):
         make_backbone("radiance-field", {"iteration": 10})
     with pytest.raises(ValueError, match="backbone: 'nerf' is not one of"):

@@ -82,13 +82,37 @@ def toy_methods():
 
 
 def test_the_traits_of_the_registered_methods():
-    assert method_names() == ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval", "wd", "activenerf")
+    assert method_names() == (
+        "pun",
+        "pun-polar",
+        "pun-oracle",
+        "random",
+        "uniform",
+        "farthest",
+        "all-eval",
+        "wd",
+        "activenerf",
+        "uniform-budget",
+        "uniform-rotation",
+        "random-ref",
+        "tammes-ref",
+        "tammes-ref-continuous",
+        "fibonacci-ref",
+    )
     assert method_names(default=True) == ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
     assert method_names(captures=True) == ("pun", "random", "uniform", "farthest")
+    assert method_names(planned=True) == (
+        "uniform-rotation",
+        "random-ref",
+        "tammes-ref",
+        "tammes-ref-continuous",
+        "fibonacci-ref",
+    )
+    assert method_names(sampler="polar_uniform") == ("pun-polar",)
     assert method_names(fixed_set=True) == ("all-eval",)
-    assert [m.name for m in list_methods() if not m.cacheable] == ["pun"]
+    assert [m.name for m in list_methods() if not m.cacheable] == ["pun", "pun-polar"]
     assert get_method("pun:small+all@0.2").name == "pun" and get_method("pun-oracle:disable+all").needs == "oracle"
-    with pytest.raises(ValueError, match="only \\['pun', 'pun-oracle'\\] take a policy"):
+    with pytest.raises(ValueError, match="only \\['pun', 'pun-polar', 'pun-oracle'\\] take a policy"):
         get_method("wd:small+all")
     with pytest.raises(ValueError, match="already registered"):
         register_method(get_method("pun"))

@@ -1,0 +1,40 @@
+# Does PUN choose better views? The protocol with the power to answer, on the quickstart data: every
+# object of the test split (NUM-inst, 14) and of the held-out categories (NUM-cat, 16), seeds 0-2, scores
+# at 5, 10 and 20 views, PUN with both candidate samplers, its oracle, this project's baselines and the
+# reference code's own baselines at its radius 2 and at the evaluation views' 2.732 (docs/PROTOCOL.md,
+# pun_lightning/avs/reference.py). After fit:
+#   python -m pun_lightning fit --config configs/quickstart.yaml                 # the model
+#   python -m pun_lightning evaluate --config configs/avs/quickstart_verdict.yaml
+# It takes hours on 2 cores (about 12 min an object); it resumes where it stopped (resume: the finished
+# cells are in runs/avs/quickstart_verdict/<suite>/cells/), so run the same command again after a kill.
+# `--max_objects N` runs the first N objects of each suite (one category at a time), a smaller run
+# that the full one continues. The report: runs/avs/quickstart_verdict/protocol.md, and
+# `python benchmarks/verdict.py` for the figures (docs/avs.md, "The verdict").
+out_dir: runs/avs/quickstart_verdict
+ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
+suites:
+  num-inst: {banks: data/banks/quickstart-test, bank_config: configs/bank/quickstart_test.yaml}
+  num-cat: {banks: data/banks/quickstart-heldout, bank_config: configs/bank/quickstart_heldout.yaml}
+methods: [pun, pun-polar, pun-oracle, uniform, uniform-budget, farthest, random,
+          random-ref, tammes-ref, tammes-ref-continuous, fibonacci-ref,
+          random-ref@r2.732, tammes-ref@r2.732, tammes-ref-continuous@r2.732, fibonacci-ref@r2.732,
+          all-eval, uniform-rotation, wd, activenerf]
+seeds: [0, 1, 2]
+seeds_per_method:  # the methods that draw nothing run once; 8 rotations of the lattice bound the headroom
+  tammes-ref: [0]
+  tammes-ref-continuous: [0]
+  fibonacci-ref: [0]
+  tammes-ref@r2.732: [0]
+  tammes-ref-continuous@r2.732: [0]
+  fibonacci-ref@r2.732: [0]
+  all-eval: [0]
+  uniform-rotation: [0, 1, 2, 3, 4, 5, 6, 7]
+  wd: [0]
+  activenerf: [0]
+max_objects_per_method: {wd: 3, activenerf: 3}  # minutes an object on 2 cores
+score_at: [5, 10, 20]
+score_at_per_method: {uniform-rotation: [20]}
+resume: true
+backbone: radiance-field
+# The scorer's settings chosen on the validation objects (docs/avs.md, "The scorer's settings").
+radiance_field: {resolution: 96, hull_resolution: 96}
