@@ -46,6 +46,7 @@ from pun_lightning.avs.radiance_field import RadianceFieldConfig, RadianceFieldE
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import BankError, across_categories, find_banks, find_incomplete_banks
+from pun_lightning.formats.shards import file_sha256
 from pun_lightning.geometry.samplers import SamplerName
 from pun_lightning.metrics import ImageMetrics
 from pun_lightning.settings import from_mapping
@@ -207,9 +208,10 @@ class EvaluateConfig(SelectionSettings):
         """Every seed some method runs, in order of first appearance."""
         return list(dict.fromkeys([*self.seeds, *(s for seeds in self.seeds_per_method.values() for s in seeds)]))
 
-    def cell_settings(self, spec: str, checkpoint: str | None = None) -> dict[str, Any]:
+    def cell_settings(self, spec: str, checkpoint_sha256: str | None = None) -> dict[str, Any]:
         """What a cell's scores depend on besides its object, method and seed (``resume`` compares them):
-        the checkpoint file read (for a method that reads the model), the settings of selection and of
+        the checkpoint's content (its SHA-256, for a method that reads the model: the same weights at
+        another path resume, other weights at the same path do not), the settings of selection and of
         scoring, and the method's numbers of views."""
         keys = (
             "render",
@@ -233,7 +235,7 @@ class EvaluateConfig(SelectionSettings):
         model = get_method(spec).needs == "model"
         return {
             **settings,
-            "checkpoint": checkpoint if model else None,
+            "checkpoint_sha256": checkpoint_sha256 if model else None,
             "score_at": self.score_at_per_method.get(spec, self.score_at),
         }
 
@@ -360,6 +362,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
               "is not here, so nothing checks that the evaluated objects were not its training objects",
               flush=True)  # fmt: skip
     (out / "logs").mkdir(parents=True, exist_ok=True)  # after the checkpoint is read: a refused one writes nothing
+    checkpoint_sha256 = file_sha256(parts.checkpoint) if parts.checkpoint else None
     image_metrics = ImageMetrics(config.lpips_weights, config.lpips_alex_weights)
     rows: list[dict[str, Any]] = []
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
@@ -389,7 +392,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                     continue
                 path = out / "logs" / log_name(env.name, spec, seed)
                 cell = out / CELLS / path.name
-                settings = config.cell_settings(spec, parts.checkpoint)
+                settings = config.cell_settings(spec, checkpoint_sha256)
                 record = read_cell(cell, settings) if config.resume else None
                 if record is None:
                     try:

@@ -243,3 +243,19 @@ def test_the_closed_form_total_variation_gradient_is_autograds():
     _total_variation(grid).backward()
     with torch.no_grad():
         torch.testing.assert_close(_total_variation_grad(grid), grid.grad, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.gpu
+def test_the_same_fit_runs_on_cuda_one_switch_away(tiny_banks):
+    """``device: cuda`` is the whole change: the same code fits one object there, about as well."""
+    if not torch.cuda.is_available():
+        pytest.skip("needs a CUDA device (run with -m gpu on a GPU machine)")
+    env = _env(tiny_banks)
+    views, eval_views = env.observe(fibonacci_sphere(12)), env.eval_views()
+    scores = {}
+    for device in ("cpu", "cuda"):
+        field = RadianceFieldBackbone(dataclasses.replace(SMALL, device=device)).fit(views)
+        assert field.grid.device.type == device
+        images = field.render(eval_views.c2w, eval_views.intrinsics, *eval_views.rgba.shape[1:3])
+        scores[device] = float(-10 * np.log10(np.mean((images - eval_views.on_white) ** 2)))
+    assert abs(scores["cuda"] - scores["cpu"]) < 1.0, scores

@@ -176,6 +176,12 @@ def test_the_reference_baselines_select_and_score_on_a_bank_at_both_radii(pooled
     # resume: a second run scores nothing again and gives the same rows
     again = evaluate(config, progress=False)
     assert again["rows"] == result["rows"]
+    # a cell cut short (a kill while it was written elsewhere, a full disk) is moved aside and scored again
+    cell = next((tmp_path / "eval" / "cells").glob("*__tammes-ref__s0.json"))
+    cell.write_text('{"settings": ')
+    third = evaluate(config, progress=False)
+    assert cell.with_name(cell.name + ".corrupt").is_file() and json.loads(cell.read_text())["method"] == "tammes-ref"
+    assert sorted(map(str, third["rows"])) == sorted(map(str, result["rows"]))
     with pytest.raises(ValueError, match=r"scored with other settings \(keys \['score_at'\] differ\)"):
         evaluate(dataclasses.replace(config, score_at=[4]), progress=False)
 
