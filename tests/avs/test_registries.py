@@ -48,11 +48,18 @@ def select(bank, method: str, views: int, candidates: int, log, *extra: str):
 
 
 @pytest.fixture(scope="module")
-def one_bank(tiny_banks, tmp_path_factory):
-    """A folder with one of the tiny banks: every caller sees the same single object."""
+def one_bank(tiny_banks, tiny_data_config, tmp_path_factory):
+    """A folder with one of the tiny banks, and its view pool at radius 2 (where the reference's baselines
+    observe): every caller sees the same single object."""
+    from data_gen.bank import BankConfig, make_banks
+
     folder = tmp_path_factory.mktemp("one-bank")
     bank = find_banks(tiny_banks)[0]
     shutil.copytree(bank, folder / bank.name)
+    make_banks(
+        BankConfig(str(folder), str(tiny_data_config), "test", max_objects=1, num_views=96, pool_radii=[2.0]),
+        progress=False,
+    )
     return folder
 
 
