@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from pun_lightning.app.reports import per_object, verdict_md
 from pun_lightning.plots import new_figure, save_figure
@@ -69,14 +70,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, default=Path("runs/avs/quickstart_verdict"))
     parser.add_argument("--out", type=Path, default=Path("docs/images/verdict_curves.png"))
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=Path("configs/avs/quickstart_verdict.yaml"),
+        help="the run's config (its methods give the order of the rows)",
+    )
     options = parser.parse_args()
+    order = yaml.safe_load(options.config.read_text())["methods"] if options.config.is_file() else None
     suites = sorted(
         path for path in options.run.iterdir() if (path / "cells").is_dir() or (path / "scores.csv").is_file()
     )
     figure = new_figure(figsize=(5.2 * len(suites), 3.8))
     for column, suite in enumerate(suites):
         rows = read_rows(suite)
-        print(f"## {suite.name}: {len({r['object'] for r in rows})} objects\n\n{verdict_md(rows)}\n")
+        print(f"## {suite.name}: {len({r['object'] for r in rows})} objects\n\n{verdict_md(rows, order=order)}\n")
         axes = figure.add_subplot(1, len(suites), column + 1)
         for method in CURVES:
             ks = sorted({r["views"] for r in rows if r["method"] == method})

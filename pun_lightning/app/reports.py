@@ -193,11 +193,14 @@ def reference_baselines(methods: list[str]) -> list[str]:
     return [m for m in methods if get_method(m).radius_m is not None or "@r" in m]
 
 
-def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20)) -> str:
+def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20), order: list[str] | None = None) -> str:
     """The paper's Table 1 layout (every method, PSNR at each number of views, the reference's two PSNR
     conventions at the largest), PUN's paired differences with 95 % bootstrap intervals over objects
-    (seeds averaged per object first), and the headroom of 8 rotations of the uniform lattice."""
-    methods = list(dict.fromkeys(row["method"] for row in rows))
+    (seeds averaged per object first), and the headroom of 8 rotations of the uniform lattice; methods
+    in ``order`` (a config's), then any others in the order of the rows."""
+    present_methods = list(dict.fromkeys(row["method"] for row in rows))
+    methods = [m for m in (order or []) if m in present_methods]
+    methods += [m for m in present_methods if m not in methods]
     present = sorted({row["views"] for row in rows})
     views = tuple(k for k in views if k in present) or tuple(present[-1:])
     top = max(views)
@@ -234,7 +237,7 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20))
             key=lambda m: np.mean(list(per_object(rows, m, top).values()) or [-np.inf]),
             default=None,
         )
-        against = [m for m in ("uniform", "uniform-budget", "farthest", "random") if m in methods]
+        against = [m for m in ("uniform", "uniform-budget", "farthest", "random") if m in methods and m != better]
         against += reference_baselines(methods)
         lines += [
             "",
@@ -260,6 +263,18 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20))
                 f"pun − uniform at {top} views in the reference's conventions: "
                 + "; ".join(f"{c}: {d}" for c, d in pooled),
             ]
+    moved = [(m, f"{m}@r2.732") for m in methods if get_method(m).radius_m is not None and f"{m}@r2.732" in methods]
+    if moved:
+        lines += [
+            "",
+            "The radius effect: the same directions observed at the reference's radius 2 minus at 2.732:",
+            "",
+            "| method | " + " | ".join(f"{k} views" for k in views) + " |",
+            "|---|" + "---|" * len(views),
+        ]
+        for near, far in moved:
+            cells = [object_difference(per_object(rows, near, k), per_object(rows, far, k)) for k in views]
+            lines.append(f"| {near} | " + " | ".join(cells) + " |")
     rotations = [r for r in rows if r["method"] == "uniform-rotation" and r["views"] == top]
     if rotations:
         by_object: dict[str, list[float]] = {}
@@ -267,7 +282,7 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20))
             by_object.setdefault(row["object"], []).append(float(row["psnr"]))
         spans = [max(v) - np.mean(v) for v in by_object.values()]
         stds = [np.std(v) for v in by_object.values()]
-        counts = sorted({len(v) for v in by_object.values()})
+        counts = "/".join(str(n) for n in sorted({len(v) for v in by_object.values()}))
         lines += [
             "",
             f"Headroom at {top} views: {counts} rotations of the uniform lattice on {len(by_object)} "
@@ -277,7 +292,7 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20))
         upper = per_object(rows, "all-eval", 40) or {}
         if upper:
             gaps = [upper[name] - np.mean(v) for name, v in by_object.items() if name in upper]
-            lines[-1] += f" all-eval is {np.mean(gaps):.2f} dB above the rotations' mean."
+            lines[-1] += f" all-eval minus the rotations' mean: {np.mean(gaps):+.2f} dB."
     return "\n".join(lines)
 
 

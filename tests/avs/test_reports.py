@@ -37,3 +37,35 @@ def test_speed_ratios_compare_only_the_objects_both_methods_ran():
     }
     text = _speed_ratios(timing)
     assert "pun is 200× faster than wd (1.00 s against 200.0 s a selection, on the 1 object-seed pairs" in text
+
+
+def test_the_verdict_tables_pair_objects_and_bound_the_headroom():
+    from pun_lightning.app.reports import verdict_md
+
+    rows = []
+    for index, name in enumerate(("a/0", "b/0")):
+        for k in (5, 10, 20):
+            for seed in (0, 1, 2):
+                rows.append({"object": name, "method": "pun", "seed": seed, "views": k, "psnr": 20.0 + k / 10 + seed})
+                rows.append({"object": name, "method": "uniform", "seed": seed, "views": k, "psnr": 20.0 + index})
+                rows.append({"object": name, "method": "farthest", "seed": seed, "views": k, "psnr": 19.0})
+            rows.append({"object": name, "method": "tammes-ref", "seed": 0, "views": k, "psnr": 18.0})
+            rows.append({"object": name, "method": "tammes-ref@r2.732", "seed": 0, "views": k, "psnr": 21.0})
+        for seed in range(8):
+            rows.append({"object": name, "method": "uniform-rotation", "seed": seed, "views": 20, "psnr": 20.0 + seed})
+        rows.append({"object": name, "method": "all-eval", "seed": 0, "views": 40, "psnr": 30.0})
+    text = verdict_md(rows, order=["uniform", "pun"])
+    lines = text.splitlines()
+    assert lines[4].startswith("| uniform | 2 | 20.50 | 20.50 | 20.50 |")  # the config's order first
+    assert lines[5].startswith("| pun | 2 | 21.50 | 22.00 | 23.00 |")  # seeds 0-2 averaged per object
+    # pun − uniform at 20 views: 23 − 20 on one object, 23 − 21 on the other
+    # (uniform is the better of the two: its row is that one, farthest keeps its own)
+    row = next(line for line in lines if line.startswith("| pun | the better of uniform and farthest (uniform) |"))
+    assert row.endswith("| +2.50 [+2.00, +3.00], 2 of 2 |")
+    assert not any(line.startswith("| pun | uniform |") for line in lines)
+    assert next(line for line in lines if line.startswith("| pun | farthest |")).endswith(
+        "| +4.00 [+4.00, +4.00], 2 of 2 |"
+    )
+    assert "| tammes-ref | -3.00 [-3.00, -3.00], 0 of 2 |" in text  # the radius effect, 2 − 2.732
+    assert "8 rotations of the uniform lattice on 2 objects; the best is 3.50 dB above their mean" in text
+    assert "all-eval minus the rotations' mean: +6.50 dB" in text
