@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pun_lightning.app.reports import per_object, verdict_md
+from pun_lightning.app.reports import verdict_md
+from pun_lightning.avs.statistics import per_object
 from pun_lightning.plots import new_figure, save_figure
 
 CURVES = (

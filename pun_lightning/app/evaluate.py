@@ -46,6 +46,7 @@ from pun_lightning.avs.radiance_field import RadianceFieldConfig, RadianceFieldE
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import BankError, across_categories, find_banks, find_incomplete_banks
+from pun_lightning.formats.records import read_record, write_json_atomic
 from pun_lightning.formats.shards import file_sha256
 from pun_lightning.geometry.samplers import SamplerName
 from pun_lightning.metrics import ImageMetrics
@@ -256,18 +257,12 @@ CELLS = "cells"
 
 def read_cell(path: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
     """The record of a cell scored before with ``settings`` (None: not scored yet, or an unreadable record,
-    which is moved aside to ``<name>.corrupt`` and scored again); one scored with other settings raises
-    ``ValueError`` naming the keys that differ."""
-    if not path.is_file():
+    set aside as ``<name>.corrupt`` and scored again: ``formats.records.read_record``); one scored with
+    other settings raises ``ValueError`` naming the keys that differ."""
+    record = read_record(path, "evaluate", "this run scores it again", keys=("settings", "scores", "timing"))
+    if record is None:
         return None
-    try:
-        record = json.loads(path.read_text())
-        before = record["settings"]
-        _ = record["scores"], record["timing"]  # a record lacking them is corrupt
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as error:
-        path.replace(path.with_name(path.name + ".corrupt"))
-        print(f"{path}: unreadable ({error}); moved to {path.name}.corrupt and scored again", flush=True)
-        return None
+    before = record["settings"]
     differing = sorted(key for key in {*before, *settings} if before.get(key) != settings.get(key))
     if differing:
         raise ValueError(
@@ -275,14 +270,6 @@ def read_cell(path: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
             "settings of the run it continues: use another out_dir, or remove that folder"
         )
     return record
-
-
-def write_cell(path: Path, record: dict[str, Any]) -> None:
-    """Write a cell's record atomically (a killed run leaves none half-written)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(record, indent=1))
-    temporary.replace(path)
 
 
 def prepare_banks(config: EvaluateConfig, failures: list[dict[str, str]], progress: bool = True) -> None:
@@ -428,7 +415,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                             "seed": seed,
                         },
                     }
-                    write_cell(cell, record)
+                    write_json_atomic(cell, record, indent=1)
                 scores = {int(k): values for k, values in record["scores"].items()}
                 for k, values in scores.items():
                     rows.append({"object": env.name, "method": spec, "seed": seed, "views": k, **values})

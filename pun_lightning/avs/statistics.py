@@ -49,3 +49,24 @@ def paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: in
     digits = 2 if column == "psnr" else 4
     mean = float(np.mean([difference for _, difference in differences]))
     return f"{mean:+.{digits}f} [{low:+.{digits}f}, {high:+.{digits}f}]"
+
+
+def per_object(rows: list[dict[str, Any]], method: str, views: int, column: str = "psnr") -> dict[str, float]:
+    """Each object's mean over seeds of ``column`` for ``method`` at ``views`` (objects it ran on)."""
+    values: dict[str, list[float]] = {}
+    for row in rows:
+        if row["method"] == method and row["views"] == views and np.isfinite(row.get(column, np.nan)):
+            values.setdefault(row["object"], []).append(float(row[column]))
+    return {name: float(np.mean(v)) for name, v in values.items()}
+
+
+def object_difference(a: dict[str, float], b: dict[str, float], resamples: int = 10_000) -> str:
+    """Mean over the objects both have of a − b, its 95 % bootstrap interval over objects, the wins and
+    the object count: ``+0.12 [−0.30, +0.51], 7 of 12``."""
+    common = sorted(set(a) & set(b))
+    if not common:
+        return "–"
+    difference = np.array([a[name] - b[name] for name in common])
+    draws = np.random.default_rng(0).integers(0, len(difference), (resamples, len(difference)))
+    low, high = np.percentile(difference[draws].mean(axis=1), [2.5, 97.5])
+    return f"{difference.mean():+.2f} [{low:+.2f}, {high:+.2f}], {int((difference > 0).sum())} of {len(common)}"

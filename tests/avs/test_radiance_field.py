@@ -248,8 +248,7 @@ def test_the_closed_form_total_variation_gradient_is_autograds():
 @pytest.mark.gpu
 def test_the_same_fit_runs_on_cuda_one_switch_away(tiny_banks):
     """``device: cuda`` is the whole change: the same code fits one object there, about as well."""
-    if not torch.cuda.is_available():
-        pytest.skip("needs a CUDA device (run with -m gpu on a GPU machine)")
+    assert torch.cuda.is_available(), "this test is marked gpu: run it with -m gpu on a machine with a CUDA device"
     env = _env(tiny_banks)
     views, eval_views = env.observe(fibonacci_sphere(12)), env.eval_views()
     scores = {}

@@ -9,12 +9,13 @@ process pool and in a Slurm job through submitit.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from pun_lightning.formats import records
+from pun_lightning.formats.records import write_json_atomic
 from pun_lightning.settings import check_keys
 
 #: The result file of each job kind, in its folder.
@@ -26,32 +27,9 @@ CELL_DONE = "result.json"
 def read_record(path: Path) -> dict[str, Any] | None:
     """A finished model's or cell's record (``model.json``, ``result.json``); None when there is none.
 
-    Records are written atomically, so one that is not a JSON object was cut or edited outside the
-    sweep: it is set aside as ``<name>.corrupt`` (kept, not lost), said so naming it, and the job
-    counts as unfinished, so the next ``run`` makes it again (it counted as finished, and ``run`` and
-    ``table`` crashed with a JSONDecodeError that named no file)."""
-    if not path.is_file():
-        return None
-    try:
-        record = json.loads(path.read_text())
-        if isinstance(record, dict):
-            return record
-        reason = f"a JSON {type(record).__name__}, not an object"
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        reason = str(error)
-    aside = path.with_name(path.name + ".corrupt")
-    os.replace(path, aside)
-    print(f"sweep: {path} is not a readable record ({reason}); kept as {aside.name}, and the job counts as "
-          "unfinished: `sweep run` makes it again", file=sys.stderr)  # fmt: skip
-    return None
-
-
-def write_json_atomic(path: Path, value: Any) -> None:
-    """Write JSON to ``path`` through a temporary file and a rename (never a half-written result)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(value, indent=2, default=float))
-    os.replace(tmp, path)
+    An unreadable one (cut or edited outside the sweep) is set aside as ``<name>.corrupt`` and the job
+    counts as unfinished, so the next ``run`` makes it again (``pun_lightning.formats.records``)."""
+    return records.read_record(path, "sweep", "`sweep run` makes it again")
 
 
 def run_dataset(task: dict[str, Any]) -> str:
@@ -131,7 +109,6 @@ def _finish_wandb() -> None:
     """End the W&B run a fit's WandbLogger left open. Lightning's logger reuses ``wandb.run`` when one
     exists, so without this every later fit in the process (in-process and debug executors) would log
     into the first fit's run and folder."""
-    import sys
 
     wandb = sys.modules.get("wandb")  # imported only if a logger used it
     if wandb is not None and wandb.run is not None:
