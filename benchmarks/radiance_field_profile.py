@@ -8,15 +8,16 @@ timed by wrapping the field's own functions (wall clock, torch's threads include
 
 - ``hull``: carving the visual hull from the views' masks, and the rays' spans through it;
 - ``sampling``: placing the samples along the rays, inside the hull (``RadianceField._samples``);
-- ``lookup``: the trilinear ``grid_sample`` of density and colour (forward);
+- ``active set``: finding the voxels that training updates (``_ActiveSet``), once per stage;
+- ``lookup``: the trilinear lookups of density and colour (forward; ``radiance_field.trilinear``);
 - ``composite``: the rest of ``render_rays`` (softplus, transmittance, colour, segment sums);
-- ``backward``: ``loss.backward()`` (every forward op's gradient, ``grid_sample``'s included);
+- ``backward``: ``loss.backward()`` (every forward op's gradient, the lookups' included);
 - ``optimizer``: Adam's step;
-- ``total variation``: the closed-form gradient of the smoothness term;
+- ``total variation``: the closed-form gradient of the smoothness term, over the active voxels;
 - ``other``: the rest of the fit (the loss, total variation, pruning, upsampling, checks);
 - ``render eval``: the 40 evaluation views at their size, after the fit.
 
-Beside them it prints the floor: the same number of ``grid_sample`` lookups of the same grid, with
+Beside them it prints the floor: the same number of trilinear lookups of the same grid, with
 their backward pass, in a bare loop. Run it on an idle machine: the shares are what the next
 optimisation should take on.
 """
@@ -31,7 +32,7 @@ import time
 from pathlib import Path
 
 import torch
-import torch.nn.functional as F
+import yaml
 
 from pun_lightning.avs import radiance_field as rf
 from pun_lightning.avs.backbones import backbone_settings
@@ -50,7 +51,7 @@ class Phases:
         self.stage = "fit"  # the phases of the fit and of the evaluation render are kept apart
         self.seconds: dict[str, float] = collections.defaultdict(float)
         self.calls: dict[str, int] = collections.defaultdict(int)
-        self.lookups = 0  # grid_sample points looked up in training
+        self.lookups = 0  # points looked up in training
         self._stack: list[list[float]] = []
 
     @contextlib.contextmanager
@@ -83,22 +84,24 @@ def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, 
     chosen = env.observe(fibonacci_sphere(views))
     config = backbone_settings("radiance-field", settings, env.object_scale)
     phases = Phases()
-    lookup = rf.RadianceField._lookup
+    active_lookup = rf._ActiveSet.lookup
 
-    def counted_lookup(self, grid, points):
-        if torch.is_grad_enabled() and grid.requires_grad:
-            phases.lookups += len(points)
+    def counted_lookup(self, name, points):
+        phases.lookups += len(points)
         with phases.phase("lookup"):
-            return lookup(self, grid, points)
+            return active_lookup(self, name, points)
 
-    rf.RadianceField._lookup = counted_lookup
+    rf._ActiveSet.lookup = counted_lookup
+    phases.wrap(rf.RadianceField, "_lookup", "lookup")
+    phases.wrap(rf._ActiveSet, "total_variation_grad", "total variation")
+    phases.wrap(rf._ActiveSet, "__init__", "active set")
+    phases.wrap(rf, "_active_voxels", "active set")
     phases.wrap(rf, "carve_hull", "hull")
     phases.wrap(rf.RadianceField, "ray_spans", "hull")
     phases.wrap(rf.RadianceField, "_samples", "sampling")
     phases.wrap(rf.RadianceField, "render_rays", "composite")
     phases.wrap(torch.Tensor, "backward", "backward")
     phases.wrap(torch.optim.Adam, "step", "optimizer")
-    phases.wrap(rf, "_total_variation_grad", "total variation")
     start = time.perf_counter()
     with phases.phase("other"):
         field = rf.RadianceFieldBackbone(config).fit(chosen)
@@ -119,24 +122,16 @@ def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, 
 
 def floor(field: rf.RadianceField, lookups: int, steps: int) -> float:
     """Seconds of ``lookups`` trilinear lookups of the field's final grid with their backward pass,
-    spread over ``steps`` calls as in training: the least a fit's lookups can cost here."""
-    grid = field.grid.detach().clone().requires_grad_(True)
+    spread over ``steps`` calls as in training: the least a fit's lookups can cost here. The
+    lookups are the field's own (``rf._Trilinear`` on the rows of its block), at random points."""
+    size = field.grid.shape[2:]
+    table = rf._table(field.grid.detach().contiguous(memory_format=torch.channels_last_3d)).clone().requires_grad_(True)
     per_step = max(1, lookups // max(1, steps))
-    points = (torch.rand((1, per_step, 1, 1, 3), generator=torch.Generator().manual_seed(0)) * 2 - 1).to(grid)
+    extent = torch.tensor([size[2] - 1, size[1] - 1, size[0] - 1], dtype=torch.float32)
+    points = torch.rand((per_step, 3), generator=torch.Generator().manual_seed(0)) * extent
     start = time.perf_counter()
     for _ in range(steps):
-        values = F.grid_sample(grid, points, mode="bilinear", align_corners=True, padding_mode="border")
-        values.sum().backward()
-    return time.perf_counter() - start
-
-
-def tv_floor(field: rf.RadianceField, steps: int) -> float:
-    """Seconds of the total-variation term of the final grid through autograd, forward and backward,
-    ``steps`` times: what the fit spent on it before its gradient was written in closed form."""
-    grid = field.grid.detach().clone().requires_grad_(True)
-    start = time.perf_counter()
-    for _ in range(steps):
-        rf._total_variation(grid).backward()
+        rf._Trilinear.apply(table, *rf._corners(points, size)).sum().backward()
     return time.perf_counter() - start
 
 
@@ -144,10 +139,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bank", type=Path, default=None, help="a view bank (default: the first quickstart val bank)")
     parser.add_argument("--views", type=int, default=20)
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="radiance_field settings over the protocol's (YAML values), e.g. sh_degree=1")  # fmt: skip
     options = parser.parse_args()
+    overrides = {key: yaml.safe_load(value) for key, _, value in (item.partition("=") for item in options.set)}
     bank = options.bank or find_banks(Path("data/banks/quickstart-val"))[0]
     torch.manual_seed(0)
-    phases, fit_s, render_s, field = profile_fit(bank, options.views, PROTOCOL)
+    phases, fit_s, render_s, field = profile_fit(bank, options.views, {**PROTOCOL, **overrides})
     steps = phases.calls["fit: optimizer"]
     total = fit_s + render_s
     print("\n| phase | seconds | share of fit + render | calls |\n|---|---:|---:|---:|")
@@ -155,14 +153,9 @@ def main() -> None:
         seconds = phases.seconds[name]
         print(f"| {name} | {seconds:.2f} | {seconds / total:.0%} | {phases.calls[name]} |")
     bare = floor(field, phases.lookups, steps)
-    tv = tv_floor(field, steps)
     print(
-        f"\nfloor: {phases.lookups / 1e6:.1f} M grid_sample lookups with their backward pass in {steps} calls: "
+        f"\nfloor: {phases.lookups / 1e6:.1f} M trilinear lookups with their backward pass in {steps} calls: "
         f"{bare:.2f} s, {fit_s / bare:.1f}× less than the fit ({torch.get_num_threads()} threads)"
-    )
-    print(
-        f"the total variation through autograd, forward and backward on the final grid, {steps} times: {tv:.2f} s "
-        "(as the fit computed it before; an upper bound: the coarse stage's grid is smaller)"
     )
 
 

@@ -15,7 +15,7 @@ For every named setting (``SETTINGS``) and every validation bank (ground truth a
   ``OLD_COMMIT``, read with ``git show``: autograd's total variation, Adam unfused), at the settings
   the protocol used then; every other setting runs the current code.
 
-Then the floor: the 20-view fit's number of ``grid_sample`` lookups with their backward pass, in a
+Then the floor: the 20-view fit's number of trilinear lookups with their backward pass, in a
 bare loop (``radiance_field_profile.floor``). Run it on an idle machine; tune on validation objects
 only. The table and the choice are in docs/avs.md.
 """
@@ -59,6 +59,7 @@ SETTINGS: dict[str, dict] = {
     "96³ sh2 w0.1": {**OLD, "sh_degree": 2, "sh_weight": 0.1},
     "96³ sh1 step 0.05": {**OLD, "sh_degree": 1, "sh_step": 0.05},
     "96³ sh1 step 0.01": {**OLD, "sh_degree": 1, "sh_step": 0.01},
+    "112³ sh1 step 0.05": {"resolution": 112, "hull_resolution": 112, "sh_degree": 1, "sh_step": 0.05},
     "112³": {"resolution": 112, "hull_resolution": 112},
     "128³": {"resolution": 128, "hull_resolution": 128},
 }
@@ -96,18 +97,20 @@ def measure(module, settings: dict, bank: Path, metrics: ImageMetrics) -> dict[s
     out = {}
     for name, views in (("10", uniform[np.arange(10)]), ("20", uniform), ("all-eval", eval_views)):
         lookups = [0]
-        original = module.RadianceField._lookup
+        # the training lookups: the active rows' (this code), the grid's with a gradient (the old code)
+        owner, attribute = (rf._ActiveSet, "lookup") if module is rf else (module.RadianceField, "_lookup")
+        original = getattr(owner, attribute)
 
         def counted(self, grid, points, original=original, lookups=lookups):
-            lookups[0] += len(points) if grid.requires_grad else 0
+            lookups[0] += len(points) if isinstance(grid, str) or grid.requires_grad else 0
             return original(self, grid, points)
 
-        module.RadianceField._lookup = counted
+        setattr(owner, attribute, counted)
         start = time.perf_counter()
         try:
             field = backbone.fit(views)
         finally:
-            module.RadianceField._lookup = original
+            setattr(owner, attribute, original)
         fit_s = time.perf_counter() - start
         start = time.perf_counter()
         out[name] = psnr(field, eval_views, metrics)
@@ -159,7 +162,7 @@ def main() -> None:
         steps = field.config.iterations
         print(
             f"floor of {name} on {banks[0].name} (fit {rows[name][0]['fit_s']:.1f} s): {lookups / 1e6:.1f} M "
-            f"grid_sample lookups with their backward pass in {steps} calls: {floor(field, lookups, steps):.2f} s"
+            f"trilinear lookups with their backward pass in {steps} calls: {floor(field, lookups, steps):.2f} s"
         )
 
 

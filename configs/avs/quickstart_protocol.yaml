@@ -19,7 +19,8 @@ max_objects_per_method: {wd: 1, activenerf: 1}
 seeds: [0]
 score_at: [10, 20]
 backbone: radiance-field
-# A 96³ grid (32³ coarse), 300 Adam steps from scratch, 40 a view warm-started. Chosen on 2 validation
-# objects with 64-sample ground truth (configs/sweeps/upper_bound.yaml): the upper bound is 29.9 dB at the
-# default 64³ and 31.1 dB at 96³, for about 1.5× the time; more steps add under 0.1 dB (docs/avs.md).
-radiance_field: {resolution: 96, hull_resolution: 96}
+# A 96³ grid (32³ coarse) with view-dependent colour (SH degree 1, its higher coefficients at 0.05× the
+# step), 300 Adam steps from scratch, 40 a view warm-started. Chosen on the 2 validation objects with
+# 64-sample ground truth (benchmarks/radiance_field_settings.py, docs/avs.md "The scorer's settings"):
+# 10.3 s a 20-view fit, all-eval 1.96 dB above uniform's 20 views, uniform +1.44 dB from 10 to 20.
+radiance_field: {resolution: 96, hull_resolution: 96, sh_degree: 1, sh_step: 0.05}

@@ -37,4 +37,4 @@ score_at_per_method: {uniform-rotation: [20]}
 resume: true
 backbone: radiance-field
 # The scorer's settings chosen on the validation objects (docs/avs.md, "The scorer's settings").
-radiance_field: {resolution: 96, hull_resolution: 96}
+radiance_field: {resolution: 96, hull_resolution: 96, sh_degree: 1, sh_step: 0.05}

@@ -42,7 +42,7 @@ from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import get_method, method_names, parse_method
 from pun_lightning.avs.nerfstudio import NerfstudioConfig, NerfstudioError
 from pun_lightning.avs.policy import PolicyConfig
-from pun_lightning.avs.radiance_field import RadianceFieldConfig, RadianceFieldError
+from pun_lightning.avs.radiance_field import FIELD_REVISION, RadianceFieldConfig, RadianceFieldError
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS, SelectionLog, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import BankError, across_categories, find_banks, find_incomplete_banks
@@ -236,6 +236,8 @@ class EvaluateConfig(SelectionSettings):
         model = get_method(spec).needs == "model"
         return {
             **settings,
+            # the field's code changes numbers at the same settings: a cell of an earlier revision is another scorer's
+            "radiance_field_revision": FIELD_REVISION,
             "checkpoint_sha256": checkpoint_sha256 if model else None,
             "score_at": self.score_at_per_method.get(spec, self.score_at),
         }

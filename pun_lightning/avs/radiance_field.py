@@ -6,8 +6,8 @@ compiled extension, so the same code runs on the CPU and on CUDA:
 
 - **Field.** One grid of ``1 + 3·(sh_degree + 1)²`` channels over the scene box: density (softplus of
   the first channel, shifted so the empty field starts nearly transparent) and colour (a sigmoid of
-  degree-0, or degree-0 and 1, spherical-harmonic coefficients). Trilinear lookups with
-  ``torch.nn.functional.grid_sample``.
+  degree-0, or degree-0 and 1, spherical-harmonic coefficients), stored channels-last. Trilinear
+  lookups by ``trilinear`` (``grid_sample``'s values, gathered from the channels-last table).
 - **Rays.** Every pixel of the chosen views (RGB and alpha; their depth is never read), composited on
   white as the data is: ``C = Σ wᵢ cᵢ + (1 − Σ wᵢ)``, ``wᵢ = Tᵢ αᵢ``, ``αᵢ = 1 − exp(−σᵢ δᵢ)``.
 - **Empty space.** A visual hull carved from the chosen views' alpha masks (a voxel is outside when a
@@ -41,6 +41,11 @@ import torch.nn.functional as F
 
 from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, camera_rays_torch, project_torch
 from pun_lightning.views import Views
+
+#: The revision of the fit's numerics: raised whenever the same settings give other numbers (evaluate's
+#: ``resume`` keeps no cell of another revision). 2: the hull cut to the scene's ball, training on the
+#: hull's active voxels only, lookups by ``trilinear`` (2026-12-18); 1: before.
+FIELD_REVISION = 2
 
 _SH_C0, _SH_C1 = 0.28209479177387814, 0.4886025119029199
 _SH_C2 = (1.0925484305920792, -1.0925484305920792, 0.31539156525252005, -1.0925484305920792, 0.5462742152960396)
@@ -167,15 +172,23 @@ class RadianceField:
     """
 
     def __init__(self, config: RadianceFieldConfig, grid: torch.Tensor, hull: torch.Tensor | None, views: Views,
-                 steps: int = 0, variance: torch.Tensor | None = None):  # fmt: skip
+                 steps: int = 0, variance: torch.Tensor | None = None, offset: tuple[int, int, int] = (0, 0, 0),
+                 resolution: int | None = None):  # fmt: skip
         self.config = config
-        self.grid = grid  # (1, C, R, R, R), indexed [z, y, x] as grid_sample expects
+        # The grid is a block of the resolution³ lattice over the scene box (voxel i of an axis at
+        # −half + i·2·half/(resolution − 1)): (1, C, D, H, W), indexed [z, y, x], stored channels-last,
+        # its first voxel at lattice index ``offset`` (x, y, z). The block is the hull's bounding box
+        # and a margin (``_block``): no sample lies outside it, so the voxels beyond it are never read.
+        self.grid = grid
+        self.offset = tuple(int(value) for value in offset)
+        self.resolution = grid.shape[-1] if resolution is None else resolution
         self.hull = hull  # (R_h, R_h, R_h) bool, or None: the whole box
         self.views = views
         self.steps = steps  # Adam steps so far, from scratch and warm starts together
-        self.variance = variance  # (1, 1, R, R, R) raw ActiveNeRF variance channel, or None
+        self.variance = variance  # (1, 1, D, H, W) raw ActiveNeRF variance channel on the same block, or None
         self._points: np.ndarray | None = None
         self._box: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._active: _ActiveSet | None = None  # while training: the voxels that Adam updates (``_ActiveSet``)
 
     @property
     def device(self) -> torch.device:
@@ -185,15 +198,7 @@ class RadianceField:
 
     def _bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
         """The (3,) corners of the box that rays are sampled in: the hull's bounding box, or the scene box."""
-        half = self.config.half_side
-        if self.hull is None or not bool(self.hull.any()):
-            corner = torch.full((3,), half, device=self.device)
-            return -corner, corner
-        index = self.hull.nonzero()  # (M, 3) as (z, y, x)
-        size = 2 * half / self.hull.shape[0]
-        low = (index.min(dim=0).values.flip(0).float()) * size - half
-        high = (index.max(dim=0).values.flip(0).float() + 1) * size - half
-        return low, high
+        return hull_bounds(self.hull, self.config.half_side, self.device)
 
     @torch.no_grad()
     def ray_spans(self, origins: torch.Tensor, directions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -243,7 +248,7 @@ class RadianceField:
         Returns ``ray`` (M,) each sample's ray (ascending), ``t`` (M,) its distance, ``points`` (M, 3)
         and the spacing ``step`` (world units). Sample positions carry no gradient (the grid does)."""
         near, far = spans if spans is not None else self.ray_spans(origins, directions)
-        step = self.config.step_ratio * 2 * self.config.half_side / self.grid.shape[-1]
+        step = self.config.step_ratio * 2 * self.config.half_side / self.resolution
         count = max(1, math.ceil(float((far - near).max()) / step)) if len(near) else 1
         if generator is not None:
             jitter = torch.rand((len(origins), 1), generator=generator, device=self.device)
@@ -266,10 +271,21 @@ class RadianceField:
         return within & self.hull[index[..., 2], index[..., 1], index[..., 0]]
 
     def _lookup(self, grid: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        """(M, C) trilinear values of ``grid`` at (M, 3) world points."""
-        normalised = (points / self.config.half_side).view(1, -1, 1, 1, 3)
-        values = F.grid_sample(grid, normalised, mode="bilinear", align_corners=True, padding_mode="border")
-        return values.view(grid.shape[1], -1).T
+        """(M, C) trilinear values of the block ``grid`` (the field's grid or its variance) at (M, 3) world
+        points (``trilinear``)."""
+        return trilinear(grid, self._voxel_units(points))
+
+    def _voxel_units(self, points: torch.Tensor) -> torch.Tensor:
+        half = self.config.half_side
+        offset = torch.tensor(self.offset, dtype=points.dtype, device=points.device)
+        return (points + half) * ((self.resolution - 1) / (2 * half)) - offset
+
+    def _values(self, points: torch.Tensor, name: str) -> torch.Tensor:
+        """(M, C) values of the grid (``name`` "grid") or the variance at world points: from the block, or
+        while training from the active rows that carry the gradient."""
+        if self._active is None:
+            return self._lookup(getattr(self, name), points)
+        return self._active.lookup(name, self._voxel_units(points))
 
     # -- rendering ------------------------------------------------------------------------------------
 
@@ -287,8 +303,8 @@ class RadianceField:
         float64 cumulative sum over the batch minus each ray's start."""
         rays = len(origins)
         ray, t, points, step = self._samples(origins, directions, generator, spans)
-        values = self._lookup(self.grid, points)  # (M, C)
-        voxel = 2 * self.config.half_side / self.grid.shape[-1]
+        values = self._values(points, "grid")  # (M, C)
+        voxel = 2 * self.config.half_side / self.resolution
         depth = F.softplus(values[:, 0] + self.config.density_shift) * (step / voxel)  # optical depth σδ
         before = _exclusive_segment_cumsum(depth, ray, rays)
         weights = torch.exp(-before) * (1.0 - torch.exp(-depth))
@@ -303,7 +319,7 @@ class RadianceField:
         if "variance" in extras or "variance_reduction" in extras:
             if self.variance is None:
                 raise ValueError("this field has no variance channel (train it with ActiveNeRF's loss)")
-            beta2 = beta_squared(self._lookup(self.variance, points)[:, 0])
+            beta2 = beta_squared(self._values(points, "variance")[:, 0])
             variance = zeros.index_add(0, ray, weights.square() * beta2)
             out.update(ray=ray, weights=weights, beta2=beta2, variance=variance)
             if "variance_reduction" in extras:  # ActiveNeRF's acquisition: the variance one more view removes
@@ -372,6 +388,130 @@ class RadianceField:
         return self._points
 
 
+#: Samples per gather when no gradient is kept (rendering): bounds the (M, 8, C) corner values.
+_LOOKUP_CHUNK = 1 << 18
+
+
+def trilinear(grid: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """(M, C) trilinear values of a (1, C, D, H, W) grid at (M, 3) points in voxel units, (x, y, z)
+    indexing (W, H, D), clamped to the grid's border: ``F.grid_sample(grid, 2·points/(size − 1) − 1,
+    align_corners=True, padding_mode="border")``, equal to it up to rounding
+    (tests/avs/test_radiance_field.py), with no gradient to the points.
+
+    It gathers the 8 corners from the grid's channels-last table, one row of C values per voxel (a view
+    of a grid stored ``torch.channels_last_3d``; any other layout is copied), and its backward adds the
+    weighted gradients back with one ``index_add_``. On the CPU, grid_sample's 3D kernel runs on one
+    thread per batch item and touches C planes per corner; this is 3-4× faster there
+    (``benchmarks/radiance_field_settings.py``, its ``floor``)."""
+    channels, size = grid.shape[1], grid.shape[2:]
+    table = grid.permute(0, 2, 3, 4, 1).reshape(-1, channels)
+    if torch.is_grad_enabled() and grid.requires_grad:
+        return _Trilinear.apply(table, *_corners(points, size))
+    parts = [_gather(table, *_corners(points[start : start + _LOOKUP_CHUNK], size))
+             for start in range(0, len(points), _LOOKUP_CHUNK)]  # fmt: skip
+    return torch.cat(parts) if parts else table.new_zeros((0, channels))
+
+
+def _corners(points: torch.Tensor, size: torch.Size) -> tuple[torch.Tensor, torch.Tensor]:
+    """(M, 8) flat table rows of the voxels around each point (in voxel units) and their (M, 8) trilinear
+    weights, the x index fastest; coordinates outside the grid are clamped to its border."""
+    depth, height, width = size
+    extent = torch.tensor([width - 1, height - 1, depth - 1], dtype=points.dtype, device=points.device)
+    position = torch.minimum(points.clamp_min(0.0), extent)
+    low = torch.minimum(position.floor(), (extent - 1.0).clamp_min(0.0))
+    fraction = position - low
+    ix, iy, iz = low.long().unbind(-1)
+    base = (iz * height + iy) * width + ix
+    plane = height * width
+    offsets = torch.tensor([0, 1, width, width + 1, plane, plane + 1, plane + width, plane + width + 1],
+                           device=points.device)  # fmt: skip
+    fx, fy, fz = fraction.unbind(-1)
+    wx, wy, wz = (torch.stack([1.0 - f, f], dim=-1) for f in (fx, fy, fz))
+    weights = (wz[:, :, None, None] * wy[:, None, :, None] * wx[:, None, None, :]).reshape(-1, 8)
+    return base[:, None] + offsets, weights
+
+
+def _gather(table: torch.Tensor, index: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    return torch.bmm(weights[:, None, :], table[index]).squeeze(1)
+
+
+class _Trilinear(torch.autograd.Function):
+    """``_gather`` with the table's gradient by one ``index_add_`` (autograd's would go through
+    ``index_put_`` with accumulation, 1.2× slower)."""
+
+    @staticmethod
+    def forward(ctx, table: torch.Tensor, index: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(index, weights)
+        ctx.rows = table.shape[0]
+        return _gather(table, index, weights)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None, None]:
+        index, weights = ctx.saved_tensors
+        channels = grad.shape[1]
+        spread = (weights[..., None] * grad[:, None, :]).reshape(-1, channels)
+        table_grad = grad.new_zeros((ctx.rows, channels)).index_add_(0, index.reshape(-1), spread)
+        return table_grad, None, None
+
+
+class _ActiveSet:
+    """The voxels of a field's block that training updates: those within reach of the hull (every
+    trilinear corner of every sample, ``_active_voxels``). Adam steps their rows only, (K, C) leaves
+    ``rows[name]``, and the total variation is taken over their neighbour pairs; the voxels beyond
+    never receive a photometric gradient and keep their values. ``write_back`` puts the rows into
+    the block."""
+
+    def __init__(self, field: RadianceField, voxels: torch.Tensor):
+        self.field = field
+        self.index = voxels.nonzero()[:, 0]  # (K,) flat rows of the block's table, [z, y, x] order
+        count = len(self.index)
+        self.remap = torch.full((voxels.numel(),), count, dtype=torch.long, device=voxels.device)
+        self.remap[self.index] = torch.arange(count, device=voxels.device)  # inactive voxels: the zero row K
+        self.size = field.grid.shape[2:]
+        self.rows = {name: _table(grid)[self.index].clone().requires_grad_(True)
+                     for name in ("grid", "variance") if (grid := getattr(field, name)) is not None}  # fmt: skip
+        # (K, 6) each active voxel's neighbours along ±x, ±y, ±z, as active rows; itself where the
+        # neighbour is outside the block or inactive (a difference of zero).
+        depth, height, width = self.size
+        own = torch.arange(count, device=voxels.device)
+        neighbours = []
+        axes = ((1, width, self.index % width), (width, height, self.index // width % height),
+                (width * height, depth, self.index // (width * height)))  # fmt: skip
+        for stride, length, coordinate in axes:
+            for step, inside in ((-stride, coordinate > 0), (stride, coordinate < length - 1)):
+                row = self.remap[(self.index + step).clamp(0, voxels.numel() - 1)]
+                neighbours.append(torch.where(inside & (row < count), row, own))
+        self.neighbours = torch.stack(neighbours, dim=1) if count else own.new_zeros((0, 6))
+
+    def lookup(self, name: str, points: torch.Tensor) -> torch.Tensor:
+        rows = self.rows[name]
+        padded = torch.cat([rows, rows.new_zeros((1, rows.shape[1]))])
+        index, weights = _corners(points, self.size)
+        return _Trilinear.apply(padded, self.remap[index], weights)
+
+    @torch.no_grad()
+    def total_variation_grad(self, rows: torch.Tensor, resolution: int) -> torch.Tensor:
+        """The gradient of the total variation (the squared differences of neighbouring voxels, each
+        axis a mean over the whole resolution³ lattice's n differences) over the pairs of active
+        voxels, in closed form: 2/n · Σ over a voxel's neighbours of (its value − theirs). One gather."""
+        scale = 2.0 / (rows.shape[1] * (resolution - 1) * resolution**2)
+        return (rows * 6.0 - rows[self.neighbours].sum(dim=1)).mul_(scale)
+
+    @torch.no_grad()
+    def write_back(self) -> None:
+        for name, rows in self.rows.items():
+            grid = getattr(self.field, name)
+            _table(grid)[self.index] = rows.detach()
+
+
+def _table(grid: torch.Tensor) -> torch.Tensor:
+    """(D·H·W, C) rows of a channels-last (1, C, D, H, W) grid, a view of it."""
+    table = grid.permute(0, 2, 3, 4, 1).reshape(-1, grid.shape[1])
+    if table.data_ptr() != grid.data_ptr() or not table.is_contiguous():
+        raise ValueError("the field's grid must be stored channels-last (torch.channels_last_3d)")
+    return table
+
+
 def _exclusive_segment_cumsum(values: torch.Tensor, segment: torch.Tensor, segments: int) -> torch.Tensor:
     """For (M,) ``values`` grouped by ascending ``segment`` ids in [0, segments): the sum of the values
     before each one in its segment (one cumulative sum in float64, so long batches lose no precision)."""
@@ -408,6 +548,86 @@ def beta_squared(raw: torch.Tensor, beta_min: float = 0.01) -> torch.Tensor:
     return F.softplus(raw) + beta_min
 
 
+def hull_bounds(hull: torch.Tensor | None, half: float, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    """The (3,) world corners (x, y, z) of a hull's bounding box (its cells'), or the scene box's
+    [−half, half]³ for no hull or an empty one."""
+    if hull is None or not bool(hull.any()):
+        corner = torch.full((3,), half, device=device)
+        return -corner, corner
+    index = hull.nonzero()  # (M, 3) as (z, y, x)
+    size = 2 * half / hull.shape[0]
+    low = (index.min(dim=0).values.flip(0).float()) * size - half
+    high = (index.max(dim=0).values.flip(0).float() + 1) * size - half
+    return low, high
+
+
+#: Lattice voxels kept around the hull's bounding box in a field's block: trilinear corners of the
+#: samples at its edge, and room for the total variation.
+BLOCK_MARGIN = 2
+
+
+def _block(hull: torch.Tensor | None, half: float, resolution: int, device: torch.device) -> tuple[list, list]:
+    """The block of the resolution³ lattice that a field on ``hull`` needs: its first voxel (x, y, z)
+    and its size (x, y, z). Every sample lies in the hull's bounding box, so every trilinear corner
+    does in the block; the whole lattice without a hull."""
+    if hull is None:
+        return [0, 0, 0], [resolution] * 3
+    low, high = hull_bounds(hull, half, device)
+    scale = (resolution - 1) / (2 * half)
+    first = ((low + half) * scale).floor().long() - BLOCK_MARGIN
+    last = ((high + half) * scale).ceil().long() + BLOCK_MARGIN
+    first, last = first.clamp(0, resolution - 1), last.clamp(0, resolution - 1)
+    return first.tolist(), (last - first + 1).tolist()
+
+
+def _lattice_points(offset: list[int], size: list[int], half: float, resolution: int,
+                    device: torch.device) -> torch.Tensor:  # fmt: skip
+    """(D·H·W, 3) world (x, y, z) positions of a block's lattice voxels, in its [z, y, x] flat order."""
+    axes = [(torch.arange(n, device=device, dtype=torch.float32) + o) * (2 * half / (resolution - 1)) - half
+            for o, n in zip(offset, size, strict=True)]  # fmt: skip
+    z, y, x = torch.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+    return torch.stack([x, y, z], dim=-1).reshape(-1, 3)
+
+
+def _reblock(grid: torch.Tensor, offset: tuple[int, ...], new_offset: list[int], new_size: list[int]) -> torch.Tensor:
+    """``grid`` (a block at ``offset`` of a lattice) moved onto the block ``new_offset`` / ``new_size`` of
+    the same lattice: the voxels they share are copied, the new ones are zero (an untrained voxel)."""
+    out = _channels_last(grid.new_zeros((1, grid.shape[1], *reversed(new_size))))
+    source, target = [], []
+    for axis in range(3):  # x, y, z: dims 4, 3, 2
+        start = max(offset[axis], new_offset[axis])
+        stop = min(offset[axis] + grid.shape[4 - axis], new_offset[axis] + new_size[axis])
+        if stop <= start:
+            return out
+        source.append(slice(start - offset[axis], stop - offset[axis]))
+        target.append(slice(start - new_offset[axis], stop - new_offset[axis]))
+    out[:, :, target[2], target[1], target[0]] = grid[:, :, source[2], source[1], source[0]]
+    return out
+
+
+@torch.no_grad()
+def _active_voxels(field: RadianceField) -> torch.Tensor:
+    """(D·H·W,) bool: the voxels of the field's block that some sample inside the hull can reach, as a
+    trilinear corner. A sample lies in a hull cell; a grid of points over each cell, no further apart
+    than the lattice's spacing (its 8 corners when the cells are no larger), has among its corners
+    every corner of every point of the cell. The whole block without a hull."""
+    depth, height, width = field.grid.shape[2:]
+    if field.hull is None:
+        return torch.ones(depth * height * width, dtype=torch.bool, device=field.device)
+    half, size = field.config.half_side, field.hull.shape[0]
+    cell = 2 * half / size
+    steps = max(1, math.ceil(cell / (2 * half / (field.resolution - 1))))
+    fractions = torch.linspace(0.0, 1.0, steps + 1, device=field.device)
+    offsets = torch.stack(torch.meshgrid(fractions, fractions, fractions, indexing="ij"), dim=-1).reshape(-1, 3)
+    low = field.hull.nonzero().flip(1).float() * cell - half  # (M, 3) x, y, z lower corners of hull cells
+    active = torch.zeros(depth * height * width, dtype=torch.bool, device=field.device)
+    for start in range(0, len(low), 65_536):
+        points = (low[start : start + 65_536, None] + offsets[None] * cell).reshape(-1, 3)
+        index, _ = _corners(field._voxel_units(points), field.grid.shape[2:])
+        active[index.reshape(-1)] = True
+    return active
+
+
 def _voxel_centres(size: int, half: float, device: torch.device) -> torch.Tensor:
     """(size³, 3) world (x, y, z) centres of the cells of a size³ grid over the cube [−half, half]³, in
     [z, y, x] order (a hull grid's flat layout)."""
@@ -423,7 +643,9 @@ def carve_hull(views: Views, config: RadianceFieldConfig, device: torch.device) 
     dilated by one pixel (3×3 maximum), is below ``hull_alpha``; views that do not see it do not
     vote. The voxel is outside when at least ``hull_votes`` views, and at least ``hull_fraction`` of
     those that see it, vote it out (1 and 0: any one view, the classic hull). The result is dilated
-    by one voxel, so that a surface between voxel centres is inside.
+    by one voxel, so that a surface between voxel centres is inside, and cut to the ball of radius
+    ``half_side`` (the object, centred with bounding-box diagonal ``object_scale``, lies within half
+    of it): the cones of few views meet in phantom volumes out to the box's corners.
     """
     size = config.hull_resolution
     points = _voxel_centres(size, config.half_side, device)
@@ -444,7 +666,8 @@ def carve_hull(views: Views, config: RadianceFieldConfig, device: torch.device) 
         seen_by += seen
     outside = (votes >= config.hull_votes) & (votes >= config.hull_fraction * seen_by)
     hull = (~outside).view(1, 1, size, size, size).float()
-    return F.max_pool3d(hull, 3, stride=1, padding=1)[0, 0] > 0
+    ball = (points.norm(dim=-1) <= config.half_side).view(size, size, size)
+    return (F.max_pool3d(hull, 3, stride=1, padding=1)[0, 0] > 0) & ball
 
 
 class RadianceFieldBackbone:
@@ -474,18 +697,22 @@ class RadianceFieldBackbone:
                                      "(alpha 0 everywhere); there is no object to reconstruct")  # fmt: skip
         hull = carve_hull(views, config, device) if config.hull else None
         if init is None:
-            grid = torch.zeros((1, config.channels, config.coarse_resolution, *(config.coarse_resolution,) * 2),
-                               device=device)  # fmt: skip
-            variance = torch.zeros((1, 1, *grid.shape[2:]), device=device) if self.variance else None
-            field = RadianceField(config, grid, hull, views, 0, variance)
             steps = config.iterations
             coarse_steps = int(config.coarse_fraction * steps) if config.coarse_resolution < config.resolution else 0
+            resolution = config.coarse_resolution if coarse_steps else config.resolution
+            offset, size = _block(hull, config.half_side, resolution, device)
+            grid = _channels_last(torch.zeros((1, config.channels, *reversed(size)), device=device))
+            variance = torch.zeros((1, 1, *grid.shape[2:]), device=device) if self.variance else None
+            field = RadianceField(config, grid, hull, views, 0, variance, offset, resolution)
         else:
             added = max(0, len(views) - len(init.views))
-            variance = init.variance.detach().clone() if self.variance and init.variance is not None else None
-            if self.variance and variance is None:
-                variance = torch.zeros((1, 1, *init.grid.shape[2:]), device=device)
-            field = RadianceField(config, init.grid.detach().clone(), hull, views, init.steps, variance)
+            offset, size = _block(hull, config.half_side, init.resolution, device)
+            grid = _reblock(init.grid.detach(), init.offset, offset, size)
+            variance = None
+            if self.variance:
+                before = init.variance if init.variance is not None else torch.zeros_like(init.grid[:, :1])
+                variance = _reblock(before.detach(), init.offset, offset, size)
+            field = RadianceField(config, grid, hull, views, init.steps, variance, offset, init.resolution)
             steps, coarse_steps = added * config.iterations_per_view, 0
         generator = torch.Generator(device=device).manual_seed(config.seed + 7919 * field.steps)
         pixels = _training_pixels(views, device)
@@ -496,28 +723,30 @@ class RadianceFieldBackbone:
             if config.hull and config.prune_alpha > 0 and _leaves_empty_space(field, pixels):
                 _prune(field, config.prune_alpha, config.prune_dilation)
         self._train(field, _with_spans(field, pixels), steps - coarse_steps, generator)
-        field.grid.requires_grad_(False)
         if steps and not _leaves_empty_space(field, pixels):
             raise RadianceFieldError(
                 f"{self._name(field)}: after {field.steps} steps the field is still empty (no "
                 "training ray reaches opacity 0.5): see lr, density_shift, iterations"
             )
-        if field.variance is not None:
-            field.variance.requires_grad_(False)
         return field
 
     def _train(self, field: RadianceField, pixels: dict[str, torch.Tensor], steps: int,
                generator: torch.Generator) -> None:  # fmt: skip
-        if steps <= 0:
+        if steps <= 0 or len(pixels["rgb"]) == 0:
             return
-        config = self.config
-        parameters = [field.grid.requires_grad_(True)]
-        if field.variance is not None:
-            parameters.append(field.variance.requires_grad_(True))
-        optimizer = torch.optim.Adam(parameters, lr=config.lr, fused=True)  # one kernel a step: 9× faster on a CPU grid
-        count = len(pixels["rgb"])
-        if count == 0:
-            return
+        active = field._active = _ActiveSet(field, _active_voxels(field))
+        try:
+            self._steps(field, active, pixels, steps, generator)
+        finally:
+            active.write_back()
+            field._active = None
+
+    def _steps(self, field: RadianceField, active: _ActiveSet, pixels: dict[str, torch.Tensor], steps: int,
+               generator: torch.Generator) -> None:  # fmt: skip
+        config, count = self.config, len(pixels["rgb"])
+        rows = active.rows["grid"]
+        # Adam on the active rows only: one kernel a step (9× faster than unfused on a CPU grid).
+        optimizer = torch.optim.Adam(list(active.rows.values()), lr=config.lr, fused=True)
         for _ in range(steps):
             batch = torch.randint(0, count, (min(config.rays_per_step, count),), generator=generator,
                                   device=field.device)  # fmt: skip
@@ -534,13 +763,14 @@ class RadianceFieldBackbone:
                 raise RadianceFieldError(f"{self._name(field)}: the loss is {float(loss)} at step {field.steps + 1}")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
+            # Both terms are means over the whole lattice, taken over the active voxels (the others stay).
             if config.tv_weight:  # the total variation's gradient, in closed form (autograd's took half the fit)
-                with torch.no_grad():
-                    field.grid.grad.add_(_total_variation_grad(field.grid), alpha=config.tv_weight)
+                rows.grad.add_(active.total_variation_grad(rows, field.resolution), alpha=config.tv_weight)
             if config.sh_weight and config.sh_degree:  # d/dc of w·mean(c²) over the higher-order coefficients
                 with torch.no_grad():
-                    higher = _higher_harmonics(field.grid)
-                    _higher_harmonics(field.grid.grad).add_(higher, alpha=2.0 * config.sh_weight / higher.numel())
+                    higher = _higher_harmonics(rows)
+                    total = higher.shape[1] * higher.shape[2] * field.resolution**3
+                    _higher_harmonics(rows.grad).add_(higher, alpha=2.0 * config.sh_weight / total)
             optimizer.step()
             field.steps += 1
 
@@ -593,36 +823,37 @@ def _prune(field: RadianceField, alpha: float, dilation: int) -> None:
     occupied = F.max_pool3d(occupied, 2 * dilation + 1, stride=1, padding=dilation)[0, 0] > 0
     field.hull = field.hull & occupied
     field._box = None
-
-
-def _upsample(field: RadianceField, resolution: int) -> None:
-    size = (resolution,) * 3
-    field.grid = F.interpolate(field.grid.detach(), size=size, mode="trilinear", align_corners=True)
+    offset, size = _block(field.hull, field.config.half_side, field.resolution, field.device)  # a smaller block
+    field.grid = _reblock(field.grid, field.offset, offset, size)
     if field.variance is not None:
-        field.variance = F.interpolate(field.variance.detach(), size=size, mode="trilinear", align_corners=True)
+        field.variance = _reblock(field.variance, field.offset, offset, size)
+    field.offset = tuple(offset)
 
 
-def _higher_harmonics(grid: torch.Tensor) -> torch.Tensor:
-    """The view of a (1, 1 + 3·n, R, R, R) grid's colour coefficients above degree 0 (n > 1 per channel)."""
-    per_channel = (grid.shape[1] - 1) // 3
-    return grid[:, 1:].unflatten(1, (3, per_channel))[:, :, 1:]
+def _channels_last(grid: torch.Tensor) -> torch.Tensor:
+    """The grid stored with each voxel's channels side by side: ``trilinear``'s table is then a view."""
+    return grid.contiguous(memory_format=torch.channels_last_3d)
 
 
-def _total_variation(grid: torch.Tensor) -> torch.Tensor:
-    """The mean squared difference of neighbouring voxels, summed over the three axes of (1, C, R, R, R)."""
-    return sum((grid.diff(dim=d).square().mean() for d in (2, 3, 4)), torch.zeros((), device=grid.device))
+@torch.no_grad()
+def _upsample(field: RadianceField, resolution: int) -> None:
+    """The field on the resolution³ lattice: its block there, each voxel the coarse field's trilinear
+    value at its position (``F.interpolate(..., align_corners=True)`` of the whole lattice, on the block)."""
+    offset, size = _block(field.hull, field.config.half_side, resolution, field.device)
+    points = _lattice_points(offset, size, field.config.half_side, resolution, field.device)
+    shape = tuple(reversed(size))
+
+    def finer(grid: torch.Tensor) -> torch.Tensor:
+        values = field._lookup(grid.detach(), points)  # (D·H·W, C) in [z, y, x] order
+        return _channels_last(values.T.reshape(1, grid.shape[1], *shape))
+
+    field.grid = finer(field.grid)
+    if field.variance is not None:
+        field.variance = finer(field.variance)
+    field.offset, field.resolution = tuple(offset), resolution
 
 
-def _total_variation_grad(grid: torch.Tensor) -> torch.Tensor:
-    """The gradient of ``_total_variation`` with respect to ``grid``, in closed form: along each axis a
-    difference d = g[i+1] − g[i] of n adds 2d/n to g[i+1] and takes it from g[i]. Autograd's backward of
-    the same term, three full-grid temporaries a step, was half of a 96³ fit's time
-    (``benchmarks/radiance_field_profile.py``); this is 4× faster and equal to it up to rounding."""
-    out = torch.zeros_like(grid)
-    for axis in (2, 3, 4):
-        difference = grid.diff(dim=axis)
-        difference.mul_(2.0 / max(1, difference.numel()))
-        length = grid.shape[axis] - 1
-        out.narrow(axis, 1, length).add_(difference)
-        out.narrow(axis, 0, length).sub_(difference)
-    return out
+def _higher_harmonics(rows: torch.Tensor) -> torch.Tensor:
+    """The view of (K, 1 + 3·n) rows' colour coefficients above degree 0 (n > 1 per channel)."""
+    per_channel = (rows.shape[1] - 1) // 3
+    return rows[:, 1:].unflatten(1, (3, per_channel))[:, :, 1:]

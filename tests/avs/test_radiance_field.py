@@ -101,7 +101,7 @@ def test_a_warm_start_continues_the_previous_field_per_added_view(tiny_banks):
     views = env.observe(fibonacci_sphere(5))
     backbone = RadianceFieldBackbone(TINY)
     first = backbone.fit(views[:3])
-    assert first.steps == TINY.iterations and first.grid.shape[-1] == TINY.resolution
+    assert first.steps == TINY.iterations and first.resolution == TINY.resolution
     grid_before = first.grid.clone()
     second = backbone.fit(views, init=first)
     assert second.steps == TINY.iterations + 2 * TINY.iterations_per_view
@@ -118,10 +118,13 @@ def test_the_retraining_baselines_choose_views_and_time_their_retraining(tiny_ba
     from pun_lightning.avs.rollout import rollout
 
     env = _env(tiny_banks)
-    logs = [rollout(env, make_selector(method, radiance_field=TINY), 3, 0, 16)[0] for _ in range(2)]
+    # ActiveNeRF's loss (divided by the variance) learns slowly: 5 steps a view do not keep a 1-view
+    # field's density through the second view's hull, 10 do.
+    config = dataclasses.replace(TINY, iterations_per_view=10)
+    logs = [rollout(env, make_selector(method, radiance_field=config), 3, 0, 16)[0] for _ in range(2)]
     log = logs[0]
     assert log.timings["retrain_s"] > 0 and log.timings["select_s"] > 0
-    assert [step["field_steps"] for step in log.steps[1:]] == [30, 35]
+    assert [step["field_steps"] for step in log.steps[1:]] == [30, 40]
     assert all(np.isfinite(step["score"]) and step["score"] > 0 for step in log.steps[1:])
     np.testing.assert_array_equal(logs[0].c2w, logs[1].c2w)  # seeded: the same views again
 
@@ -235,14 +238,95 @@ def test_on_a_textured_sphere_psnr_rises_with_views_and_a_warm_start_continues()
     assert score(warm) > six - 0.5 and score(warm) > restart + 3, (six, score(warm), restart)
 
 
-def test_the_closed_form_total_variation_gradient_is_autograds():
-    from pun_lightning.avs.radiance_field import _total_variation, _total_variation_grad
+def _dense_total_variation(grid: torch.Tensor, active: torch.Tensor, resolution: int) -> torch.Tensor:
+    """The total variation over the pairs of active neighbours of a (1, C, D, H, W) grid, written out:
+    each axis the sum of squared differences over the lattice's count of differences."""
+    count = grid.shape[1] * (resolution - 1) * resolution**2
+    values, mask = grid[0], active.view(grid.shape[2:])
+    total = torch.zeros((), dtype=grid.dtype)
+    for dim in (0, 1, 2):
+        both = mask.narrow(dim, 1, mask.shape[dim] - 1) & mask.narrow(dim, 0, mask.shape[dim] - 1)
+        total = total + (values.diff(dim=dim + 1).square() * both).sum() / count
+    return total
 
-    grid = torch.randn((1, 4, 7, 5, 6), generator=torch.Generator().manual_seed(0), dtype=torch.float64)
-    grid.requires_grad_(True)
-    _total_variation(grid).backward()
+
+def test_the_closed_form_total_variation_gradient_is_autograds():
+    from pun_lightning.avs.radiance_field import _ActiveSet, _table
+
+    generator = torch.Generator().manual_seed(0)
+    grid = torch.randn((1, 4, 7, 5, 6), generator=generator, dtype=torch.float64)
+    grid = grid.contiguous(memory_format=torch.channels_last_3d)
+    resolution = 9  # the block is part of a 9³ lattice
+    field = RadianceField(TINY, grid, None, None, offset=(1, 2, 0), resolution=resolution)
+    for active in (torch.rand(7 * 5 * 6, generator=generator) < 0.6, torch.ones(7 * 5 * 6, dtype=torch.bool)):
+        voxels = _ActiveSet(field, active)
+        dense = grid.detach().clone().requires_grad_(True)
+        _dense_total_variation(dense, active, resolution).backward()
+        expected = _table(dense.grad.contiguous(memory_format=torch.channels_last_3d))[voxels.index]
+        got = voxels.total_variation_grad(voxels.rows["grid"].detach(), resolution)
+        torch.testing.assert_close(got, expected, rtol=1e-12, atol=1e-14)
+
+
+def test_trilinear_is_grid_sample_in_value_and_gradient():
+    import torch.nn.functional as F
+
+    from pun_lightning.avs.radiance_field import trilinear
+
+    generator = torch.Generator().manual_seed(0)
+    grid = torch.randn((1, 5, 7, 5, 6), generator=generator, dtype=torch.float64)
+    grid = grid.contiguous(memory_format=torch.channels_last_3d).requires_grad_(True)
+    size = torch.tensor([6, 5, 7], dtype=torch.float64)  # x, y, z
+    points = torch.rand((500, 3), generator=generator, dtype=torch.float64) * (size + 1) - 1  # some outside
+    expected = F.grid_sample(grid, (2 * points / (size - 1) - 1).view(1, -1, 1, 1, 3), align_corners=True,
+                             padding_mode="border").view(5, -1).T  # fmt: skip
+    got = trilinear(grid, points)
+    torch.testing.assert_close(got, expected)
+    weights = torch.randn(expected.shape, generator=generator, dtype=torch.float64)
+    (want,) = torch.autograd.grad((expected * weights).sum(), grid)
+    (have,) = torch.autograd.grad((got * weights).sum(), grid)
+    torch.testing.assert_close(have, want)
     with torch.no_grad():
-        torch.testing.assert_close(_total_variation_grad(grid), grid.grad, rtol=1e-12, atol=1e-14)
+        torch.testing.assert_close(trilinear(grid, points), expected)
+
+
+def test_a_field_on_the_hulls_block_renders_as_the_whole_lattice():
+    """A field keeps only the block of the lattice around its hull (``_block``): it renders as the
+    whole lattice does, the voxels beyond the block being ones that no sample reads."""
+    from pun_lightning.avs.radiance_field import _block, _reblock
+
+    generator = torch.Generator().manual_seed(0)
+    size = TINY.resolution
+    lattice = (torch.randn((1, 4, size, size, size), generator=generator) * 4).contiguous(
+        memory_format=torch.channels_last_3d
+    )
+    hull = torch.zeros((size, size, size), dtype=torch.bool)
+    hull[4:10, 5:12, 3:9] = True  # [z, y, x]
+    offset, shape = _block(hull, TINY.half_side, size, torch.device("cpu"))
+    assert shape != [size] * 3  # a block, not the lattice
+    block = RadianceField(TINY, _reblock(lattice, (0, 0, 0), offset, shape), hull, None, offset=offset, resolution=size)
+    whole = RadianceField(TINY, lattice, hull, None)
+    directions = torch.nn.functional.normalize(torch.randn((512, 3), generator=generator), dim=-1)
+    origins = -2.7 * directions + 0.3 * torch.randn((512, 3), generator=generator)
+    for key in ("rgb", "opacity"):
+        torch.testing.assert_close(
+            block.render_rays(origins, directions)[key], whole.render_rays(origins, directions)[key]
+        )
+
+
+@pytest.mark.blender
+def test_training_updates_every_voxel_that_a_sample_reaches(tiny_banks):
+    """Adam steps only the active voxels (``_active_voxels``): every trilinear corner of every sample
+    inside the hull must be one of them."""
+    from pun_lightning.avs.radiance_field import _active_voxels, _corners, _training_pixels
+
+    env = _env(tiny_banks)
+    views = env.observe(fibonacci_sphere(8))
+    field = RadianceFieldBackbone(TINY).fit(views)
+    pixels = _training_pixels(views, torch.device("cpu"))
+    _, _, points, _ = field._samples(pixels["origins"], pixels["directions"], torch.Generator().manual_seed(1))
+    index, _ = _corners(field._voxel_units(points), field.grid.shape[2:])
+    active = _active_voxels(field)
+    assert active[index].all() and not active.all()
 
 
 @pytest.mark.gpu
