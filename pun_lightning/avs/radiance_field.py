@@ -11,10 +11,12 @@ compiled extension, so the same code runs on the CPU and on CUDA:
 - **Rays.** Every pixel of the chosen views (RGB and alpha; their depth is never read), composited on
   white as the data is: ``C = Σ wᵢ cᵢ + (1 − Σ wᵢ)``, ``wᵢ = Tᵢ αᵢ``, ``αᵢ = 1 − exp(−σᵢ δᵢ)``.
 - **Empty space.** A visual hull carved from the chosen views' alpha masks (a voxel is outside when a
-  view that sees it sees background there): samples outside it are skipped and have no density, in
-  training and in rendering. The hull is recarved when views are added.
+  view that sees it sees background there) and cut to the scene's ball: samples outside it are
+  skipped and have no density, in training and in rendering. The hull is recarved when views are
+  added. The grid is kept only on the block of the lattice around the hull (``_block``).
 - **Training.** Adam on a batch of rays a step, photometric MSE plus an opacity term against the
-  views' alpha and a total-variation term on the grid; coarse-to-fine (``coarse_resolution`` for the
+  views' alpha and a total-variation term on the grid, both on the voxels that the hull's samples
+  reach (``_ActiveSet``); coarse-to-fine (``coarse_resolution`` for the
   first ``coarse_fraction`` of the steps, then the grid is upsampled to ``resolution``).
 - **Warm start.** ``fit(views, init=previous)`` continues ``previous`` (its grid and step count) for
   ``iterations_per_view`` steps per added view: the paper's incremental protocol, used by the
