@@ -184,6 +184,12 @@ def test_the_reference_baselines_select_and_score_on_a_bank_at_both_radii(pooled
     assert sorted(map(str, third["rows"])) == sorted(map(str, result["rows"]))
     with pytest.raises(ValueError, match=r"scored with other settings \(keys \['score_at'\] differ\)"):
         evaluate(dataclasses.replace(config, score_at=[4]), progress=False)
+    # a cell of the field's earlier code (another revision: other numbers at the same settings) is refused
+    record = json.loads(cell.read_text())
+    record["settings"]["radiance_field_revision"] -= 1
+    cell.write_text(json.dumps(record))
+    with pytest.raises(ValueError, match=r"keys \['radiance_field_revision'\] differ"):
+        evaluate(config, progress=False)
 
 
 @pytest.mark.slow  # three Blender sessions
