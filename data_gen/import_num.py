@@ -2,7 +2,10 @@
 
 Layout read (PROTOCOL §2): ``<src>/<synset>/<instance>/images/viewpoint_{i}_offset_phi_0.png``
 (64×64 RGB on white) and ``<src>/<synset>/<instance>/uncertainties/viewpoint_{i}_offset_phi_0.json``
-(``PSNR``, ``SSIM``, ``MSE``, ``LPIPS``: 48 floats each, entry k = anchor k of view i), i = 0..47.
+(``PSNR``, ``SSIM``, ``MSE``, ``LPIPS``: 48 floats each, entry k = anchor k of view i), i = 0..47,
+and, where the release has one, ``viewpoint_{i}_offset_phi_0_complexity.json``: the same four lists
+and ``complexity``, six lists of 48 floats (``shards.COMPLEXITY_MEASURES``), imported exactly
+(float64) as the sample's ``complexity.n2.npy``; its four lists must equal the view's.
 Values are kept as given (LPIPS included). Input view i sits at canonical nside-2 anchor i at radius
 2.732; the official renders kept ShapeNet's raw Y-up frame, so every sample records ``frame: y_up``.
 Missing or bad files are reported by path in the manifest's ``failures`` (the view is skipped),
@@ -75,7 +78,39 @@ def _official_sample(instance_dir: Path, category: str, view: int, poses: np.nda
                 f"{umap_path}: key {official!r} must be {OFFICIAL_VIEWS} finite numbers, got shape {umap.shape}"
             )
         sample[shards.umap_key(metric, 2)] = shards.encode_npy(umap)
+    complexity_path = umap_path.with_name(umap_path.stem + "_complexity.json")
+    if complexity_path.is_file():
+        sample[shards.complexity_key(2)] = shards.encode_npy(_official_complexity(complexity_path, values))
     return sample
+
+
+def _official_complexity(path: Path, values: dict[str, Any]) -> np.ndarray:
+    """(6, 48) float64 complexity of one official view, or a ValueError naming the file and key."""
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not valid JSON ({error})") from error
+    if not isinstance(record, dict) or not isinstance(record.get("complexity"), dict):
+        raise ValueError(f"{path}: key 'complexity' is missing or not an object")
+    for official in OFFICIAL_METRICS.values():
+        if record.get(official) != values[official]:
+            raise ValueError(f"{path}: key {official!r} differs from the view's uncertainties file")
+    rows = []
+    for measure in shards.COMPLEXITY_MEASURES:
+        if measure not in record["complexity"]:
+            raise ValueError(f"{path}: key 'complexity.{measure}' is missing (keys: {sorted(record['complexity'])})")
+        try:
+            row = np.asarray(record["complexity"][measure], dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise ValueError(
+                f"{path}: key 'complexity.{measure}' must be {OFFICIAL_VIEWS} numbers ({error})"
+            ) from error
+        if row.shape != (OFFICIAL_VIEWS,) or not np.all(np.isfinite(row)):
+            raise ValueError(
+                f"{path}: key 'complexity.{measure}' must be {OFFICIAL_VIEWS} finite numbers, got shape {row.shape}"
+            )
+        rows.append(row)
+    return np.stack(rows)
 
 
 def import_num(

@@ -4,7 +4,8 @@ Checks: the manifest reads (``read_manifest``); every shard in the manifest exis
 and sample count; each sample decodes (a truncated or corrupt tar is reported with the shard); the
 image is (S, S, 3) at the manifest's size; every UMap listed by the manifest is present, has
 12·nside² finite values within the metric's range; the pose is a rigid 4×4 matrix; the metadata
-names the sample's category and instance, one of the objects the manifest lists for its shard; no
+names the sample's category and instance, one of the objects the manifest lists for its shard; an
+optional ``complexity`` member has (6, 12·nside²) finite values for a nside of the manifest; no
 sample key occurs twice. The first problem raises
 ``VerificationError`` naming the shard, the sample and the key. ``generate`` runs it before it
 reports success.
@@ -68,7 +69,7 @@ def verify(out_dir: str | Path) -> str:
         raise VerificationError(str(error)) from error
     size = manifest["image_size_px"]
     metrics, nsides = manifest["metrics"], manifest["nsides"]
-    total, seen = 0, {}
+    total, seen, with_complexity = 0, {}, 0
     for shard, entry in sorted(manifest["shards"].items()):
         path = out_dir / shard
         if not path.is_file():
@@ -90,6 +91,7 @@ def verify(out_dir: str | Path) -> str:
                 raise VerificationError(f"{path}: sample {key!r} is of none of the {len(entry['objects'])} objects "
                                         "the manifest lists for this shard")  # fmt: skip
             _check_sample(path, key, members, size, metrics, nsides, manifest.get("frame"))
+            with_complexity += _check_complexity(f"{path} sample {key}", members, nsides)
             count += 1
         if count != entry["samples"]:
             raise VerificationError(f"{path}: {count} samples, the manifest says {entry['samples']}")
@@ -97,9 +99,29 @@ def verify(out_dir: str | Path) -> str:
     expected = sum(split["samples"] for split in manifest["splits"].values())
     if total != expected:
         raise VerificationError(f"{out_dir}: {total} samples in shards, the manifest's splits say {expected}")
+    complexity = f"; view complexity on {with_complexity}" if with_complexity else ""
     return (
-        f"{total} samples in {len(manifest['shards'])} shards verified (metrics {', '.join(metrics)}; nside {nsides})"
+        f"{total} samples in {len(manifest['shards'])} shards verified (metrics {', '.join(metrics)}; nside {nsides}"
+        f"{complexity})"
     )
+
+
+def _check_complexity(where: str, members: dict[str, bytes], nsides) -> int:
+    """1 when the sample has a well-formed complexity member, 0 without one; VerificationError otherwise."""
+    found = [key for key in members if key.startswith("complexity.")]
+    if not found:
+        return 0
+    expected = {shards.complexity_key(nside): nside for nside in nsides}
+    for key in found:
+        if key not in expected:
+            raise VerificationError(f"{where}: key {key!r} is for none of the manifest's nsides {list(nsides)}")
+        values = decode_npy(members[key])
+        shape = (len(shards.COMPLEXITY_MEASURES), 12 * expected[key] ** 2)
+        if values.shape != shape:
+            raise VerificationError(f"{where}: key {key!r} has shape {values.shape}, expected {shape}")
+        if not np.all(np.isfinite(values)):
+            raise VerificationError(f"{where}: key {key!r} has {int(np.sum(~np.isfinite(values)))} non-finite values")
+    return 1
 
 
 def _check_sample(path: Path, key: str, members: dict[str, bytes], size: int, metrics, nsides, frame) -> None:

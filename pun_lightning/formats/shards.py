@@ -16,6 +16,9 @@ key                    content
 ``intrinsics.npy``     float64 (3, 3) pinhole K in pixels of ``input.png``
 ``meta.json``          ``view_index``, ``category``, ``instance_id``, ``source``, ``frame``,
                        ``radius_m``
+``complexity.n<k>.npy``  optional: float64 (6, 12·k²), the view complexity of each anchor's true
+                       render, rows in ``COMPLEXITY_MEASURES`` order (the official NUM release's
+                       ``*_complexity.json``; docs/num_dataset.md). A sample without it is complete.
 =====================  =========================================================================
 
 ``frame`` says which world axis is the object's up: ``z_up`` (this project's renders) or ``y_up``
@@ -49,12 +52,27 @@ SCHEMA_VERSION = 1
 GENERATION_FILE = "generation.json"
 MANIFEST_FILE = "manifest.json"
 
+#: The rows of a ``complexity`` member: the official release's names and order.
+COMPLEXITY_MEASURES = (
+    "normal_roughness",
+    "depth_grad_var",
+    "edge_density",
+    "color_grad",
+    "color_entropy",
+    "laplacian_energy",
+)
+
 _UMAP_KEY = re.compile(r"^umap\.(?P<metric>[a-z]+)\.n(?P<nside>\d+)\.npy$")
 
 
 def umap_key(metric: str, nside: int) -> str:
     """The member key of a UMap: ``umap.<metric>.n<nside>.npy``."""
     return f"umap.{metric}.n{nside}.npy"
+
+
+def complexity_key(nside: int) -> str:
+    """The member key of the optional per-anchor complexity: ``complexity.n<nside>.npy``."""
+    return f"complexity.n{nside}.npy"
 
 
 def parse_umap_key(key: str) -> tuple[str, int] | None:

@@ -245,6 +245,64 @@ def test_import_of_the_official_fixture(tmp_path):
     assert sum(entry["samples"] for entry in manifest["splits"].values()) == 47
 
 
+def test_import_num_imports_the_official_view_complexity_exactly(tmp_path):
+    import_num(FIXTURE, tmp_path / "official")
+    assert "view complexity on 36" in verify(tmp_path / "official")  # 36 of the 48 views have a file
+    instance = next(FIXTURE.glob("*/*"))
+    samples = {s["__key__"]: s for s in wds.WebDataset(sorted(str(p) for p in (tmp_path / "official").glob("*.tar")),
+                                                       shardshuffle=False)}  # fmt: skip
+    with_file = 0
+    for view in range(48):
+        sample = samples[schema.sample_key("airplane", instance.name, view)]
+        path = instance / "uncertainties" / f"viewpoint_{view}_offset_phi_0_complexity.json"
+        if not path.is_file():
+            assert schema.complexity_key(2) not in sample
+            continue
+        with_file += 1
+        expected = json.loads(path.read_text())["complexity"]
+        stored = schema.decode_npy(sample[schema.complexity_key(2)])
+        assert stored.dtype == np.float64 and stored.shape == (6, 48)
+        for row, measure in zip(stored, schema.COMPLEXITY_MEASURES, strict=True):
+            assert row.tolist() == expected[measure]  # bit for bit
+    assert with_file == 36
+    # a complexity file whose metric lists are not the view's, or that lacks a measure, is named
+    damaged = tmp_path / "damaged"
+    shutil.copytree(FIXTURE, damaged)
+    folder = next(damaged.glob("*/*")) / "uncertainties"
+    first, second = sorted(folder.glob("*_complexity.json"))[:2]
+    record = json.loads(first.read_text())
+    record["PSNR"][3] += 1.0
+    first.write_text(json.dumps(record))
+    record = json.loads(second.read_text())
+    del record["complexity"]["edge_density"]
+    second.write_text(json.dumps(record))
+    reasons = sorted(failure["reason"] for failure in import_num(damaged, tmp_path / "damaged_out")["failures"])
+    assert len(reasons) == 2
+    assert any(f"{first}: key 'PSNR' differs from the view's uncertainties file" in reason for reason in reasons)
+    assert any(f"{second}: key 'complexity.edge_density' is missing" in reason for reason in reasons)
+
+
+def test_verify_checks_the_optional_complexity_member(tmp_path):
+    import_num(FIXTURE, tmp_path / "official")
+    shard = next((tmp_path / "official").glob("*.tar"))
+    with tarfile.open(shard) as archive:
+        members = [(member, archive.extractfile(member).read()) for member in archive if member.isfile()]
+    name = next(member.name for member, _ in members if member.name.endswith(schema.complexity_key(2)))
+    with tarfile.open(shard, "w") as archive:
+        for member, data in members:
+            if member.name == name:
+                data = schema.encode_npy(np.zeros((6, 12)))  # an nside-1 shape in an nside-2 dataset
+                member.size = len(data)
+            archive.addfile(member, io.BytesIO(data))
+    manifest = json.loads((tmp_path / "official" / "manifest.json").read_text())
+    manifest["shards"][shard.name]["sha256"] = schema.file_sha256(shard)
+    manifest["shards"][shard.name].pop("bytes", None)
+    (tmp_path / "official" / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(VerificationError, match=rf"sample {name.split('.')[0]}: key 'complexity.n2.npy' has shape "
+                                                r"\(6, 12\), expected \(6, 48\)"):  # fmt: skip
+        verify(tmp_path / "official")
+
+
 def test_a_finished_shard_changed_later_is_written_again_on_rerun(dataset, tmp_path, capsys):
     reference_dir, reference_manifest = dataset
     out_dir = tmp_path / "copy"
