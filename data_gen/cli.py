@@ -1,5 +1,6 @@
-"""``python -m data_gen {generate,merge,verify,import-num,bank}``: build, combine, check and import NUM
-shards, and render view banks for active view selection.
+"""``python -m data_gen {generate,merge,verify,import-num,bank,complexity}``: build, combine, check and
+import NUM shards, render view banks for active view selection, and relate view complexity to the
+labels.
 
     python -m data_gen generate --config configs/data/quickstart.yaml [--workers 2]
     python -m data_gen generate --config ... --shard-index $SLURM_ARRAY_TASK_ID --num-shards 16
@@ -7,6 +8,7 @@ shards, and render view banks for active view selection.
     python -m data_gen verify data/quickstart
     python -m data_gen import-num --src /data/NUM --out data/num_official
     python -m data_gen bank --config configs/bank/quickstart.yaml   # view banks of validation objects
+    python -m data_gen complexity data/num_fixture --out runs/complexity   # complexity against the labels
 
 Every key of a generate config is also a command-line option (``--render.samples 4``); ``--help``
 lists them with their documentation, ``--print_config`` prints the resolved config.
@@ -17,7 +19,9 @@ from __future__ import annotations
 import dataclasses
 import errno
 import sys
+import tarfile
 from collections.abc import Sequence
+from pathlib import Path
 
 from jsonargparse import ActionConfigFile, ArgumentParser
 
@@ -28,6 +32,7 @@ from data_gen.import_num import import_num
 from data_gen.shards import FolderInUseError, merge
 from data_gen.splits import SplitConfig
 from data_gen.verify import VerificationError, verify
+from pun_lightning.formats.shards import DatasetError
 
 
 def _parser() -> ArgumentParser:
@@ -74,6 +79,11 @@ def _parser() -> ArgumentParser:
     bank.add_argument("--overwrite", type=bool, default=False,
                       help="render again the banks in out_dir that were made with other settings")  # fmt: skip
     subcommands.add_subcommand("bank", bank, help="render view banks for active view selection")
+
+    analysis = ArgumentParser(description="Correlate each anchor's view complexity with its UMap labels.")
+    analysis.add_argument("dataset", type=str, help="the dataset folder")
+    analysis.add_argument("--out", type=str, default=None, help="folder for complexity.csv and complexity.png")
+    subcommands.add_subcommand("complexity", analysis, help="view complexity against the UMap labels")
     return parser
 
 
@@ -144,4 +154,18 @@ def _main(args: Sequence[str] | None = None) -> int:
         index = make_banks(config, options.progress, options.overwrite)
         print(f"{config.out_dir}: {len(index['banks'])} banks, {len(index['failures'])} failures")
         return 0 if not index["failures"] else 1
+    if command == "complexity":
+        from data_gen.complexity import ComplexityError, analyse, read_dataset, table_md, write_outputs
+
+        try:
+            data = read_dataset(options.dataset)
+        except (ComplexityError, DatasetError, OSError, tarfile.TarError) as error:
+            print(f"complexity: {error}", file=sys.stderr)
+            return 1
+        rows = analyse(data)
+        print(table_md(rows))
+        if options.out:
+            for path in write_outputs(Path(options.dataset).name, data, rows, options.out):
+                print(f"written: {path}")
+        return 0
     raise AssertionError(command)

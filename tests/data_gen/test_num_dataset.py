@@ -282,6 +282,34 @@ def test_import_num_imports_the_official_view_complexity_exactly(tmp_path):
     assert any(f"{second}: key 'complexity.edge_density' is missing" in reason for reason in reasons)
 
 
+def test_the_complexity_analysis_of_the_official_fixture(tmp_path, capsys):
+    """``python -m data_gen complexity``: every measure and the angle against every metric, pooled and
+    within maps, the pooled Pearson equal to one computed from the release's files directly."""
+    import csv
+
+    from data_gen.cli import main
+    from data_gen.complexity import angle_from_input
+
+    import_num(FIXTURE, tmp_path / "official")
+    assert main(["complexity", str(tmp_path / "official"), "--out", str(tmp_path / "analysis")]) == 0
+    assert "| color_grad | psnr | 36 |" in capsys.readouterr().out
+    rows = {
+        (row["measure"], row["metric"]): row
+        for row in csv.DictReader((tmp_path / "analysis" / "complexity.csv").open())
+    }
+    assert len(rows) == 7 * 4 and (tmp_path / "analysis" / "complexity.png").stat().st_size > 10_000
+    files = sorted(next(FIXTURE.glob("*/*")).glob("uncertainties/*_complexity.json"))
+    records = [json.loads(path.read_text()) for path in files]
+    measure = np.concatenate([record["complexity"]["color_grad"] for record in records])
+    psnr = np.concatenate([record["PSNR"] for record in records])
+    expected = np.corrcoef(measure, psnr)[0, 1]
+    # the UMaps are stored as float32: the coefficient agrees to the labels' rounding
+    assert float(rows["color_grad", "psnr"]["pearson_pooled"]) == pytest.approx(expected, abs=1e-6)
+    assert rows["color_grad", "psnr"]["paper_psnr"] == "-0.6" and rows["normal_roughness", "psnr"]["paper_psnr"] == ""
+    angles = angle_from_input(2)
+    assert angles[0] == 0 and angles.max() == pytest.approx(180) and len(angles) == 48
+
+
 def test_verify_checks_the_optional_complexity_member(tmp_path):
     import_num(FIXTURE, tmp_path / "official")
     shard = next((tmp_path / "official").glob("*.tar"))
