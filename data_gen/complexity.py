@@ -140,10 +140,7 @@ def table_md(rows: list[dict[str, Any]]) -> str:
 def write_outputs(name: str, data: dict[str, Any], rows: list[dict[str, Any]], out: str | Path) -> list[Path]:
     """``complexity.csv`` (the rows) and ``complexity.png`` (each measure against the UMap PSNR, or
     the first metric without one) in ``out``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from pun_lightning.plots import new_figure, save_figure
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -156,7 +153,8 @@ def write_outputs(name: str, data: dict[str, Any], rows: list[dict[str, Any]], o
     names = [*(shards.COMPLEXITY_MEASURES if has.any() else ()), ANGLE]
     columns = min(4, len(names))
     rows_ = -(-len(names) // columns)
-    figure, axes = plt.subplots(rows_, columns, figsize=(3.4 * columns, 3.0 * rows_), squeeze=False)
+    figure = new_figure(figsize=(3.4 * columns, 3.0 * rows_), layout="tight")
+    axes = figure.subplots(rows_, columns, squeeze=False)
     metric = "psnr" if "psnr" in data["labels"] else next(iter(data["labels"]))
     psnr = data["labels"][metric]
     for axis in axes.ravel()[len(names) :]:
@@ -173,8 +171,4 @@ def write_outputs(name: str, data: dict[str, Any], rows: list[dict[str, Any]], o
         axis.set_ylabel(f"UMap {metric}")
         axis.grid(alpha=0.3)
     figure.suptitle(f"{name}: each anchor's measure against its UMap {metric} ({int(subset.sum())} maps)")
-    figure.tight_layout()
-    image = out / "complexity.png"
-    figure.savefig(image, dpi=110)
-    plt.close(figure)
-    return [table, image]
+    return [table, save_figure(figure, out / "complexity.png", dpi=110)]
