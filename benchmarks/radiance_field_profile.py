@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 import yaml
 
 from pun_lightning.avs import radiance_field as rf
@@ -120,6 +121,18 @@ def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, 
     return phases, fit_s, render_s, field
 
 
+def grid_sample_floor(field: rf.RadianceField, lookups: int, steps: int) -> float:
+    """``floor`` with ``F.grid_sample`` (what the field looked up with before ``rf.trilinear``), on the
+    same grid and as many points: the baseline of the lookups, in the same process."""
+    grid = field.grid.detach().contiguous().requires_grad_(True)
+    per_step = max(1, lookups // max(1, steps))
+    points = torch.rand((1, per_step, 1, 1, 3), generator=torch.Generator().manual_seed(0)) * 2 - 1
+    start = time.perf_counter()
+    for _ in range(steps):
+        F.grid_sample(grid, points, align_corners=True, padding_mode="border").sum().backward()
+    return time.perf_counter() - start
+
+
 def floor(field: rf.RadianceField, lookups: int, steps: int) -> float:
     """Seconds of ``lookups`` trilinear lookups of the field's final grid with their backward pass,
     spread over ``steps`` calls as in training: the least a fit's lookups can cost here. The
@@ -153,9 +166,11 @@ def main() -> None:
         seconds = phases.seconds[name]
         print(f"| {name} | {seconds:.2f} | {seconds / total:.0%} | {phases.calls[name]} |")
     bare = floor(field, phases.lookups, steps)
+    baseline = grid_sample_floor(field, phases.lookups, steps)
     print(
         f"\nfloor: {phases.lookups / 1e6:.1f} M trilinear lookups with their backward pass in {steps} calls: "
-        f"{bare:.2f} s, {fit_s / bare:.1f}× less than the fit ({torch.get_num_threads()} threads)"
+        f"{bare:.2f} s, {fit_s / bare:.1f}× less than the fit ({torch.get_num_threads()} threads); the same "
+        f"with F.grid_sample: {baseline:.2f} s ({baseline / bare:.1f}× the trilinear lookups)"
     )
 
 

@@ -403,9 +403,9 @@ def trilinear(grid: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     It gathers the 8 corners from the grid's channels-last table, one row of C values per voxel (a view
     of a grid stored ``torch.channels_last_3d``; any other layout is copied), and its backward adds the
     weighted gradients back with one ``index_add_``. On the CPU, grid_sample's 3D kernel runs on one
-    thread per batch item and touches C planes per corner; in a bare loop here (60,000 random points of
-    a 96³ grid, forward and backward, 2 threads) this took 26 ms against its 89 ms at 4 channels, and
-    77 against 309 ms at 13 (2026-12-18)."""
+    thread per batch item and touches C planes per corner. ``benchmarks/radiance_field_profile.py``
+    times both on a fit's lookups (2026-12-18, 2 threads): ``grid_sample`` took 1.2× as long at 4
+    channels and 2.3× at 13 (view-dependent colour)."""
     channels, size = grid.shape[1], grid.shape[2:]
     table = grid.permute(0, 2, 3, 4, 1).reshape(-1, channels)
     if torch.is_grad_enabled() and grid.requires_grad:
