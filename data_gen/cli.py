@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import errno
 import sys
-import tarfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -155,11 +154,11 @@ def _main(args: Sequence[str] | None = None) -> int:
         print(f"{config.out_dir}: {len(index['banks'])} banks, {len(index['failures'])} failures")
         return 0 if not index["failures"] else 1
     if command == "complexity":
-        from data_gen.complexity import ComplexityError, analyse, read_dataset, table_md, write_outputs
+        from data_gen.complexity import analyse, read_dataset, table_md, write_outputs
 
         try:
             data = read_dataset(options.dataset)
-        except (ComplexityError, DatasetError, OSError, tarfile.TarError) as error:
+        except (DatasetError, OSError) as error:
             print(f"complexity: {error}", file=sys.stderr)
             return 1
         rows = analyse(data)

@@ -21,7 +21,6 @@ paper's numbers, writes ``complexity.csv`` and ``complexity.png`` (each measure 
 from __future__ import annotations
 
 import csv
-import tarfile
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +28,7 @@ import numpy as np
 from scipy import stats
 
 from pun_lightning.formats import shards
-from pun_lightning.geometry import canonical_anchors
+from pun_lightning.geometry import angular_distance, canonical_anchors
 
 #: The supplement's correlations of each measure with the UMap PSNR (its normal roughness has none).
 PAPER_PSNR_CORRELATION = {
@@ -44,10 +43,6 @@ COLUMNS = ("measure", "metric", "samples", "pearson_pooled", "spearman_pooled", 
            "paper_psnr")  # fmt: skip
 
 
-class ComplexityError(ValueError):
-    """A dataset the analysis cannot read; the message names the file and key."""
-
-
 def read_dataset(root: str | Path) -> dict[str, Any]:
     """Every sample's UMaps (metric → (N, K)), complexity ((N, 6, K), NaN where a sample has none) and
     the nside, from a dataset folder's manifest and shards."""
@@ -59,22 +54,16 @@ def read_dataset(root: str | Path) -> dict[str, Any]:
     complexity: list[np.ndarray] = []
     for shard in sorted(manifest["shards"]):
         path = root / shard
-        with tarfile.open(path) as archive:
-            members: dict[str, dict[str, bytes]] = {}
-            for member in archive:
-                if member.isfile():
-                    base, _, key = member.name.partition(".")
-                    members.setdefault(base, {})[key] = archive.extractfile(member).read()
-        for base, sample in members.items():
+        for base, sample in shards.tar_samples(path):
             for metric in metrics:
                 key = shards.umap_key(metric, nside)
                 if key not in sample:
-                    raise ComplexityError(f"{path} sample {base}: key {key!r} is missing")
+                    raise shards.DatasetError(f"{path} sample {base}: key {key!r} is missing")
                 labels[metric].append(shards.decode_npy(sample[key]).astype(np.float64))
             key = shards.complexity_key(nside)
             values = shards.decode_npy(sample[key]) if key in sample else None
             if values is not None and values.shape != (len(shards.COMPLEXITY_MEASURES), anchors):
-                raise ComplexityError(f"{path} sample {base}: key {key!r} has shape {values.shape}")
+                raise shards.DatasetError(f"{path} sample {base}: key {key!r} has shape {values.shape}")
             complexity.append(
                 values if values is not None else np.full((len(shards.COMPLEXITY_MEASURES), anchors), np.nan)
             )
@@ -84,7 +73,7 @@ def read_dataset(root: str | Path) -> dict[str, Any]:
 def angle_from_input(nside: int) -> np.ndarray:
     """(K,) degrees between the input view (anchor 0) and each anchor."""
     anchors = canonical_anchors(nside)
-    return np.degrees(np.arccos(np.clip(anchors @ anchors[0] / np.linalg.norm(anchors, axis=1) ** 2, -1.0, 1.0)))
+    return np.degrees(angular_distance(anchors[:1], anchors)[0])
 
 
 def correlations(measure: np.ndarray, label: np.ndarray) -> dict[str, float]:
@@ -101,23 +90,24 @@ def correlations(measure: np.ndarray, label: np.ndarray) -> dict[str, float]:
     return out
 
 
-def _with_measures(data: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-    """Which samples carry the measures, and which the angle is read from (the same, or all)."""
-    has = ~np.isnan(data["complexity"]).any(axis=(1, 2))
-    return has, (has if has.any() else np.ones(len(has), dtype=bool))
+def measures(data: dict[str, Any]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The samples analysed (those with the member, or all when none has it) and each measure's
+    (n, K) values on them: the six where present, and the angle from the input view."""
+    complexity = data["complexity"]
+    has = ~np.isnan(complexity).any(axis=(1, 2))
+    subset = has if has.any() else np.ones(len(has), dtype=bool)
+    values = (
+        {name: complexity[subset, index] for index, name in enumerate(shards.COMPLEXITY_MEASURES)} if has.any() else {}
+    )
+    values[ANGLE] = np.broadcast_to(angle_from_input(data["nside"]), (int(subset.sum()), complexity.shape[2]))
+    return subset, values
 
 
 def analyse(data: dict[str, Any]) -> list[dict[str, Any]]:
     """The table's rows (``COLUMNS``), one per measure and UMap metric, of ``read_dataset``'s data."""
-    complexity = data["complexity"]
-    has, angle_rows = _with_measures(data)
-    measures = (
-        {name: complexity[has, index] for index, name in enumerate(shards.COMPLEXITY_MEASURES)} if has.any() else {}
-    )
-    measures[ANGLE] = np.broadcast_to(angle_from_input(data["nside"]), (int(angle_rows.sum()), complexity.shape[2]))
+    subset, values_of = measures(data)
     rows = []
-    for name, values in measures.items():
-        subset = angle_rows if name == ANGLE else has
+    for name, values in values_of.items():
         for metric, labels in data["labels"].items():
             rows.append({"measure": name, "metric": metric, "samples": int(subset.sum()),
                          **correlations(np.asarray(values, np.float64), labels[subset]),
@@ -149,8 +139,8 @@ def write_outputs(name: str, data: dict[str, Any], rows: list[dict[str, Any]], o
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
-    has, subset = _with_measures(data)
-    names = [*(shards.COMPLEXITY_MEASURES if has.any() else ()), ANGLE]
+    subset, values_of = measures(data)
+    names = list(values_of)
     columns = min(4, len(names))
     rows_ = -(-len(names) // columns)
     figure = new_figure(figsize=(3.4 * columns, 3.0 * rows_), layout="tight")
@@ -160,11 +150,7 @@ def write_outputs(name: str, data: dict[str, Any], rows: list[dict[str, Any]], o
     for axis in axes.ravel()[len(names) :]:
         axis.set_visible(False)
     for axis, measure in zip(axes.ravel(), names, strict=False):
-        if measure == ANGLE:
-            values = np.broadcast_to(angle_from_input(data["nside"]), psnr[subset].shape)
-        else:
-            values = data["complexity"][has, shards.COMPLEXITY_MEASURES.index(measure)]
-        axis.scatter(values.ravel(), psnr[subset].ravel(), s=3, alpha=0.4)
+        axis.scatter(values_of[measure].ravel(), psnr[subset].ravel(), s=3, alpha=0.4)
         if measure == "depth_grad_var":
             axis.set_xscale("log")
         axis.set_xlabel(measure + (" (degrees)" if measure == ANGLE else ""))

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import io
 import json
-import tarfile
 from pathlib import Path
 
 import numpy as np
@@ -38,23 +37,11 @@ class VerificationError(RuntimeError):
 
 
 def _samples(path: Path):
-    """(key, {member key: bytes}) per sample of a tar, in order; raises VerificationError on a bad tar."""
+    """``shards.tar_samples``, a bad tar raising VerificationError."""
     try:
-        with tarfile.open(path) as archive:
-            current, members = None, {}
-            for member in archive:
-                if not member.isfile():
-                    continue
-                base, _, key = member.name.partition(".")
-                if base != current and current is not None:
-                    yield current, members
-                    members = {}
-                current = base
-                members[key] = archive.extractfile(member).read()
-            if current is not None:
-                yield current, members
-    except (tarfile.TarError, EOFError, OSError) as error:
-        raise VerificationError(f"{path}: unreadable tar ({error})") from error
+        yield from shards.tar_samples(path)
+    except shards.DatasetError as error:
+        raise VerificationError(str(error)) from error
 
 
 def verify(out_dir: str | Path) -> str:

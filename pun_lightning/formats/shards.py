@@ -6,20 +6,20 @@ Defined once for the writers (``data_gen``: ``generate``, ``import-num``, ``merg
 One WebDataset sample per (object, input view). Members of a sample, by key (the part after the
 sample's base name; WebDataset decodes by the last extension):
 
-=====================  =========================================================================
-key                    content
-=====================  =========================================================================
-``input.png``          the input image, RGB on white, 8-bit sRGB
-``umap.<m>.n<k>.npy``  the UMap of metric ``m`` (psnr, ssim, mse, lpips) for HEALPix nside ``k``:
-                       float32 (12·k²,), entry ``a`` = anchor ``a`` of this view, raw values
-``pose.npy``           float64 (4, 4) camera-to-world pose of the input view (OpenGL convention)
-``intrinsics.npy``     float64 (3, 3) pinhole K in pixels of ``input.png``
-``meta.json``          ``view_index``, ``category``, ``instance_id``, ``source``, ``frame``,
-                       ``radius_m``
-``complexity.n<k>.npy``  optional: float64 (6, 12·k²), the view complexity of each anchor's true
-                       render, rows in ``COMPLEXITY_MEASURES`` order (the official NUM release's
-                       ``*_complexity.json``; docs/num_dataset.md). A sample without it is complete.
-=====================  =========================================================================
+=========================  =========================================================================
+key                        content
+=========================  =========================================================================
+``input.png``              the input image, RGB on white, 8-bit sRGB
+``umap.<m>.n<k>.npy``      the UMap of metric ``m`` (psnr, ssim, mse, lpips) for HEALPix nside ``k``:
+                           float32 (12·k²,), entry ``a`` = anchor ``a`` of this view, raw values
+``pose.npy``               float64 (4, 4) camera-to-world pose of the input view (OpenGL convention)
+``intrinsics.npy``         float64 (3, 3) pinhole K in pixels of ``input.png``
+``meta.json``              ``view_index``, ``category``, ``instance_id``, ``source``, ``frame``,
+                           ``radius_m``
+``complexity.n<k>.npy``    optional: float64 (6, 12·k²), the view complexity of each anchor's true
+                           render, rows in ``COMPLEXITY_MEASURES`` order (the official NUM release's
+                           ``*_complexity.json``; docs/num_dataset.md). A sample without it is complete.
+=========================  =========================================================================
 
 ``frame`` says which world axis is the object's up: ``z_up`` (this project's renders) or ``y_up``
 (the official NUM release, which kept ShapeNet's raw frame). Shards are named
@@ -36,6 +36,8 @@ import hashlib
 import io
 import json
 import re
+import tarfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -115,6 +117,27 @@ def sidecar_name(shard: str) -> str:
 
 class DatasetError(ValueError):
     """A dataset that cannot serve what is asked of it; the message names the file and what to change."""
+
+
+def tar_samples(path: str | Path) -> Iterator[tuple[str, dict[str, bytes]]]:
+    """(base name, {member key: bytes}) per sample of a shard, in order (a sample's members are
+    consecutive, as WebDataset writes them); a cut or corrupt tar is a ``DatasetError`` naming it."""
+    try:
+        with tarfile.open(path) as archive:
+            current, members = None, {}
+            for member in archive:
+                if not member.isfile():
+                    continue
+                base, _, key = member.name.partition(".")
+                if base != current and current is not None:
+                    yield current, members
+                    members = {}
+                current = base
+                members[key] = archive.extractfile(member).read()
+            if current is not None:
+                yield current, members
+    except (tarfile.TarError, EOFError, OSError) as error:
+        raise DatasetError(f"{path}: unreadable tar ({error})") from error
 
 
 def read_manifest(root: str | Path) -> dict[str, Any]:
