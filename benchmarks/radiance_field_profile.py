@@ -53,6 +53,7 @@ class Phases:
         self.seconds: dict[str, float] = collections.defaultdict(float)
         self.calls: dict[str, int] = collections.defaultdict(int)
         self.lookups = 0  # points looked up in training
+        self.stages: list[str] = []  # the blocks and active sets of the fit's stages
         self._stack: list[list[float]] = []
 
     @contextlib.contextmanager
@@ -93,6 +94,17 @@ def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, 
             return active_lookup(self, name, points)
 
     rf._ActiveSet.lookup = counted_lookup
+    active_init = rf._ActiveSet.__init__
+
+    def recorded_init(self, field, voxels):  # each stage's block and active voxels, as shares of its lattice
+        active_init(self, field, voxels)
+        lattice, block = field.resolution**3, field.grid[0, 0].numel()
+        phases.stages.append(
+            f"{field.resolution}³: block {tuple(field.grid.shape[2:])} ({block / lattice:.0%} of the lattice), "
+            f"active voxels {len(self.index) / lattice:.1%} of it"
+        )
+
+    rf._ActiveSet.__init__ = recorded_init
     phases.wrap(rf.RadianceField, "_lookup", "lookup")
     phases.wrap(rf._ActiveSet, "total_variation_grad", "total variation")
     phases.wrap(rf._ActiveSet, "__init__", "active set")
@@ -118,6 +130,7 @@ def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, 
         f"{env.name}: {views} views, {config.resolution}³ ({config.coarse_resolution}³ coarse), "
         f"{config.iterations} steps: fit {fit_s:.2f} s, render 40 views {render_s:.2f} s, PSNR {psnr:.2f} dB"
     )
+    print("trained on: " + "; ".join(phases.stages))
     return phases, fit_s, render_s, field
 
 
