@@ -404,7 +404,7 @@ def trilinear(grid: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     of a grid stored ``torch.channels_last_3d``; any other layout is copied), and its backward adds the
     weighted gradients back with one ``index_add_``. On the CPU, grid_sample's 3D kernel runs on one
     thread per batch item and touches C planes per corner. ``benchmarks/radiance_field_profile.py``
-    times both on a fit's lookups (2026-12-18, 2 threads): ``grid_sample`` took 1.2× as long at 4
+    times both on a fit's lookups (2026-12-18, 2 threads): ``grid_sample`` took 1.1–1.3× as long at 4
     channels and 2.3× at 13 (view-dependent colour)."""
     channels, size = grid.shape[1], grid.shape[2:]
     table = grid.permute(0, 2, 3, 4, 1).reshape(-1, channels)
