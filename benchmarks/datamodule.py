@@ -2,9 +2,19 @@
 
     python benchmarks/datamodule.py --root data/quickstart [--batches 30]
 
-At 224 px (the paper's ViT-S/16 transform: resize 248, crop 224), with 0, 1 and 2 loader workers,
-and the ratio to decoding the same samples (PNG + npy, no transform) in one process.
-Target: ≥ 1,000 samples/s with 2 workers.
+At the quickstart's 64 px (ViT-Ti, no resize) and at the paper's 224 px (ViT-S/16: resize 248, crop
+224), with 0, 1 and 2 loader workers, two ways in one run:
+
+- before: each worker decodes a sample and runs timm's PIL transform on it (the loader until
+  2026-12-19, rebuilt here by swapping ``NUMDataModule.sample_decoder``);
+- after: the workers only decode (uint8 pixels, collated) and the transform runs batched on the
+  model's device in ``NUMDataModule.on_after_batch_transfer``. "loader" is what the workers feed a
+  device; "+ transform here" adds that transform run on this machine's CPU, in the main process (the
+  whole cost on a CPU-only machine, where the device is the CPU).
+
+Each figure is given per worker and as a ratio to decoding the same samples (PNG + npy, no
+transform) in one process. Targets (issue 30): at 224 px with 2 workers the loader ≥ 0.9× decoding
+alone and ≥ 1.7× its 1-worker figure.
 """
 
 from __future__ import annotations
@@ -14,17 +24,62 @@ import io
 import time
 
 import numpy as np
+import timm
+import torch
 import webdataset as wds
 from PIL import Image
+from timm.data import create_transform, resolve_data_config
 
 from pun_lightning.formats.shards import IMAGE_KEY, umap_key
 from pun_lightning.training import NUMDataModule
+from pun_lightning.training.datamodule import _Decoder
+
+SIZES = {
+    "64 px (quickstart: ViT-Ti, no resize)": {"backbone": "vit_tiny_patch16_224", "image_size": 64},
+    "224 px (paper: ViT-S/16, resize 248, crop 224)": {"backbone": "vit_small_patch16_224"},
+}
+
+
+class _PILDecoder(_Decoder):
+    """The earlier per-sample stage: decode, then timm's PIL transform, in the worker."""
+
+    def __init__(self, target_key: str, transform):
+        super().__init__(target_key)
+        self.transform = transform
+
+    def __call__(self, sample):
+        decoded = super().__call__(sample)
+        decoded["image"] = self.transform(Image.fromarray(decoded["image"].permute(1, 2, 0).numpy(), "RGB"))
+        return decoded
+
+
+class _Before(NUMDataModule):
+    """NUMDataModule with the earlier workers (``_PILDecoder``)."""
+
+    def sample_decoder(self):
+        config = resolve_data_config({}, pretrained_cfg=timm.get_pretrained_cfg(self.hparams.backbone).to_dict())
+        if self.hparams.image_size is not None:
+            size = self.hparams.image_size
+            config.update(input_size=(3, size, size), crop_pct=1.0)
+        transform = create_transform(**config, is_training=False)
+        return _PILDecoder(umap_key(self.hparams.metric, self.hparams.nside), transform)
 
 
 def _forever(loader):
     """Batches across epochs (an epoch is ``with_epoch`` batches long)."""
     while True:
         yield from loader
+
+
+def _rate(data: NUMDataModule, batches: int, transform: bool) -> tuple[float, tuple[int, ...]]:
+    loader = _forever(data.train_dataloader())
+    next(loader)  # start-up (worker processes, first shards)
+    start = time.perf_counter()
+    for _ in range(batches):
+        batch = next(loader)
+        if transform:
+            batch = data.on_after_batch_transfer(batch, 0)
+    return batches * data.hparams.batch_size / (time.perf_counter() - start), tuple(batch["image"].shape[1:])
 
 
 def main() -> None:
@@ -45,17 +100,25 @@ def main() -> None:
         if decoded >= count:
             break
     decode_rate = decoded / (time.perf_counter() - start)
-    print(f"decoding alone (1 process): {decode_rate:,.0f} samples/s")
-    for workers in (0, 1, 2):
-        data = NUMDataModule(root=args.root, batch_size=args.batch_size, num_workers=workers, shuffle_buffer=256)
-        loader = _forever(data.train_dataloader())
-        next(loader)  # start-up (worker processes, first shards)
-        start = time.perf_counter()
-        for _ in range(args.batches):
-            batch = next(loader)
-        rate = args.batches * args.batch_size / (time.perf_counter() - start)
-        shape = tuple(batch["image"].shape[1:])
-        print(f"loader, {workers} workers, images {shape}: {rate:,.0f} samples/s ({rate / decode_rate:.2f}× decoding)")
+    print(f"decoding alone (1 process): {decode_rate:,.0f} samples/s; torch threads {torch.get_num_threads()}")
+    for size, kwargs in SIZES.items():
+        print(f"\n{size}")
+        for label, cls, transform in (
+            ("before: PIL transform in the workers", _Before, False),
+            ("after: loader (decoded pixels, what a device is fed)", NUMDataModule, False),
+            ("after: loader + batched transform here (CPU)", NUMDataModule, True),
+        ):
+            rates = {}
+            for workers in (0, 1, 2):
+                data = cls(
+                    root=args.root, batch_size=args.batch_size, num_workers=workers, shuffle_buffer=256, **kwargs
+                )
+                rates[workers], shape = _rate(data, args.batches, transform)
+            cells = "; ".join(
+                f"{w} workers {r:,.0f}/s ({r / decode_rate:.2f}×" + (f", {r / w:,.0f}/s per worker)" if w else ")")
+                for w, r in rates.items()
+            )
+            print(f"  {label}, images {shape}: {cells}; 2 workers / 1 worker {rates[2] / rates[1]:.2f}×")
 
 
 if __name__ == "__main__":

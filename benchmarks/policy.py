@@ -107,16 +107,12 @@ def synthetic_bank(views: int = 1024, size: int = 224):
 
 
 def time_selection(device: str, steps: int, repeats: int = 3) -> None:
-    import timm
-    from timm.data import create_transform, resolve_data_config
-
     from pun_lightning.avs.rollout import rollout
     from pun_lightning.avs.selectors import ModelUMaps, PUNSelector
-    from pun_lightning.training import UPNet
+    from pun_lightning.training import NUMDataModule, UPNet
 
     model = UPNet("vit_small_patch16_224", num_anchors=48).to(device).eval()
-    config = resolve_data_config({}, pretrained_cfg=timm.get_pretrained_cfg("vit_small_patch16_224").to_dict())
-    transform = create_transform(**config, is_training=False)
+    transform = NUMDataModule(backbone="vit_small_patch16_224").input_transform()
     env = synthetic_bank()
     print(
         f"select {steps} views with ViT-S/16 at 224 px from a 1,024-view bank on {device} "

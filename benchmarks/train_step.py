@@ -1,9 +1,12 @@
 """Training steps/s of UPNet through Lightning vs a plain PyTorch loop on the same batches.
 
-    python benchmarks/train_step.py [--steps 20] [--backbone vit_tiny_patch16_224 --image-size 64 --patch-size 8]
+    python benchmarks/train_step.py [--models vit-ti-64,vit-s-224]
 
-Both loops run the same model architecture (fresh copies, same seed), optimiser and in-memory
-batches; the ratio is Lightning's overhead (target ≤ 5%).
+For the quickstart's ViT-Ti/8 at 64 px and the paper's ViT-S/16 at 224 px, in one run. Both loops run
+the same model architecture (fresh copies, same seed), optimiser and in-memory batches (the images
+already transformed: the transform costs both loops alike); the ratio is Lightning's overhead
+(target ≤ 1.05×). UPNet's step logs its loss to the progress bar every step and its split metrics once
+an epoch; the plain loop updates the same metrics.
 """
 
 from __future__ import annotations
@@ -30,25 +33,22 @@ class _Batches(Dataset):
         return self.batches[index]
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20)
-    parser.add_argument("--batch-size", type=int, default=32)
-    parser.add_argument("--backbone", default="vit_tiny_patch16_224")
-    parser.add_argument("--image-size", type=int, default=64)
-    parser.add_argument("--patch-size", type=int, default=8)
-    args = parser.parse_args()
+#: (label, backbone, image size, patch size, batch size, timed steps): the quickstart's model and the paper's
+MODELS = {
+    "vit-ti-64": ("ViT-Ti/8 at 64 px (quickstart)", "vit_tiny_patch16_224", 64, 8, 32, 20),
+    "vit-s-224": ("ViT-S/16 at 224 px (paper)", "vit_small_patch16_224", 224, 16, 8, 8),
+}
 
+
+def measure(backbone: str, image_size: int, patch_size: int, batch_size: int, steps: int) -> tuple[float, float]:
+    """Steps/s of the plain loop and of Lightning, on the same in-memory batches (2 warm-up steps each)."""
     torch.manual_seed(0)
-    kwargs = {"img_size": args.image_size, "patch_size": args.patch_size}
+    kwargs = {"img_size": image_size, "patch_size": patch_size}
     batches = [
-        {
-            "image": torch.randn(args.batch_size, 3, args.image_size, args.image_size),
-            "target": 15 + 5 * torch.rand(args.batch_size, 48),
-        }
-        for _ in range(args.steps + 2)
+        {"image": torch.randn(batch_size, 3, image_size, image_size), "target": 15 + 5 * torch.rand(batch_size, 48)}
+        for _ in range(steps + 2)
     ]
-    model = UPNet(backbone=args.backbone, backbone_kwargs=kwargs)
+    model = UPNet(backbone=backbone, backbone_kwargs=kwargs)
     plain = copy.deepcopy(model)
 
     optimizer = torch.optim.AdamW(plain.parameters(), lr=1e-4, weight_decay=1e-4)
@@ -62,7 +62,7 @@ def main() -> None:
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
-    plain_rate = args.steps / (time.perf_counter() - start)
+    plain_rate = steps / (time.perf_counter() - start)
 
     class _Timer(pl.Callback):
         def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
@@ -70,14 +70,35 @@ def main() -> None:
                 self.start = time.perf_counter()
 
         def on_train_epoch_end(self, trainer, pl_module):
-            self.rate = args.steps / (time.perf_counter() - self.start)
+            self.rate = steps / (time.perf_counter() - self.start)
 
     timer = _Timer()
-    trainer = pl.Trainer(accelerator="cpu", max_epochs=1, logger=False, enable_checkpointing=False,
-                         enable_progress_bar=False, enable_model_summary=False, callbacks=[timer])  # fmt: skip
+    trainer = pl.Trainer(
+        accelerator="cpu",
+        max_epochs=1,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        callbacks=[timer],
+    )
     trainer.fit(model, DataLoader(_Batches(batches), batch_size=None))
-    print(f"plain PyTorch: {plain_rate:.2f} steps/s; Lightning: {timer.rate:.2f} steps/s; "
-          f"overhead {100 * (plain_rate / timer.rate - 1):+.1f}%")  # fmt: skip
+    return plain_rate, timer.rate
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", default=",".join(MODELS), help=f"comma-separated, of {list(MODELS)}")
+    args = parser.parse_args()
+    print(f"torch threads {torch.get_num_threads()}")
+    for name in args.models.split(","):
+        label, backbone, image_size, patch_size, batch_size, steps = MODELS[name]
+        plain_rate, lightning_rate = measure(backbone, image_size, patch_size, batch_size, steps)
+        print(
+            f"{label}, batch {batch_size}, {steps} steps: plain PyTorch {plain_rate:.3f} steps/s; Lightning "
+            f"{lightning_rate:.3f} steps/s; Lightning takes {plain_rate / lightning_rate:.3f}× the plain loop's time "
+            f"(overhead {100 * (plain_rate / lightning_rate - 1):+.1f} %; target ≤ 1.05×)"
+        )
 
 
 if __name__ == "__main__":

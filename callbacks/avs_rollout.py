@@ -85,7 +85,7 @@ class AVSRollout(pl.Callback):
             return
         start = time.perf_counter()
         datamodule = trainer.datamodule
-        metrics, figures = self.run(ModelUMaps(pl_module, datamodule.transform()), datamodule.hparams.nside,
+        metrics, figures = self.run(ModelUMaps(pl_module, datamodule.input_transform()), datamodule.hparams.nside,
                                     dict(datamodule.hparams))  # fmt: skip
         self.last_seconds = time.perf_counter() - start
         metrics["avs/seconds"] = self.last_seconds

@@ -25,7 +25,6 @@ from data_gen.config import config_from_dict as dataset_config_from_dict
 from data_gen.objects.sources import ObjectLoadError
 from data_gen.plan import plan_chunks
 from data_gen.settings import LIGHTING_PRESETS
-from data_gen.shards import FolderInUseError
 from pun_lightning.formats.banks import (
     BANK_JSON,
     BankError,
@@ -129,6 +128,8 @@ def _check_reusable(path: Path, expected: dict[str, Any], overwrite: bool) -> bo
     if not differing:
         return True
     if not overwrite:
+        from data_gen.shards import FolderInUseError  # deferred: data_gen.shards loads torch and webdataset
+
         raise FolderInUseError(f"{path}: a bank made with other settings (keys {differing} differ); remove it, "
                                "use another out_dir, or --overwrite to render it again")  # fmt: skip
     shutil.rmtree(path)

@@ -12,6 +12,9 @@ labels.
 
 Every key of a generate config is also a command-line option (``--render.samples 4``); ``--help``
 lists them with their documentation, ``--print_config`` prints the resolved config.
+
+The parser needs only the config classes; each command imports what it runs (Blender, torch, the
+metrics) when it runs, so that ``--help`` and a wrong option answer in about a second.
 """
 
 from __future__ import annotations
@@ -24,14 +27,9 @@ from pathlib import Path
 
 from jsonargparse import ActionConfigFile, ArgumentParser
 
-from data_gen.bank import BankConfig, make_banks
+from data_gen.bank import BankConfig
 from data_gen.config import GenerateConfig, config_from_dict
-from data_gen.generate import generate
-from data_gen.import_num import import_num
-from data_gen.shards import FolderInUseError, merge
 from data_gen.splits import SplitConfig
-from data_gen.verify import VerificationError, verify
-from pun_lightning.formats.shards import DatasetError
 
 
 def _parser() -> ArgumentParser:
@@ -109,6 +107,9 @@ def _main(args: Sequence[str] | None = None) -> int:
     command = namespace.command
     options = namespace[command]
     if command == "generate":
+        from data_gen.generate import generate
+        from data_gen.shards import FolderInUseError
+
         config = _dataset_config(options)
         try:
             manifest = generate(config, options.workers, options.shard_index, options.num_shards, options.progress,
@@ -130,10 +131,14 @@ def _main(args: Sequence[str] | None = None) -> int:
                 return 1
         return 0
     if command == "merge":
+        from data_gen.shards import merge
+
         manifest = merge(options.out_dir)
         print(f"{options.out_dir}: manifest written ({len(manifest['shards'])} shards)")
         return 0
     if command == "verify":
+        from data_gen.verify import VerificationError, verify
+
         try:
             report = verify(options.out_dir)
         except VerificationError as error:
@@ -142,12 +147,16 @@ def _main(args: Sequence[str] | None = None) -> int:
         print(f"{options.out_dir}: {report}")
         return 0
     if command == "import-num":
+        from data_gen.import_num import import_num
+
         splits = SplitConfig(heldout_categories=tuple(options.heldout_categories), seed=options.split_seed)
         manifest = import_num(options.src, options.out, splits, options.objects_per_shard, options.overwrite)
         print(f"{options.out}: imported {sum(s['samples'] for s in manifest['splits'].values())} samples, "
               f"{len(manifest['failures'])} problems")  # fmt: skip
         return 0 if not manifest["failures"] else 1
     if command == "bank":
+        from data_gen.bank import make_banks
+
         data = options.as_dict()
         config = BankConfig(**{field.name: data[field.name] for field in dataclasses.fields(BankConfig)})
         index = make_banks(config, options.progress, options.overwrite)
@@ -155,6 +164,7 @@ def _main(args: Sequence[str] | None = None) -> int:
         return 0 if not index["failures"] else 1
     if command == "complexity":
         from data_gen.complexity import analyse, read_dataset, table_md, write_outputs
+        from pun_lightning.formats.shards import DatasetError
 
         try:
             data = read_dataset(options.dataset)

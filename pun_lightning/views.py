@@ -12,17 +12,21 @@ render (sRGB by default: ``RenderSettings.color_space``).
 UPNet's input is made here, once, for training and selection alike: ``upnet_image`` turns a
 render's float RGBA into the 8-bit composite on white (the pixels of a NUM sample's ``input.png``),
 a ``Views`` carries it as ``image`` from the moment it is rendered (a view bank stores it), and
-``upnet_input`` applies the model's transform to it.
+``InputTransform`` turns a batch of them, channels first (``channels_first``), into the ViT's input on
+the model's device: in training, validation, test and ``predict`` (``NUMDataModule.on_after_batch_transfer``),
+in selection and ``next-view`` (``ModelUMaps``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from PIL import Image
+
+if TYPE_CHECKING:  # torch loads where a tensor is made (the functions below), not here
+    import torch
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,6 +135,82 @@ def image_pixels(image: Image.Image) -> np.ndarray:
     return np.asarray(image.convert("RGB"))
 
 
-def upnet_input(image: np.ndarray, transform: Callable[[Image.Image], torch.Tensor]) -> torch.Tensor:
-    """(H, W, 3) uint8 UPNet image → the model's (3, h, w) input tensor (``transform``: the backbone's)."""
-    return transform(Image.fromarray(np.ascontiguousarray(image), "RGB"))
+def channels_first(images: np.ndarray) -> torch.Tensor:
+    """(H, W, 3) or (N, H, W, 3) uint8 UPNet images → (3, H, W) or (N, 3, H, W) uint8 tensors: the layout
+    the loaders collate and ``InputTransform`` takes."""
+    import torch  # deferred, as in InputTransform
+
+    pixels = torch.from_numpy(np.ascontiguousarray(images))
+    if pixels.dtype != torch.uint8 or pixels.shape[-1] != 3 or pixels.ndim not in (3, 4):
+        raise ValueError(f"UPNet images must be (..., H, W, 3) uint8, got {tuple(pixels.shape)} {pixels.dtype}")
+    return pixels.movedim(-1, -3).contiguous()
+
+
+#: The resampling modes of timm's data configs that ``InputTransform`` runs (``interpolate`` names).
+INTERPOLATIONS = ("bicubic", "bilinear")
+
+
+@dataclasses.dataclass(frozen=True)
+class InputTransform:
+    """UPNet's image transform as batched tensor operations, on whatever device the pixels are on.
+
+    (N, 3, H, W) uint8 pixels (``channels_first`` of ``Views.image``: what the loaders collate) →
+    (N, 3, crop_px, crop_px) float32, the ViT's input. timm's evaluation transform
+    (``create_transform(is_training=False)``, built from the backbone's data config by
+    ``NUMDataModule.input_transform``), step for step: the shorter side resized to ``resize_px``
+    (``interpolate`` with ``antialias=True``, whose bicubic kernel is PIL's, a = −0.5) in PIL's two
+    passes, width then height, each clipped to [0, 255] and rounded as PIL's 8-bit result is; a centre
+    crop of ``crop_px`` (torchvision's rounding); then ``(x / 255 − mean) / std``. An axis already at
+    its size is not resampled, so a transform that only normalises (the quickstart's 64 px) gives
+    PIL's tensor bit for bit; a resize matches PIL's pixels but for rounding (at most 2 levels, on under 1 % of
+    the pixels of noise images; docs/training.md,
+    "Transforms on the device", has the figures). timm's own GPU prefetcher moves the normalisation to
+    the device in the same way.
+    """
+
+    resize_px: int
+    crop_px: int
+    mean: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    std: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    interpolation: str = "bicubic"
+
+    def __post_init__(self) -> None:
+        if self.interpolation not in INTERPOLATIONS:
+            raise ValueError(f"InputTransform: interpolation {self.interpolation!r} is not one of {INTERPOLATIONS}")
+        if not 0 < self.crop_px <= self.resize_px:
+            raise ValueError(f"InputTransform: crop_px={self.crop_px} must be in (0, resize_px={self.resize_px}]")
+        if len(self.mean) != 3 or len(self.std) != 3 or min(self.std) <= 0:
+            raise ValueError(f"InputTransform: mean {self.mean} and std {self.std} need 3 values, std > 0")
+
+    def resized_shape(self, height: int, width: int) -> tuple[int, int]:
+        """The size after the resize: the shorter side ``resize_px``, the longer one scaled and truncated
+        (torchvision's ``Resize(int)``)."""
+        if height <= width:
+            return self.resize_px, int(self.resize_px * width / height)
+        return int(self.resize_px * height / width), self.resize_px
+
+    def __call__(self, pixels: torch.Tensor) -> torch.Tensor:
+        import torch  # deferred: Views and the image functions here serve commands that never load torch
+
+        if pixels.dtype != torch.uint8 or pixels.ndim != 4 or pixels.shape[1] != 3:
+            got = f"{tuple(pixels.shape)} {pixels.dtype}"
+            raise ValueError(f"InputTransform: expected (N, 3, H, W) uint8 pixels, got {got}")
+        images = pixels.float()
+        height, width = images.shape[-2:]
+        size = self.resized_shape(height, width)
+        # PIL's order, one axis at a time (width first), each pass's result clipped and rounded to 8 bits as
+        # PIL stores it; an axis already at its size is not resampled
+        for shape, changes in (((height, size[1]), size[1] != width), (size, size[0] != height)):
+            if changes:
+                resized = torch.nn.functional.interpolate(images, size=shape, mode=self.interpolation, antialias=True)
+                images = resized.clamp_(0.0, 255.0).round_()
+        top = round((size[0] - self.crop_px) / 2.0)  # Python's rounding, as torchvision's CenterCrop
+        left = round((size[1] - self.crop_px) / 2.0)
+        images = images[..., top : top + self.crop_px, left : left + self.crop_px]
+        mean = torch.tensor(self.mean, device=images.device).view(1, 3, 1, 1)
+        std = torch.tensor(self.std, device=images.device).view(1, 3, 1, 1)
+        return images.div(255.0).sub_(mean).div_(std)  # ToTensor, then Normalize, as torchvision does
+
+    def single(self, image: np.ndarray) -> torch.Tensor:
+        """One (H, W, 3) uint8 image → its (3, h, w) input (a folder of images of different sizes)."""
+        return self(channels_first(image)[None])[0]

@@ -1,5 +1,6 @@
 """The installed layout: the CLI entry point, README ↔ CI (no bpy in the core: tests/test_layers.py)."""
 
+import importlib
 import re
 import runpy
 import subprocess
@@ -33,6 +34,39 @@ def test_module_entry_point_lists_every_command_without_importing_the_stack():
     for command in ("fit", "validate", "test", "predict", "select", "evaluate", "sweep", "next-view"):
         assert any(line.split()[:1] == [command] and len(line.split()) > 2 for line in lines), command
     assert "{run,status,table}" in result.stdout and "heavy: []" in result.stdout
+
+
+def test_data_gen_help_loads_neither_torch_nor_healpy_nor_blender():
+    """``python -m data_gen --help`` and ``generate --help`` answer from the config classes alone: the
+    commands import what they run when they run (``data_gen.cli``), and ``pun_lightning.geometry`` loads
+    its names on first use (a subprocess: a fresh interpreter's modules)."""
+    code = (
+        "import runpy, sys\n"
+        "for argv in (['--help'], ['generate', '--help'], ['bank', '--help']):\n"
+        "    sys.argv = ['python -m data_gen', *argv]\n"
+        "    try:\n"
+        "        runpy.run_module('data_gen', run_name='__main__', alter_sys=True)\n"
+        "    except SystemExit as done:\n"
+        "        assert done.code in (0, None), done.code\n"
+        "names = ('torch', 'healpy', 'bpy', 'lightning', 'webdataset')\n"
+        "heavy = sorted(name for name in names if name in sys.modules)\n"
+        "print('heavy:', heavy)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "--render.samples" in result.stdout and "--pool_radii" in result.stdout
+    assert "heavy: []" in result.stdout
+
+
+def test_the_geometry_package_gives_every_public_name_on_first_use():
+    import pun_lightning.geometry as geometry
+
+    for name in geometry.__all__:
+        value = getattr(geometry, name)
+        assert value is getattr(importlib.import_module(f"pun_lightning.geometry.{geometry._HOMES[name]}"), name)
+    assert set(geometry.__all__) <= set(dir(geometry))
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        getattr(geometry, "nope")  # noqa: B009
 
 
 def test_the_training_commands_are_lightnings(monkeypatch, capsys):

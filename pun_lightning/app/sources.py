@@ -50,7 +50,7 @@ def load_model_umaps(path: str | Path, device: str = "cpu", fuse_cpu: bool = Fal
         raise ValueError(f"{path}: no data module settings in the checkpoint (was it written by `fit`?)")
     model = UPNet(**_init_args(UPNet, checkpoint["hyper_parameters"]))
     model.load_state_dict(checkpoint["state_dict"])
-    transform = NUMDataModule(**_init_args(NUMDataModule, data_hparams)).transform()
+    transform = NUMDataModule(**_init_args(NUMDataModule, data_hparams)).input_transform()
     return ModelUMaps(model.to(device).eval(), transform, dict(data_hparams), fuse_cpu)
 
 

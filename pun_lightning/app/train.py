@@ -23,7 +23,6 @@ import yaml
 from lightning.pytorch.cli import LightningCLI
 
 from data_gen.config import config_from_dict
-from data_gen.generate import generate
 from pun_lightning.app.resume import resolve_last
 from pun_lightning.formats.checkpoints import CheckpointError, read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE, DatasetError
@@ -55,6 +54,8 @@ class GeneratingNUMDataModule(NUMDataModule):
             raise DatasetError(f"data.generate_config: {path} does not exist")
         config = config_from_dict({**yaml.safe_load(path.read_text()), "out_dir": str(self.root)})
         print(f"{self.root}: no dataset yet; generating it from {path} (python -m data_gen generate)")
+        from data_gen.generate import generate  # Blender and the labels: only when data must be made
+
         generate(config, workers=self.hparams.generate_workers)
 
 

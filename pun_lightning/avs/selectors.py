@@ -34,7 +34,7 @@ from pun_lightning.geometry import (
 )
 from pun_lightning.metrics import check_metric
 from pun_lightning.timing import Stopwatch
-from pun_lightning.views import Views, upnet_input
+from pun_lightning.views import InputTransform, Views, channels_first
 
 
 @dataclasses.dataclass
@@ -246,13 +246,16 @@ class ModelUMaps:
     Args:
         model: a ``pun_lightning.training.UPNet`` (any module with ``hparams.metric`` and
             ``hparams.num_anchors`` that maps a (B, 3, H, W) batch to (B, K) raw metric values).
-        transform: PIL image → normalised (3, H, W) tensor (``NUMDataModule.transform()``).
+        transform: the model's image transform (``NUMDataModule.input_transform()``), run batched on the
+            model's device: the one the loaders' ``on_after_batch_transfer`` runs in training.
         fuse_cpu: run a oneDNN-fused TorchScript copy of the model (``UPNet.fused_for_cpu``, one per
             input shape, made on first use): about 20 % faster on the CPU. Only for a model on the
             CPU whose weights no longer change (not the training-time rollout callback).
     """
 
-    def __init__(self, model, transform, data_hparams: dict[str, Any] | None = None, fuse_cpu: bool = False):
+    def __init__(
+        self, model, transform: InputTransform, data_hparams: dict[str, Any] | None = None, fuse_cpu: bool = False
+    ):
         self.model, self.transform = model, transform
         self.data_hparams = data_hparams or {}
         self.metric = model.hparams.metric
@@ -263,8 +266,9 @@ class ModelUMaps:
         self._fused: dict[tuple[int, ...], Callable[[torch.Tensor], torch.Tensor]] = {}
 
     def inputs(self, views: Views) -> torch.Tensor:
-        """(N, 3, h, w): the views' UPNet images (``Views.image``, what ``input.png`` holds) transformed."""
-        return torch.stack([upnet_input(image, self.transform) for image in views.image])
+        """(N, 3, h, w) on the model's device: the views' UPNet images (``Views.image``, what ``input.png``
+        holds) transformed."""
+        return self.transform(channels_first(views.image).to(self.model.device))
 
     @torch.no_grad()
     def __call__(self, views: Views, env: Environment) -> torch.Tensor:
@@ -272,7 +276,7 @@ class ModelUMaps:
         was_training = self.model.training
         self.model.eval()
         try:
-            return self._forward(batch.to(self.model.device)).float().cpu()
+            return self._forward(batch).float().cpu()
         finally:
             self.model.train(was_training)
 

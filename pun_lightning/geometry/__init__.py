@@ -3,104 +3,75 @@ and point splatting (``splatting``: the rasteriser of the NUM labels and the fus
 
 Frames, units and conventions are documented in ``cameras`` (poses, pixels, depth) and ``sphere``
 (spherical coordinates); every other module imports them from here.
+
+The names below load on first use (PEP 562), each from its module, so that a command needing only
+numpy's geometry (``python -m data_gen --help``, the configs) pays for neither torch nor healpy.
 """
 
-from pun_lightning.geometry.anchors import (
-    DEFAULT_NSIDE,
-    canonical_anchors,
-    check_nside,
-    healpix_directions,
-    nside_for_num_anchors,
-    num_anchors,
-    view_anchors,
-    view_rotations,
-)
-from pun_lightning.geometry.cameras import (
-    DEFAULT_FOV_DEG,
-    DEFAULT_OBJECT_SCALE,
-    DEFAULT_RADIUS_M,
-    camera_rays,
-    camera_rays_torch,
-    check_intrinsics,
-    focal_length_px,
-    intrinsics,
-    look_at,
-    look_at_directions,
-    pixel_centres,
-    project,
-    project_torch,
-    scaled_intrinsics,
-    unproject,
-    unproject_torch,
-    world_to_camera,
-)
-from pun_lightning.geometry.samplers import (
-    SAMPLERS,
-    fibonacci_sphere,
-    sample_area_uniform,
-    sample_directions,
-    sample_polar_uniform,
-)
-from pun_lightning.geometry.sphere import (
-    angular_distance,
-    angular_distance_torch,
-    cartesian_to_spherical,
-    minimal_rotation,
-    normalize,
-    spherical_to_cartesian,
-)
-from pun_lightning.geometry.splatting import depth_neighbourhood, fill_silhouette_depth, splat
-from pun_lightning.geometry.transforms_json import (
-    CameraSet,
-    eval_c2w,
-    load_eval_poses,
-    read_transforms,
-    write_transforms,
-)
+from __future__ import annotations
 
-__all__ = [
-    "DEFAULT_FOV_DEG",
-    "DEFAULT_NSIDE",
-    "DEFAULT_OBJECT_SCALE",
-    "DEFAULT_RADIUS_M",
-    "SAMPLERS",
-    "CameraSet",
-    "angular_distance",
-    "angular_distance_torch",
-    "camera_rays",
-    "camera_rays_torch",
-    "canonical_anchors",
-    "cartesian_to_spherical",
-    "check_intrinsics",
-    "check_nside",
-    "depth_neighbourhood",
-    "eval_c2w",
-    "fibonacci_sphere",
-    "fill_silhouette_depth",
-    "focal_length_px",
-    "healpix_directions",
-    "intrinsics",
-    "load_eval_poses",
-    "look_at",
-    "look_at_directions",
-    "minimal_rotation",
-    "normalize",
-    "nside_for_num_anchors",
-    "num_anchors",
-    "pixel_centres",
-    "project",
-    "project_torch",
-    "read_transforms",
-    "sample_area_uniform",
-    "sample_directions",
-    "sample_polar_uniform",
-    "scaled_intrinsics",
-    "spherical_to_cartesian",
-    "splat",
-    "unproject",
-    "unproject_torch",
-    "view_anchors",
-    "view_rotations",
-    "world_to_camera",
-    "write_transforms",
-]
+import importlib
+from typing import Any
+
+#: public name → the module of this package that defines it
+_HOMES = {
+    "CameraSet": "transforms_json",
+    "DEFAULT_FOV_DEG": "cameras",
+    "DEFAULT_NSIDE": "anchors",
+    "DEFAULT_OBJECT_SCALE": "cameras",
+    "DEFAULT_RADIUS_M": "cameras",
+    "SAMPLERS": "samplers",
+    "angular_distance": "sphere",
+    "angular_distance_torch": "sphere",
+    "camera_rays": "cameras",
+    "camera_rays_torch": "cameras",
+    "canonical_anchors": "anchors",
+    "cartesian_to_spherical": "sphere",
+    "check_intrinsics": "cameras",
+    "check_nside": "anchors",
+    "depth_neighbourhood": "splatting",
+    "eval_c2w": "transforms_json",
+    "fibonacci_sphere": "samplers",
+    "fill_silhouette_depth": "splatting",
+    "focal_length_px": "cameras",
+    "healpix_directions": "anchors",
+    "intrinsics": "cameras",
+    "load_eval_poses": "transforms_json",
+    "look_at": "cameras",
+    "look_at_directions": "cameras",
+    "minimal_rotation": "sphere",
+    "normalize": "sphere",
+    "nside_for_num_anchors": "anchors",
+    "num_anchors": "anchors",
+    "pixel_centres": "cameras",
+    "project": "cameras",
+    "project_torch": "cameras",
+    "read_transforms": "transforms_json",
+    "sample_area_uniform": "samplers",
+    "sample_directions": "samplers",
+    "sample_polar_uniform": "samplers",
+    "scaled_intrinsics": "cameras",
+    "spherical_to_cartesian": "sphere",
+    "splat": "splatting",
+    "unproject": "cameras",
+    "unproject_torch": "cameras",
+    "view_anchors": "anchors",
+    "view_rotations": "anchors",
+    "world_to_camera": "cameras",
+    "write_transforms": "transforms_json",
+}
+
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value  # later lookups are plain attributes
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOMES))

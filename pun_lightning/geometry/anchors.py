@@ -14,7 +14,6 @@ from __future__ import annotations
 import functools
 import numbers
 
-import healpy
 import numpy as np
 
 from pun_lightning.geometry.sphere import minimal_rotation, normalize
@@ -47,6 +46,8 @@ def nside_for_num_anchors(count: int) -> int:
 def healpix_directions(nside: int) -> np.ndarray:
     """(K, 3) unit vectors of the HEALPix pixel centres, RING order, unrotated."""
     nside = check_nside(nside)
+    import healpy  # deferred: 1.9 s to import, and only this function needs it
+
     x, y, z = healpy.pix2vec(nside, np.arange(12 * nside * nside), nest=False)
     return np.stack([x, y, z], axis=-1).astype(np.float64)
 

@@ -23,9 +23,13 @@ Conventions (PROTOCOL §1), defined here once for the whole project:
 from __future__ import annotations
 
 import functools
+import sys
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
+
+if TYPE_CHECKING:  # torch loads where a tensor is made (the functions below), not here
+    import torch
 
 from pun_lightning.geometry.sphere import normalize
 
@@ -108,7 +112,8 @@ def world_to_camera(c2w: np.ndarray) -> np.ndarray:
 def pixel_centres(rows, cols):
     """Row and column indices → (..., 2) pixel-centre coordinates ``(u, v) = (col + 0.5, row + 0.5)``
     (the module's pixel convention); numpy arrays or torch tensors."""
-    if isinstance(rows, torch.Tensor):
+    torch = sys.modules.get("torch")  # not loaded: rows cannot be a tensor
+    if torch is not None and isinstance(rows, torch.Tensor):
         return torch.stack([cols + 0.5, rows + 0.5], dim=-1)
     return np.stack([np.asarray(cols) + 0.5, np.asarray(rows) + 0.5], axis=-1)
 
@@ -163,6 +168,8 @@ def project_torch(
     Returns:
         ``(uv_px, depth)``: (T, P, 2) pixel coordinates and (T, P) depth along each camera's −Z.
     """
+    import torch  # deferred (see angular_distance_torch)
+
     rotation_t = c2w[:, :3, :3].transpose(1, 2)  # world → camera: R^T (x − c)
     camera = (
         torch.einsum("tij,pj->tpi", rotation_t, points) - torch.einsum("tij,tj->ti", rotation_t, c2w[:, :3, 3])[:, None]
@@ -179,6 +186,8 @@ def unproject_torch(
 ) -> torch.Tensor:
     """``unproject`` for torch tensors, one pose per pixel: (M, 2) pixels, (M,) depths, (M, 4, 4) poses,
     (3, 3) ``K`` → (M, 3) world points."""
+    import torch  # deferred (see angular_distance_torch)
+
     x = (uv_px[:, 0] - intrinsics_px[0, 2]) / intrinsics_px[0, 0] * depth
     y = -(uv_px[:, 1] - intrinsics_px[1, 2]) / intrinsics_px[1, 1] * depth
     camera = torch.stack([x, y, -depth], dim=-1)
@@ -216,6 +225,8 @@ def camera_rays_torch(c2w: torch.Tensor, intrinsics: torch.Tensor, height: int, 
     ``c2w`` (N, 4, 4); all pixels of every view (N·H·W rays, view-major) or, with ``rows`` / ``cols``
     (M,) and ``c2w`` (M, 4, 4), one ray per entry. Returns (M, 3), (M, 3), (M,).
     """
+    import torch  # deferred (see angular_distance_torch)
+
     if rows is None:
         grid_rows, grid_cols = torch.meshgrid(torch.arange(height, device=c2w.device),
                                               torch.arange(width, device=c2w.device), indexing="ij")  # fmt: skip

@@ -9,8 +9,12 @@ Every function is vectorised over leading batch dimensions and works in float64.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import torch
+
+if TYPE_CHECKING:  # torch loads where a tensor is made (the functions below), not here
+    import torch
 
 _ZERO_LENGTH_EPS = 1e-12
 # Directions closer than this (in radians) to opposite are treated as exactly opposite: below it the
@@ -112,6 +116,8 @@ def angular_distance_torch(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     Returns:
         (..., N, M) angles in radians.
     """
+    import torch  # deferred: the numpy functions here are imported by commands that never load torch
+
     unit_a = a / a.norm(dim=-1, keepdim=True)
     unit_b = b / b.norm(dim=-1, keepdim=True)
     return torch.arccos((unit_a @ unit_b.transpose(-1, -2)).clamp(-1.0, 1.0))

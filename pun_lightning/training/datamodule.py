@@ -2,9 +2,12 @@
 
 Shard lists come from the dataset's ``manifest.json`` (format: ``pun_lightning.formats.shards``):
 ``train``, ``val``, ``test`` and ``heldout`` (novel categories). One target: a metric (psnr, ssim,
-mse, lpips) at one anchor count (nside). Images go through the transform of the backbone's timm
-data config (for the paper's ViT-S/16: bicubic resize to 248, centre crop 224, mean = std = 0.5),
-or an explicit ``image_size`` for small CPU models.
+mse, lpips) at one anchor count (nside). The loader workers only decode: each sample's ``image`` is
+the stored ``input.png`` as (3, H, W) uint8, collated into batches. The image transform of the
+backbone's timm data config (for the paper's ViT-S/16: bicubic resize to 248, centre crop 224, mean =
+std = 0.5; or an explicit ``image_size`` for small CPU models) runs batched on the model's device in
+``on_after_batch_transfer`` (``input_transform``, a ``pun_lightning.views.InputTransform``), in every
+stage: fit, validate, test and predict.
 
 Distributed: for training each rank reads a disjoint set of shards (``split_by_node``) and each
 loader worker a disjoint part of those (``split_by_worker``); the streams repeat with a seeded
@@ -25,11 +28,9 @@ from typing import Any, Literal
 
 import lightning.pytorch as pl
 import numpy as np
-import timm
 import torch
 import webdataset as wds
 from PIL import Image
-from timm.data import create_transform, resolve_data_config
 
 from pun_lightning.formats.shards import (
     IMAGE_KEY,
@@ -46,7 +47,7 @@ from pun_lightning.formats.shards import (
 )
 from pun_lightning.geometry import num_anchors
 from pun_lightning.metrics import check_metric
-from pun_lightning.views import image_pixels, upnet_image, upnet_input
+from pun_lightning.views import InputTransform, channels_first, image_pixels, upnet_image
 
 EVAL_SPLITS = ("val", "test", "heldout")
 
@@ -69,14 +70,14 @@ def finite_target(values: np.ndarray, sample: dict[str, Any], key: str) -> np.nd
     return values
 
 
-def _decode(sample: dict[str, bytes], target_key: str, transform) -> dict[str, Any]:
+def _decode(sample: dict[str, bytes], target_key: str) -> dict[str, Any]:
     target = finite_target(decode_npy(sample[target_key]), sample, target_key)
     try:
         pixels = decode_image(sample[IMAGE_KEY])
     except (OSError, ValueError, KeyError) as error:
         raise DatasetError(f"{_where(sample)}: key {IMAGE_KEY!r} is not a readable PNG ({error!r})") from error
     return {
-        "image": upnet_input(pixels, transform),
+        "image": channels_first(pixels),  # uint8; NUMDataModule.on_after_batch_transfer transforms it
         "target": torch.from_numpy(target.astype(np.float32)),
         "pose": torch.from_numpy(decode_npy(sample[POSE_KEY])),
         "key": sample["__key__"],
@@ -87,13 +88,13 @@ def _decode(sample: dict[str, bytes], target_key: str, transform) -> dict[str, A
 class _Decoder:
     """Picklable decoding stage (loader workers are separate processes)."""
 
-    def __init__(self, target_key: str, transform):
-        self.target_key, self.transform = target_key, transform
+    def __init__(self, target_key: str):
+        self.target_key = target_key
 
     def __call__(self, sample):
         if self.target_key not in sample:
             raise DatasetError(f"{_where(sample)}: key {self.target_key!r} missing")
-        return _decode(sample, self.target_key, self.transform)
+        return _decode(sample, self.target_key)
 
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -134,16 +135,18 @@ def image_paths(folder: Path) -> list[Path]:
 
 
 class _ImageFolder(torch.utils.data.Dataset):
-    """Images for prediction (``read_image``), keyed by file stem."""
+    """Images for prediction (``read_image``), keyed by file stem. Their sizes may differ, so that they
+    cannot be collated as pixels: each is transformed here, in the worker, by the same
+    ``InputTransform`` (float32 out; ``on_after_batch_transfer`` leaves float images as they are)."""
 
-    def __init__(self, paths: list[Path], transform):
+    def __init__(self, paths: list[Path], transform: InputTransform):
         self.paths, self.transform = paths, transform
 
     def __len__(self) -> int:
         return len(self.paths)
 
     def __getitem__(self, index: int) -> dict[str, Any]:
-        return {"image": upnet_input(read_image(self.paths[index]), self.transform), "key": self.paths[index].stem}
+        return {"image": self.transform.single(read_image(self.paths[index])), "key": self.paths[index].stem}
 
 
 def _every_shard(urls):
@@ -268,6 +271,7 @@ class NUMDataModule(pl.LightningDataModule):
         self.root = Path(root)
         self._manifest: dict[str, Any] | None = None
         self._verified: set[tuple[str, int, int]] = set()  # (shard, size, mtime) checked in this process
+        self._input_transform: InputTransform | None = None
 
     @property
     def manifest(self) -> dict[str, Any]:
@@ -341,8 +345,14 @@ class NUMDataModule(pl.LightningDataModule):
 
     # -- transforms ------------------------------------------------------------------------------
 
-    def transform(self):
-        """The image transform (PIL → normalised tensor); deterministic, as in the paper."""
+    def input_transform(self) -> InputTransform:
+        """The image transform of the backbone's timm data config (deterministic, as in the paper), as
+        ``create_transform(**config, is_training=False)`` builds it: resize to ⌊size / crop_pct⌋, centre
+        crop ``size``; ``image_size`` sets the size with no crop. Only timm's default ``center`` crop mode
+        is supported (every ViT config has it)."""
+        import timm  # deferred: the backbone's library, 1 s to import, which `fit --help` does not need
+        from timm.data import resolve_data_config
+
         config = resolve_data_config({}, pretrained_cfg=timm.get_pretrained_cfg(self.hparams.backbone).to_dict())
         if self.hparams.image_size is not None:
             config.update(input_size=(3, self.hparams.image_size, self.hparams.image_size), crop_pct=1.0)
@@ -350,7 +360,28 @@ class NUMDataModule(pl.LightningDataModule):
             config["mean"] = tuple(self.hparams.mean)
         if self.hparams.std is not None:
             config["std"] = tuple(self.hparams.std)
-        return create_transform(**config, is_training=False)
+        height, width = config["input_size"][1:]
+        if height != width or config.get("crop_mode", "center") != "center":
+            problem = f"its data config {config} is not a square centre crop, which is all InputTransform runs"
+            raise ValueError(f"data.backbone={self.hparams.backbone!r}: {problem}")
+        resize = math.floor(height / config["crop_pct"])
+        mean, std = tuple(config["mean"]), tuple(config["std"])
+        return InputTransform(resize, height, mean, std, interpolation=config["interpolation"])
+
+    def sample_decoder(self) -> _Decoder:
+        """The loaders' per-sample stage, run in the workers: a shard sample → image pixels, target, pose,
+        key and category (``benchmarks/datamodule.py`` swaps in the earlier per-sample PIL transform)."""
+        return _Decoder(umap_key(self.hparams.metric, self.hparams.nside))
+
+    def on_after_batch_transfer(self, batch: Any, dataloader_idx: int) -> Any:
+        """The batch's uint8 ``image`` pixels → the ViT's input, on the device they were moved to
+        (``input_transform``); float images (a folder's, transformed in its workers) pass as they are."""
+        image = batch.get("image") if isinstance(batch, dict) else None
+        if isinstance(image, torch.Tensor) and image.dtype == torch.uint8:
+            if self._input_transform is None:
+                self._input_transform = self.input_transform()
+            batch["image"] = self._input_transform(batch["image"])
+        return batch
 
     # -- loaders ---------------------------------------------------------------------------------
 
@@ -426,7 +457,7 @@ class NUMDataModule(pl.LightningDataModule):
             dataset = dataset.select(kept)
         dataset = (
             dataset.shuffle(self.hparams.shuffle_buffer, seed=self.hparams.seed)
-            .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform()))
+            .map(self.sample_decoder())
             .batched(batch_size, partial=False)
         )
         batches_per_rank = max(1, math.ceil(self.train_size() / (batch_size * world)))
@@ -459,7 +490,7 @@ class NUMDataModule(pl.LightningDataModule):
                 empty_check=False,
             )
             .compose(self._counted(urls, repeat=False))
-            .map(_Decoder(umap_key(self.hparams.metric, self.hparams.nside), self.transform()))
+            .map(self.sample_decoder())
             .batched(self.hparams.batch_size, partial=True)
         )
         workers = min(self.hparams.num_workers, len(urls))
@@ -493,7 +524,7 @@ class NUMDataModule(pl.LightningDataModule):
         if not folder.is_dir():
             raise DatasetError(f"data.predict_source: {source!r} is neither a split name nor a folder of images")
         return torch.utils.data.DataLoader(
-            _ImageFolder(image_paths(folder), self.transform()),
+            _ImageFolder(image_paths(folder), self.input_transform()),
             batch_size=self.hparams.batch_size,
             num_workers=self.hparams.num_workers,
         )

@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
-import timm
 import torch
 from torch import nn
 from torchmetrics import MeanMetric, MeanSquaredError, MetricCollection, PearsonCorrCoef
@@ -68,6 +67,8 @@ def _split_metrics() -> MetricCollection:
 def _create_backbone(name: str, pretrained: bool, outputs: int, kwargs: dict[str, Any], image_size: int | None):
     """``timm.create_model`` with ``img_size`` = ``image_size`` where the model takes an input size (ViTs);
     a CNN, which takes any size, is made without it."""
+    import timm  # deferred, as in NUMDataModule.input_transform
+
     if image_size is not None:
         if kwargs.get("img_size", image_size) != image_size:
             raise ValueError(f"model.backbone_kwargs.img_size={kwargs['img_size']} but data.image_size={image_size}; "
