@@ -71,21 +71,27 @@ def _forever(loader):
         yield from loader
 
 
-def _rate(data: NUMDataModule, batches: int, transform: bool) -> tuple[float, tuple[int, ...]]:
-    loader = _forever(data.train_dataloader())
-    next(loader)  # start-up (worker processes, first shards)
-    start = time.perf_counter()
-    for _ in range(batches):
-        batch = next(loader)
-        if transform:
-            batch = data.on_after_batch_transfer(batch, 0)
-    return batches * data.hparams.batch_size / (time.perf_counter() - start), tuple(batch["image"].shape[1:])
+def _rate(data: NUMDataModule, batches: int, transform: bool, repeats: int) -> tuple[float, tuple[int, ...]]:
+    """The best of ``repeats`` runs of ``batches`` batches (after the first batch of each: worker start-up);
+    they cross epoch boundaries (each new epoch starts new workers), as training does."""
+    best = 0.0
+    for _ in range(repeats):
+        loader = _forever(data.train_dataloader())
+        next(loader)  # start-up (worker processes, first shards)
+        start = time.perf_counter()
+        for _ in range(batches):
+            batch = next(loader)
+            if transform:
+                batch = data.on_after_batch_transfer(batch, 0)
+        best = max(best, batches * data.hparams.batch_size / (time.perf_counter() - start))
+    return best, tuple(batch["image"].shape[1:])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--root", default="data/quickstart", help="a NUM dataset folder")
-    parser.add_argument("--batches", type=int, default=30)
+    parser.add_argument("--batches", type=int, default=45, help="batches a run (the quickstart's epoch is 21)")
+    parser.add_argument("--repeats", type=int, default=2, help="runs per figure; the best is given")
     parser.add_argument("--batch-size", type=int, default=32)
     args = parser.parse_args()
 
@@ -113,7 +119,7 @@ def main() -> None:
                 data = cls(
                     root=args.root, batch_size=args.batch_size, num_workers=workers, shuffle_buffer=256, **kwargs
                 )
-                rates[workers], shape = _rate(data, args.batches, transform)
+                rates[workers], shape = _rate(data, args.batches, transform, args.repeats)
             cells = "; ".join(
                 f"{w} workers {r:,.0f}/s ({r / decode_rate:.2f}×" + (f", {r / w:,.0f}/s per worker)" if w else ")")
                 for w, r in rates.items()

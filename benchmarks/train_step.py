@@ -40,30 +40,22 @@ MODELS = {
 }
 
 
-def measure(backbone: str, image_size: int, patch_size: int, batch_size: int, steps: int) -> tuple[float, float]:
-    """Steps/s of the plain loop and of Lightning, on the same in-memory batches (2 warm-up steps each)."""
-    torch.manual_seed(0)
-    kwargs = {"img_size": image_size, "patch_size": patch_size}
-    batches = [
-        {"image": torch.randn(batch_size, 3, image_size, image_size), "target": 15 + 5 * torch.rand(batch_size, 48)}
-        for _ in range(steps + 2)
-    ]
-    model = UPNet(backbone=backbone, backbone_kwargs=kwargs)
-    plain = copy.deepcopy(model)
-
-    optimizer = torch.optim.AdamW(plain.parameters(), lr=1e-4, weight_decay=1e-4)
-    plain.train()
+def _plain_rate(model: UPNet, batches: list[dict], steps: int) -> float:
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4, weight_decay=1e-4)
+    model.train()
     for index, batch in enumerate(batches):
         if index == 2:
             start = time.perf_counter()
-        prediction = plain.net(batch["image"])
+        prediction = model.net(batch["image"])
         loss = torch.nn.functional.mse_loss(prediction, batch["target"])
-        plain.metrics["split_train"].update(prediction.detach(), batch["target"])  # what UPNet's step also does
+        model.metrics["split_train"].update(prediction.detach(), batch["target"])  # what UPNet's step also does
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
-    plain_rate = steps / (time.perf_counter() - start)
+    return steps / (time.perf_counter() - start)
 
+
+def _lightning_rate(model: UPNet, batches: list[dict], steps: int) -> float:
     class _Timer(pl.Callback):
         def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
             if batch_idx == 2:
@@ -83,17 +75,36 @@ def measure(backbone: str, image_size: int, patch_size: int, batch_size: int, st
         callbacks=[timer],
     )
     trainer.fit(model, DataLoader(_Batches(batches), batch_size=None))
-    return plain_rate, timer.rate
+    return timer.rate
+
+
+def measure(model_name: str, repeats: int) -> tuple[float, float]:
+    """Steps/s of the plain loop and of Lightning on the same in-memory batches (2 warm-up steps each),
+    each the best of ``repeats`` runs, the two alternating (so that neither gets the warmer machine)."""
+    _, backbone, image_size, patch_size, batch_size, steps = MODELS[model_name]
+    torch.manual_seed(0)
+    kwargs = {"img_size": image_size, "patch_size": patch_size}
+    batches = [
+        {"image": torch.randn(batch_size, 3, image_size, image_size), "target": 15 + 5 * torch.rand(batch_size, 48)}
+        for _ in range(steps + 2)
+    ]
+    model = UPNet(backbone=backbone, backbone_kwargs=kwargs)
+    plain, lightning = [], []
+    for _ in range(repeats):
+        plain.append(_plain_rate(copy.deepcopy(model), batches, steps))
+        lightning.append(_lightning_rate(copy.deepcopy(model), batches, steps))
+    return max(plain), max(lightning)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", default=",".join(MODELS), help=f"comma-separated, of {list(MODELS)}")
+    parser.add_argument("--repeats", type=int, default=2, help="runs of each loop, alternating; the best is given")
     args = parser.parse_args()
     print(f"torch threads {torch.get_num_threads()}")
     for name in args.models.split(","):
-        label, backbone, image_size, patch_size, batch_size, steps = MODELS[name]
-        plain_rate, lightning_rate = measure(backbone, image_size, patch_size, batch_size, steps)
+        label, _, _, _, batch_size, steps = MODELS[name]
+        plain_rate, lightning_rate = measure(name, args.repeats)
         print(
             f"{label}, batch {batch_size}, {steps} steps: plain PyTorch {plain_rate:.3f} steps/s; Lightning "
             f"{lightning_rate:.3f} steps/s; Lightning takes {plain_rate / lightning_rate:.3f}× the plain loop's time "

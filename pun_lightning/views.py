@@ -140,7 +140,8 @@ def channels_first(images: np.ndarray) -> torch.Tensor:
     the loaders collate and ``InputTransform`` takes."""
     import torch  # deferred, as in InputTransform
 
-    pixels = torch.from_numpy(np.ascontiguousarray(images))
+    array = np.asarray(images)
+    pixels = torch.from_numpy(array if array.flags.writeable else array.copy())  # PIL's arrays are read-only
     if pixels.dtype != torch.uint8 or pixels.shape[-1] != 3 or pixels.ndim not in (3, 4):
         raise ValueError(f"UPNet images must be (..., H, W, 3) uint8, got {tuple(pixels.shape)} {pixels.dtype}")
     return pixels.movedim(-1, -3).contiguous()
