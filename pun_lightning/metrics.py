@@ -18,7 +18,6 @@ import dataclasses
 from pathlib import Path
 
 import torch
-from torchmetrics.functional.image import structural_similarity_index_measure
 
 from pun_lightning.formats.checkpoints import load_torch_file
 
@@ -85,6 +84,9 @@ class ImageMetrics:
         if prediction.shape != target.shape or prediction.shape[-1] != 3:
             shapes = f"{tuple(prediction.shape)} and {tuple(target.shape)}"
             raise ValueError(f"expected two (N, H, W, 3) tensors of one shape, got {shapes}")
+        # deferred: torchmetrics (with torchvision) takes 6 s to import, which the commands' --help should not pay
+        from torchmetrics.functional.image import structural_similarity_index_measure
+
         prediction = prediction.to(self.device, torch.float32).permute(0, 3, 1, 2).clamp(0, 1)
         target = target.to(self.device, torch.float32).permute(0, 3, 1, 2).clamp(0, 1)
         mse = (prediction - target).square().mean(dim=(1, 2, 3))

@@ -58,6 +58,28 @@ def test_data_gen_help_loads_neither_torch_nor_healpy_nor_blender():
     assert "heavy: []" in result.stdout
 
 
+def test_the_selection_commands_help_loads_neither_lightning_nor_timm_nor_wandb():
+    """``select``, ``evaluate`` and ``next-view`` never train: their ``--help`` (which lists the method
+    registry, so it needs torch) loads no Lightning, timm, W&B or torchmetrics; a model loads them when
+    one is read (``pun_lightning.app.sources``)."""
+    code = (
+        "import runpy, sys\n"
+        "for argv in (['select', '--help'], ['evaluate', '--help'], ['next-view', '--help']):\n"
+        "    sys.argv = ['python -m pun_lightning', *argv]\n"
+        "    try:\n"
+        "        runpy.run_module('pun_lightning', run_name='__main__', alter_sys=True)\n"
+        "    except SystemExit as done:\n"
+        "        assert done.code in (0, None), done.code\n"
+        "names = ('lightning', 'timm', 'wandb', 'torchmetrics')\n"
+        "heavy = sorted(name for name in names if name in sys.modules)\n"
+        "print('heavy:', heavy)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "--methods" in result.stdout and "--captures" in result.stdout
+    assert "heavy: []" in result.stdout
+
+
 def test_the_geometry_package_gives_every_public_name_on_first_use():
     import pun_lightning.geometry as geometry
 

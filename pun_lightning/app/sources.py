@@ -33,7 +33,6 @@ from pun_lightning.formats.checkpoints import read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE
 from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, nside_for_num_anchors
 from pun_lightning.metrics import ImageMetrics
-from pun_lightning.training import NUMDataModule, UPNet
 
 
 def _init_args(cls, hparams) -> dict[str, Any]:
@@ -44,6 +43,8 @@ def _init_args(cls, hparams) -> dict[str, Any]:
 
 def load_model_umaps(path: str | Path, device: str = "cpu", fuse_cpu: bool = False) -> ModelUMaps:
     """UPNet predictions from a ``fit`` checkpoint (read once); the transform comes from its data settings."""
+    from pun_lightning.training import NUMDataModule, UPNet  # Lightning: only when a model is loaded
+
     checkpoint = read_checkpoint(path)
     data_hparams = checkpoint.get("datamodule_hyper_parameters")
     if data_hparams is None:
@@ -62,6 +63,8 @@ def training_objects(model: ModelUMaps) -> tuple[frozenset[str], Path] | None:
     root = model.data_hparams.get("root")
     if root is None or not (Path(root) / MANIFEST_FILE).is_file():
         return None
+    from pun_lightning.training import NUMDataModule
+
     data = NUMDataModule(**_init_args(NUMDataModule, model.data_hparams))
     return frozenset(data.train_objects()), Path(root) / MANIFEST_FILE
 
