@@ -263,18 +263,17 @@ def side_effects(modules: list[str], cwd: Path, pythonpath: str | None = None) -
 def test_importing_any_module_changes_no_process_state_and_loads_no_blender(tmp_path):
     """Every module of the project, imported from a folder outside the repository (the packages are
     installed; resources come from the package), sets no environment variable, chooses no matplotlib
-    backend and does not load bpy."""
+    backend and does not load bpy. The same interpreter then imports three scratch modules, two of
+    which set state, to show that the check catches them (one subprocess: the third-party stack it
+    imports first costs seconds)."""
     modules = [module_name(path) for path in project_files()]
     modules = [module for module in modules if module not in IMPORTS_BLENDER and not module.endswith("__main__")]
     assert len(modules) > 70 and "pun_lightning.app.evaluate" in modules
-    assert side_effects(modules, tmp_path) == []
-
-
-def test_the_side_effect_check_catches_a_module_that_sets_state(tmp_path):
     (tmp_path / "scratch").mkdir()
     (tmp_path / "scratch" / "__init__.py").touch()
     (tmp_path / "scratch" / "quiet.py").write_text("import numpy\n")
     (tmp_path / "scratch" / "noisy.py").write_text("import os\nos.environ['PUN_SCRATCH'] = '1'\n")
     (tmp_path / "scratch" / "plots.py").write_text("import matplotlib\nmatplotlib.use('agg')\n")
-    found = side_effects(["scratch.quiet", "scratch.noisy", "scratch.plots"], tmp_path, pythonpath=str(tmp_path))
-    assert [line.split()[0] for line in found] == ["scratch.noisy", "scratch.plots"]
+    scratch = ["scratch.quiet", "scratch.noisy", "scratch.plots"]
+    found = side_effects(modules + scratch, tmp_path, pythonpath=str(tmp_path))
+    assert [line.split()[0] for line in found] == ["scratch.noisy", "scratch.plots"], found

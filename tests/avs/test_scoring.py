@@ -70,6 +70,7 @@ def test_surface_metrics_are_zero_distance_for_the_surface_itself_and_grow_with_
 
 
 @pytest.mark.blender
+@pytest.mark.slow  # 8-14 s: the slow tier (CI runs it), so that the default tier stays under 3 minutes
 def test_fused_reconstruction_from_all_eval_views_beats_two_views(tiny_banks):
     from pun_lightning.avs.environment import BankEnvironment
     from pun_lightning.formats.banks import find_banks
@@ -105,6 +106,7 @@ def test_completion_ratio_does_not_change_with_the_object_size():
 
 
 @pytest.mark.blender
+@pytest.mark.slow  # 7-13 s, as above
 def test_carving_punches_no_holes_inside_the_silhouettes_of_the_eval_views(tiny_banks):
     """Surfaces seen at a grazing angle from one input land on that input's outline. Testing only the
     drawn depth against the silhouettes (``carve_depth_slack = 0``, the old rule) clears them: on these
