@@ -1,5 +1,6 @@
 """The installed layout: the CLI entry point, README ↔ CI (no bpy in the core: tests/test_layers.py)."""
 
+import ast
 import importlib
 import re
 import runpy
@@ -14,70 +15,58 @@ from pun_lightning.app import train as cli
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_module_entry_point_lists_every_command_without_importing_the_stack():
-    """``python -m pun_lightning --help`` lists the eight commands with a line each, and ``sweep --help``
-    its options, importing neither torch nor Lightning (a subprocess: a fresh interpreter's modules)."""
+def help_in_a_fresh_interpreter(
+    package: str, argvs: list[list[str]], watched: tuple[str, ...], timeout: int = 120
+) -> tuple[str, list[str]]:
+    """Run ``python -m <package> <argv>`` for each argv in one fresh interpreter (a subprocess, so that its
+    modules are the commands' own); returns the printed help and which of ``watched`` got imported."""
     code = (
         "import runpy, sys\n"
-        "for argv in (['--help'], ['sweep', '--help']):\n"
-        "    sys.argv = ['python -m pun_lightning', *argv]\n"
+        f"for argv in {argvs!r}:\n"
+        f"    sys.argv = ['python -m {package}', *argv]\n"
         "    try:\n"
-        "        runpy.run_module('pun_lightning', run_name='__main__', alter_sys=True)\n"
+        f"        runpy.run_module({package!r}, run_name='__main__', alter_sys=True)\n"
         "    except SystemExit as done:\n"
         "        assert done.code in (0, None), done.code\n"
-        "heavy = sorted(name for name in ('torch', 'lightning', 'timm', 'numpy') if name in sys.modules)\n"
-        "print('heavy:', heavy)\n"
+        f"print('heavy:', sorted(name for name in {watched!r} if name in sys.modules))\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=REPO)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, cwd=REPO)
     assert result.returncode == 0, result.stderr[-2000:]
-    lines = result.stdout.splitlines()
+    output, heavy = result.stdout.rsplit("heavy: ", 1)
+    return output, ast.literal_eval(heavy)  # the printed list of names
+
+
+def test_module_entry_point_lists_every_command_without_importing_the_stack():
+    """``python -m pun_lightning --help`` lists the eight commands with a line each, and ``sweep --help``
+    its options, importing neither torch nor Lightning."""
+    watched = ("torch", "lightning", "timm", "numpy")
+    output, heavy = help_in_a_fresh_interpreter("pun_lightning", [["--help"], ["sweep", "--help"]], watched, 60)
+    lines = output.splitlines()
     for command in ("fit", "validate", "test", "predict", "select", "evaluate", "sweep", "next-view"):
         assert any(line.split()[:1] == [command] and len(line.split()) > 2 for line in lines), command
-    assert "{run,status,table}" in result.stdout and "heavy: []" in result.stdout
+    assert "{run,status,table}" in output and heavy == []
 
 
 def test_data_gen_help_loads_neither_torch_nor_healpy_nor_blender():
     """``python -m data_gen --help`` and ``generate --help`` answer from the config classes alone: the
     commands import what they run when they run (``data_gen.cli``), and ``pun_lightning.geometry`` loads
-    its names on first use (a subprocess: a fresh interpreter's modules)."""
-    code = (
-        "import runpy, sys\n"
-        "for argv in (['--help'], ['generate', '--help'], ['bank', '--help']):\n"
-        "    sys.argv = ['python -m data_gen', *argv]\n"
-        "    try:\n"
-        "        runpy.run_module('data_gen', run_name='__main__', alter_sys=True)\n"
-        "    except SystemExit as done:\n"
-        "        assert done.code in (0, None), done.code\n"
-        "names = ('torch', 'healpy', 'bpy', 'lightning', 'webdataset')\n"
-        "heavy = sorted(name for name in names if name in sys.modules)\n"
-        "print('heavy:', heavy)\n"
+    its names on first use."""
+    argvs = [["--help"], ["generate", "--help"], ["bank", "--help"]]
+    output, heavy = help_in_a_fresh_interpreter(
+        "data_gen", argvs, ("torch", "healpy", "bpy", "lightning", "webdataset")
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=REPO)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert "--render.samples" in result.stdout and "--pool_radii" in result.stdout
-    assert "heavy: []" in result.stdout
+    assert "--render.samples" in output and "--pool_radii" in output
+    assert heavy == []
 
 
 def test_the_selection_commands_help_loads_neither_lightning_nor_timm_nor_wandb():
     """``select``, ``evaluate`` and ``next-view`` never train: their ``--help`` (which lists the method
     registry, so it needs torch) loads no Lightning, timm, W&B or torchmetrics; a model loads them when
     one is read (``pun_lightning.app.sources``)."""
-    code = (
-        "import runpy, sys\n"
-        "for argv in (['select', '--help'], ['evaluate', '--help'], ['next-view', '--help']):\n"
-        "    sys.argv = ['python -m pun_lightning', *argv]\n"
-        "    try:\n"
-        "        runpy.run_module('pun_lightning', run_name='__main__', alter_sys=True)\n"
-        "    except SystemExit as done:\n"
-        "        assert done.code in (0, None), done.code\n"
-        "names = ('lightning', 'timm', 'wandb', 'torchmetrics')\n"
-        "heavy = sorted(name for name in names if name in sys.modules)\n"
-        "print('heavy:', heavy)\n"
-    )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=REPO)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert "--methods" in result.stdout and "--captures" in result.stdout
-    assert "heavy: []" in result.stdout
+    argvs = [["select", "--help"], ["evaluate", "--help"], ["next-view", "--help"]]
+    output, heavy = help_in_a_fresh_interpreter("pun_lightning", argvs, ("lightning", "timm", "wandb", "torchmetrics"))
+    assert "--methods" in output and "--captures" in output
+    assert heavy == []
 
 
 def test_the_geometry_package_gives_every_public_name_on_first_use():
