@@ -125,7 +125,9 @@ class EvaluateConfig(SelectionSettings):
             found through ``ns_train`` / ``ns_eval``; ``pun_lightning.avs.nerfstudio``).
         logs: a folder of selection logs to score instead of selecting.
         max_objects_per_method: run a method on only its first N objects (``{wd: 1}``: the retraining
-            baselines cost minutes an object on a CPU); the table names each method's object count.
+            baselines cost minutes an object on a CPU); the table names each method's object count. This
+            key and the two other ``_per_method`` ones may name methods not in ``methods`` (unused there:
+            ``--methods`` runs a few of a config's methods with its keys); a name that is no method fails.
         suites: named object sets, each evaluated in turn into ``out_dir/<name>``, with its own
             ``SUITE_KEYS`` (``banks``, ``bank_config``, ``objects``, ``max_objects``) over the top-level
             ones; ``protocol.md`` gathers them (``{num-inst: {banks: ..., bank_config: ...}, num-cat: ...}``).
@@ -170,15 +172,19 @@ class EvaluateConfig(SelectionSettings):
         from_mapping(PolicyConfig, self.policy, "policy")  # unknown keys and bad values fail here
         for spec in self.methods:
             parse_method(spec)
+        # A per-method key may name any method: one not in ``methods`` is unused, so a run of a few of a
+        # config's methods (``--methods``) keeps its keys; a name that is no method is refused.
+        for key in ("max_objects_per_method", "seeds_per_method", "score_at_per_method"):
+            for spec in getattr(self, key):
+                try:
+                    parse_method(spec)
+                except ValueError as error:
+                    raise ValueError(f"{key}: {error}") from None
         for spec, count in self.max_objects_per_method.items():
-            if spec not in self.methods:
-                raise ValueError(f"max_objects_per_method: {spec!r} is not one of the methods {self.methods}")
             if not isinstance(count, int) or count < 1:
                 raise ValueError(f"max_objects_per_method: {spec}: {count!r} is not a positive object count")
         for key in ("seeds_per_method", "score_at_per_method"):
             for spec, values in getattr(self, key).items():
-                if spec not in self.methods:
-                    raise ValueError(f"{key}: {spec!r} is not one of the methods {self.methods}")
                 if not (isinstance(values, list) and values and all(isinstance(v, int) and v >= 0 for v in values)):
                     raise ValueError(f"{key}: {spec}: {values!r} is not a list of non-negative integers")
         if self.suites is not None:

@@ -442,8 +442,22 @@ def test_evaluate_suites_run_each_object_set_and_gather_the_protocol_table(tiny_
     # bad suites are refused before anything runs, naming the suite and key
     with pytest.raises(ValueError, match=r"suites: num-cat: unknown key\(s\) \['methods'\]"):
         EvaluateConfig(methods=["random"], suites={"num-cat": {"banks": str(tiny_banks), "methods": ["pun"]}})
-    with pytest.raises(ValueError, match="max_objects_per_method: 'wd' is not one of the methods"):
-        EvaluateConfig(methods=["random"], banks=str(tiny_banks), max_objects_per_method={"wd": 1})
+
+
+def test_a_per_method_key_may_name_a_method_the_run_leaves_out_but_not_a_name_that_is_no_method(tmp_path):
+    """``--methods`` runs a few of a config's methods with its per-method keys (those of the others are
+    unused); a key naming no method is refused, naming the key and the name."""
+    from pun_lightning.app.evaluate import EvaluateConfig
+
+    subset = EvaluateConfig(methods=["random"], banks=str(tmp_path), max_objects_per_method={"wd": 1},
+                            seeds_per_method={"tammes-ref": [0]}, score_at_per_method={"all-eval": [40]})  # fmt: skip
+    assert subset.method_seeds("random") == [0, 1, 2]
+    assert subset.cell_settings("random")["score_at"] == subset.score_at
+    for key, value in (("max_objects_per_method", 1), ("seeds_per_method", [0]), ("score_at_per_method", [5])):
+        with pytest.raises(ValueError, match=f"{key}: method 'wdd': expected one of"):
+            EvaluateConfig(methods=["random"], banks=str(tmp_path), **{key: {"wdd": value}})
+    with pytest.raises(ValueError, match=r"max_objects_per_method: wd: 0 is not a positive object count"):
+        EvaluateConfig(methods=["random"], banks=str(tmp_path), max_objects_per_method={"wd": 0})
 
 
 def test_a_few_objects_span_the_categories_whatever_the_folder_holds():
