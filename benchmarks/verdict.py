@@ -1,12 +1,18 @@
 """The verdict's report from whatever the protocol run has finished: tables and curves with bands.
 
     python benchmarks/verdict.py [--run runs/avs/quickstart_verdict] [--out docs/images/verdict_curves.png]
+        [--pairs docs/images/verdict_pairs.png]
 
 Reads each suite's ``scores.csv`` of ``configs/avs/quickstart_verdict.yaml``'s run (a run cut short
 writes them only at its end; the cells of an unfinished one are in ``<suite>/cells/``, which this reads
 too), prints ``pun_lightning.app.reports.verdict_md`` per suite (the paper's Table 1 layout, PUN's
 paired differences with bootstrap intervals over objects, the rotations' headroom) and draws PSNR
 against the number of views per method with a 95 % bootstrap band over objects.
+
+``--pairs`` draws each object's PUN − baseline at 20 views (uniform, farthest and the reference's
+radius-2 baselines), and against how often the object is cropped at the reference's radius 2: the share
+of the frame's edge that the object covers in the radius-2 pool's views, read from the suite's banks
+(the config's ``suites``), beside the same share at the evaluation radius.
 """
 
 from __future__ import annotations
@@ -35,6 +41,11 @@ CURVES = (
     "tammes-ref",
     "fibonacci-ref",
 )
+
+
+#: The baselines of the paired figure, PUN − each at ``PAIR_VIEWS`` views.
+PAIRS = ("uniform", "farthest", "random-ref", "tammes-ref")
+PAIR_VIEWS = 20
 
 
 def read_rows(suite: Path) -> list[dict]:
@@ -67,6 +78,80 @@ def band(values: np.ndarray, resamples: int = 2000) -> tuple[float, float]:
     return tuple(np.percentile(values[draws].mean(axis=1), [2.5, 97.5]))
 
 
+def cropped_share(rgba: np.ndarray) -> float:
+    """How much of the object a frame cuts off, as the share of the frame's edge pixels that the
+    silhouette (alpha ≥ 128) covers, the mean over (N, H, W, 4) uint8 views: 0 when every view holds the
+    whole object with a margin; it grows with the part of the object outside the frame."""
+    alpha = rgba[..., 3] >= 128
+    edge = np.concatenate([alpha[:, 0], alpha[:, -1], alpha[:, 1:-1, 0], alpha[:, 1:-1, -1]], axis=1)
+    return float(edge.mean())
+
+
+def bank_crops(banks: Path) -> dict[str, tuple[float, float]]:
+    """Per object of a bank folder: ``cropped_share`` of its views (the bank's radius) and of its radius-2 pool."""
+    crops = {}
+    for bank in sorted(banks.iterdir()):
+        pool = bank / "pool-r2.000.npz"
+        if not (bank / "bank.npz").is_file() or not pool.is_file():
+            continue
+        name = json.loads((bank / "bank.json").read_text())["object"]["name"]
+        with np.load(bank / "bank.npz") as own, np.load(pool) as near:
+            crops[name] = (cropped_share(own["rgba"]), cropped_share(near["rgba"]))
+    return crops
+
+
+def pairs_figure(rows_by_suite: dict[str, list[dict]], crops: dict[str, tuple[float, float]], path: Path) -> None:
+    """Per suite, each object's PUN − baseline at ``PAIR_VIEWS`` views (dots) with the mean and its 95 %
+    bootstrap interval over objects (bar); last, uniform − ``tammes-ref`` (radius 2) and PUN − uniform
+    against how much of the frame's edge the object covers at radius 2 (``cropped_share``)."""
+    figure = new_figure(figsize=(4.2 * (len(rows_by_suite) + 1), 3.8))
+    spread = np.random.default_rng(0)
+    for column, (suite, rows) in enumerate(rows_by_suite.items()):
+        axes = figure.add_subplot(1, len(rows_by_suite) + 1, column + 1)
+        pun = per_object(rows, "pun", PAIR_VIEWS)
+        for position, baseline in enumerate(PAIRS):
+            other = per_object(rows, baseline, PAIR_VIEWS)
+            common = sorted(set(pun) & set(other))
+            if not common:
+                continue
+            difference = np.array([pun[name] - other[name] for name in common])
+            axes.scatter(position + spread.uniform(-0.12, 0.12, len(common)), difference, s=10, alpha=0.6)
+            low, high = band(difference)
+            mean = difference.mean()
+            axes.errorbar(position + 0.3, mean, yerr=[[mean - low], [high - mean]], fmt="s", color="black", capsize=3)
+        axes.axhline(0.0, color="grey", linewidth=0.8)
+        axes.set_xticks(range(len(PAIRS)), [f"− {name}" for name in PAIRS], fontsize=7)
+        axes.set_ylabel(f"PUN − baseline, PSNR@{PAIR_VIEWS} (dB)")
+        axes.set_title(f"{suite}: {len(pun)} objects (bar: mean, 95 % over objects)", fontsize=9)
+        axes.grid(alpha=0.3, axis="y")
+    axes = figure.add_subplot(1, len(rows_by_suite) + 1, len(rows_by_suite) + 1)
+    markers = dict(zip(rows_by_suite, "os^v", strict=False))
+    for suite, rows in rows_by_suite.items():
+        pun, uniform = per_object(rows, "pun", PAIR_VIEWS), per_object(rows, "uniform", PAIR_VIEWS)
+        tammes = per_object(rows, "tammes-ref", PAIR_VIEWS)
+        for label, first, second, colour in (
+            ("uniform − tammes-ref (radius 2)", uniform, tammes, "C3"),
+            ("PUN − uniform", pun, uniform, "C0"),
+        ):
+            common = sorted(set(first) & set(second) & set(crops))
+            if common:
+                x = [crops[name][1] for name in common]
+                y = [first[name] - second[name] for name in common]
+                axes.scatter(x, y, marker=markers[suite], color=colour, s=14, alpha=0.7, label=f"{label}, {suite}")
+                correlation = np.corrcoef(x, y)[0, 1] if len(common) > 2 else np.nan
+                print(f"{suite}: {label} against the edge covered at 2: r {correlation:+.2f}, {len(common)} objects")
+    shares = [near for own, near in crops.values()]
+    at_own = max((own for own, near in crops.values()), default=0.0)
+    axes.axhline(0.0, color="grey", linewidth=0.8)
+    axes.set_xlabel(f"edge of the frame covered at radius 2 (at 2.732: ≤ {at_own:.2f})", fontsize=8)
+    axes.set_ylabel(f"PSNR@{PAIR_VIEWS} difference (dB)")
+    axes.set_title(f"the radius effect against cropping ({len(shares)} objects)", fontsize=9)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=6)
+    figure.tight_layout()
+    print("written:", save_figure(figure, path, dpi=120))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, default=Path("runs/avs/quickstart_verdict"))
@@ -75,16 +160,19 @@ def main() -> None:
         "--config",
         type=Path,
         default=Path("configs/avs/quickstart_verdict.yaml"),
-        help="the run's config (its methods give the order of the rows)",
+        help="the run's config (its methods give the order of the rows; its suites' banks, the crops)",
     )
+    parser.add_argument("--pairs", type=Path, default=None, help="also draw the per-object paired figure here")
     options = parser.parse_args()
-    order = yaml.safe_load(options.config.read_text())["methods"] if options.config.is_file() else None
+    config = yaml.safe_load(options.config.read_text()) if options.config.is_file() else {}
+    order = config.get("methods")
     suites = sorted(
         path for path in options.run.iterdir() if (path / "cells").is_dir() or (path / "scores.csv").is_file()
     )
     figure = new_figure(figsize=(5.2 * len(suites), 3.8))
+    rows_by_suite = {}
     for column, suite in enumerate(suites):
-        rows = read_rows(suite)
+        rows = rows_by_suite[suite.name] = read_rows(suite)
         print(f"## {suite.name}: {len({r['object'] for r in rows})} objects\n\n{verdict_md(rows, order=order)}\n")
         axes = figure.add_subplot(1, len(suites), column + 1)
         for method in CURVES:
@@ -112,6 +200,13 @@ def main() -> None:
         axes.legend(fontsize=6)
     figure.tight_layout()
     print("written:", save_figure(figure, options.out, dpi=120))
+    if options.pairs is not None:
+        crops = {}
+        for name, keys in (config.get("suites") or {}).items():
+            banks = Path(keys.get("banks", ""))
+            if name in rows_by_suite and banks.is_dir():
+                crops.update(bank_crops(banks))
+        pairs_figure(rows_by_suite, crops, options.pairs)
 
 
 if __name__ == "__main__":
