@@ -217,12 +217,13 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         lines.append(f"| {method} | {count} | " + " | ".join(cells) + " |")
     puns = [m for m in methods if get_method(m).takes_policy]
     if puns:
-        better = max(
-            (m for m in ("uniform", "farthest") if m in methods),
-            key=lambda m: np.mean(list(per_object(rows, m, top).values()) or [-np.inf]),
-            default=None,
-        )
-        against = [m for m in ("uniform", "uniform-budget", "farthest", "random") if m in methods and m != better]
+        # The better of uniform and farthest, and PUN against it, on the objects both ran (a mean over
+        # other object sets would pick the one that ran on the easier objects).
+        both = sorted(set(per_object(rows, "uniform", top)) & set(per_object(rows, "farthest", top)))
+        better = None
+        if both:
+            better = max(("uniform", "farthest"), key=lambda m: np.mean([per_object(rows, m, top)[n] for n in both]))
+        against = [m for m in ("uniform", "uniform-budget", "farthest", "random") if m in methods]
         against += reference_baselines(methods)
         lines += [
             "",
@@ -233,10 +234,18 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
             "|---|---|" + "---|" * len(views),
         ]
         for pun in puns:
-            for position, base in enumerate(([better] if better else []) + against):
-                label = f"the better of uniform and farthest ({base})" if position == 0 and better else base
-                cells = [object_difference(per_object(rows, pun, k), per_object(rows, base, k)) for k in views]
+            if better is not None:
+                label = f"the better of uniform and farthest on the {len(both)} objects both ran ({better})"
+                cells = [
+                    object_difference(
+                        per_object(rows, pun, k), {n: v for n, v in per_object(rows, better, k).items() if n in both}
+                    )
+                    for k in views
+                ]
                 lines.append(f"| {pun} | {label} | " + " | ".join(cells) + " |")
+            for base in against:
+                cells = [object_difference(per_object(rows, pun, k), per_object(rows, base, k)) for k in views]
+                lines.append(f"| {pun} | {base} | " + " | ".join(cells) + " |")
         pooled = [
             (c, object_difference(per_object(rows, "pun", top, c), per_object(rows, "uniform", top, c)))
             for c in ("psnr_pooled", "psnr_distinct")

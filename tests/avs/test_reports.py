@@ -59,13 +59,25 @@ def test_the_verdict_tables_pair_objects_and_bound_the_headroom():
     assert lines[4].startswith("| uniform | 2 | 20.50 | 20.50 | 20.50 |")  # the config's order first
     assert lines[5].startswith("| pun | 2 | 21.50 | 22.00 | 23.00 |")  # seeds 0-2 averaged per object
     # pun − uniform at 20 views: 23 − 20 on one object, 23 − 21 on the other
-    # (uniform is the better of the two: its row is that one, farthest keeps its own)
-    row = next(line for line in lines if line.startswith("| pun | the better of uniform and farthest (uniform) |"))
-    assert row.endswith("| +2.50 [+2.00, +3.00], 2 of 2 |")
-    assert not any(line.startswith("| pun | uniform |") for line in lines)
+    assert next(line for line in lines if line.startswith("| pun | uniform |")).endswith(
+        "| +2.50 [+2.00, +3.00], 2 of 2 |"
+    )
     assert next(line for line in lines if line.startswith("| pun | farthest |")).endswith(
         "| +4.00 [+4.00, +4.00], 2 of 2 |"
     )
+    # uniform is the better of the two on the objects both ran
+    better = "| pun | the better of uniform and farthest on the 2 objects both ran (uniform) |"
+    assert next(line for line in lines if line.startswith(better)).endswith("| +2.50 [+2.00, +3.00], 2 of 2 |")
+    # farthest on one more object, where it is far better: the better of the two is still chosen, and PUN
+    # compared, on the objects both ran
+    extra = [
+        {"object": "c/0", "method": method, "seed": 0, "views": k, "psnr": psnr}
+        for k in (5, 10, 20)
+        for method, psnr in (("pun", 40.0), ("farthest", 39.0))
+    ]
+    lines = verdict_md(rows + extra).splitlines()
+    assert next(line for line in lines if line.startswith(better)).endswith("| +2.50 [+2.00, +3.00], 2 of 2 |")
+    assert next(line for line in lines if line.startswith("| pun | farthest |")).endswith("3 of 3 |")
     assert "| tammes-ref | -3.00 [-3.00, -3.00], 0 of 2 |" in text  # the radius effect, 2 − 2.732
     assert "8 rotations of the uniform lattice on 2 objects; the best is 3.50 dB above their mean" in text
     assert "all-eval minus the rotations' mean: +6.50 dB" in text
