@@ -26,7 +26,9 @@ import numpy as np
 import yaml
 
 from pun_lightning.app.reports import verdict_md
+from pun_lightning.avs.reference import REFERENCE_RADIUS_M
 from pun_lightning.avs.statistics import per_object
+from pun_lightning.formats.banks import find_banks, load_bank, load_pool
 from pun_lightning.plots import new_figure, save_figure
 
 CURVES = (
@@ -80,23 +82,21 @@ def band(values: np.ndarray, resamples: int = 2000) -> tuple[float, float]:
 
 def cropped_share(rgba: np.ndarray) -> float:
     """How much of the object a frame cuts off, as the share of the frame's edge pixels that the
-    silhouette (alpha ≥ 128) covers, the mean over (N, H, W, 4) uint8 views: 0 when every view holds the
-    whole object with a margin; it grows with the part of the object outside the frame."""
-    alpha = rgba[..., 3] >= 128
+    silhouette (alpha ≥ 0.5) covers, the mean over (N, H, W, 4) views (alpha in [0, 1]): 0 when every
+    view holds the whole object with a margin; it grows with the part of the object outside the frame."""
+    alpha = rgba[..., 3] >= 0.5
     edge = np.concatenate([alpha[:, 0], alpha[:, -1], alpha[:, 1:-1, 0], alpha[:, 1:-1, -1]], axis=1)
     return float(edge.mean())
 
 
 def bank_crops(banks: Path) -> dict[str, tuple[float, float]]:
-    """Per object of a bank folder: ``cropped_share`` of its views (the bank's radius) and of its radius-2 pool."""
+    """Per object of a bank folder: ``cropped_share`` of its views (the bank's radius) and of its view
+    pool at the reference's radius (``load_pool`` names a bank without one)."""
     crops = {}
-    for bank in sorted(banks.iterdir()):
-        pool = bank / "pool-r2.000.npz"
-        if not (bank / "bank.npz").is_file() or not pool.is_file():
-            continue
-        name = json.loads((bank / "bank.json").read_text())["object"]["name"]
-        with np.load(bank / "bank.npz") as own, np.load(pool) as near:
-            crops[name] = (cropped_share(own["rgba"]), cropped_share(near["rgba"]))
+    for path in find_banks(banks):
+        bank = load_bank(path)
+        near = load_pool(bank, REFERENCE_RADIUS_M)
+        crops[bank.meta["object"]["name"]] = (cropped_share(bank.views.rgba), cropped_share(near.rgba))
     return crops
 
 

@@ -219,10 +219,9 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
     if puns:
         # The better of uniform and farthest, and PUN against it, on the objects both ran (a mean over
         # other object sets would pick the one that ran on the easier objects).
-        both = sorted(set(per_object(rows, "uniform", top)) & set(per_object(rows, "farthest", top)))
-        better = None
-        if both:
-            better = max(("uniform", "farthest"), key=lambda m: np.mean([per_object(rows, m, top)[n] for n in both]))
+        at_top = {m: per_object(rows, m, top) for m in ("uniform", "farthest")}
+        both = sorted(set(at_top["uniform"]) & set(at_top["farthest"]))
+        better = max(at_top, key=lambda m: np.mean([at_top[m][n] for n in both])) if both else None
         against = [m for m in ("uniform", "uniform-budget", "farthest", "random") if m in methods]
         against += reference_baselines(methods)
         lines += [
