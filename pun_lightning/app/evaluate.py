@@ -138,6 +138,9 @@ class EvaluateConfig(SelectionSettings):
             settings, so a killed run goes on where it stopped; a cell scored with other settings stops
             the run, naming the keys that differ (another ``out_dir``, or remove the folder). Every run
             writes its cells, whether or not it resumes.
+        scored_only: with ``resume``, score nothing: the reports (and ``protocol.md``) are written from
+            the cells already scored, and the cells not scored yet are counted in them (``pending`` in
+            ``summary.json``), so a run that takes several sittings reports what finished.
     """
 
     out_dir: str = "runs/avs"
@@ -162,6 +165,7 @@ class EvaluateConfig(SelectionSettings):
     seeds_per_method: dict[str, list[int]] = dataclasses.field(default_factory=dict)
     score_at_per_method: dict[str, list[int]] = dataclasses.field(default_factory=dict)
     resume: bool = False
+    scored_only: bool = False
 
     #: Fields held as mappings of a settings class's fields (what differs from its defaults).
     MAPPINGS: ClassVar[dict[str, type]] = {"policy": PolicyConfig}
@@ -172,6 +176,8 @@ class EvaluateConfig(SelectionSettings):
         from_mapping(PolicyConfig, self.policy, "policy")  # unknown keys and bad values fail here
         for spec in self.methods:
             parse_method(spec)
+        if self.scored_only and not self.resume:
+            raise ValueError("scored_only: true reports the cells that resume keeps; set resume: true too")
         # A per-method key may name any method: one not in ``methods`` is unused, so a run of a few of a
         # config's methods (``--methods``) keeps its keys; a name that is no method is refused.
         for key in ("max_objects_per_method", "seeds_per_method", "score_at_per_method"):
@@ -346,7 +352,9 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                        config.num_candidates)  # fmt: skip
         return {"suites": results, "rows": [row for result in results.values() for row in result["rows"]],
                 "failures": [{**failure, "suite": name} for name, result in results.items()
-                             for failure in result["failures"]]}  # fmt: skip
+                             for failure in result["failures"]],
+                "pending": [{**cell, "suite": name} for name, result in results.items()
+                            for cell in result["pending"]]}  # fmt: skip
     out = Path(config.out_dir)
     parts = selection_parts([] if config.logs is not None else config.methods, config.ckpt, policy=config.policy,
                             radiance_field=config.radiance_field, oracle_nside=config.oracle_nside,
@@ -362,6 +370,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
     failures: list[dict[str, str]] = []
+    pending: list[dict[str, Any]] = []  # the cells scored_only left unscored
     started = time.perf_counter()
     environments = _environments(config, failures, mesh_object_scale(parts.data_hparams, config.object_scale),
                                  progress)  # fmt: skip
@@ -373,12 +382,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "(the bank config's split)"
             )
         env_parts = parts.at_scale(env.object_scale)  # the object's scale sizes the retrained field's box
-        # the backbone's settings are the config key its entry names (radiance_field, nerfstudio), if any
-        settings = getattr(config, get_backbone(config.backbone).key, None)
-        backbone = make_backbone(config.backbone, settings, env.object_scale)
-        scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
-                        surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
-                        coverage_px=config.coverage_px)  # fmt: skip
+        scorer = None  # made for the first cell scored here (none with scored_only)
         for seed in config.all_seeds():
             for spec in config.methods:
                 if position >= config.max_objects_per_method.get(spec, position + 1):
@@ -389,7 +393,12 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 cell = out / CELLS / path.name
                 settings = config.cell_settings(spec, checkpoint_sha256)
                 record = read_cell(cell, settings) if config.resume else None
+                if record is None and config.scored_only:
+                    pending.append({"object": env.name, "method": spec, "seed": seed})
+                    continue
                 if record is None:
+                    if scorer is None:
+                        scorer = _scorer(config, env, image_metrics)
                     try:
                         logged = SelectionLog.load(Path(config.logs) / path.name) if config.logs is not None else None
                         run = select_and_score(
@@ -436,7 +445,17 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                         f"{record['timing']['score_s']:.2f}s [{time.perf_counter() - started:.0f}s]",
                         flush=True,
                     )
-    return write_reports(out, rows, timing, config.methods, config.all_seeds(), config.backbone, failures)
+    return write_reports(out, rows, timing, config.methods, config.all_seeds(), config.backbone, failures, pending)
+
+
+def _scorer(config: EvaluateConfig, env, image_metrics: ImageMetrics) -> Scorer:
+    """The scorer of one object: its evaluation views and mesh, the config's backbone at its scale."""
+    # the backbone's settings are the config key its entry names (radiance_field, nerfstudio), if any
+    settings = getattr(config, get_backbone(config.backbone).key, None)
+    backbone = make_backbone(config.backbone, settings, env.object_scale)
+    return Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
+                  surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
+                  coverage_px=config.coverage_px)  # fmt: skip
 
 
 __all__ = [

@@ -31,10 +31,13 @@ from pun_lightning.plots import new_figure, save_figure
 
 def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[dict[str, float]]],
                   methods: list[str], seeds: list[int], backbone: str,
-                  failures: list[dict[str, str]] | None = None) -> dict[str, Any]:  # fmt: skip
+                  failures: list[dict[str, str]] | None = None,
+                  pending: list[dict[str, Any]] | None = None) -> dict[str, Any]:  # fmt: skip
     """Write scores.csv, table.{csv,md}, wins.md, timing.md, metric_vs_views.png and, when objects could
-    not be opened, failures.json (table.md names them); returns the table, rows and texts."""
+    not be opened, failures.json (table.md names them); returns the table, rows and texts. ``pending``:
+    the cells a ``scored_only`` run found unscored (table.md counts them per method)."""
     failures = failures or []
+    pending = pending or []
     columns = [column for column in TABLE_COLUMNS if any(column in row for row in rows)]
     with open(out / "scores.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, ["object", "method", "seed", "views", *columns])
@@ -79,6 +82,8 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
                                                if "method" in failure else "") for failure in failures)  # fmt: skip
         note += f"\n**{len(failures)} objects or cells failed and are not in the table**: {names} (failures.json).\n"
         (out / "failures.json").write_text(json.dumps(failures, indent=2))
+    if pending:
+        note += f"\n**{len(pending)} cells not scored yet** (scored_only): {pending_counts(pending)}.\n"
     (out / "table.md").write_text("\n".join(lines) + "\n" + note)
 
     compared = ("psnr", "vis")
@@ -125,10 +130,22 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
     )
     plot_metric_vs_views(rows, methods, out / "metric_vs_views.png")
     summary = {"table": table, "objects": objects, "objects_per_method": counts, "seeds": list(seeds),
-               "failures": failures}  # fmt: skip
+               "failures": failures, "pending": pending}  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures, "objects": objects,
-            "objects_per_method": counts, "wins_md": wins_md, "speed_md": ratios}  # fmt: skip
+            "objects_per_method": counts, "wins_md": wins_md, "speed_md": ratios, "pending": pending}  # fmt: skip
+
+
+def pending_counts(pending: list[dict[str, Any]]) -> str:
+    """The unscored cells per method, ``pun 3 (2 objects), wd 1 (1 object)``, in order of first appearance."""
+    by_method: dict[str, list[dict[str, Any]]] = {}
+    for cell in pending:
+        by_method.setdefault(cell["method"], []).append(cell)
+    parts = []
+    for method, cells in by_method.items():
+        objects = len({cell["object"] for cell in cells})
+        parts.append(f"{method} {len(cells)} ({objects} object{'s' if objects != 1 else ''})")
+    return ", ".join(parts)
 
 
 #: The paper's PSNR at 20 views (its Tab. 1, instant-NGP trained on the chosen views; PROTOCOL §5), by
@@ -168,6 +185,9 @@ def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str,
             lines += [result["speed_md"].strip(), ""]
         if result["failures"]:
             lines += [f"**{len(result['failures'])} objects or cells failed** (`{name}/failures.json`).", ""]
+        if result.get("pending"):
+            count, which = len(result["pending"]), pending_counts(result["pending"])
+            lines += [f"**{count} cells not scored yet** (a `scored_only` report; resume scores them): {which}.", ""]
     path = out / "protocol.md"
     path.write_text("\n".join(lines))
     return path

@@ -1,5 +1,6 @@
 """Selectors, rollouts and logs, the select/evaluate commands and the rollout callback, on real banks."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -442,6 +443,30 @@ def test_evaluate_suites_run_each_object_set_and_gather_the_protocol_table(tiny_
     # bad suites are refused before anything runs, naming the suite and key
     with pytest.raises(ValueError, match=r"suites: num-cat: unknown key\(s\) \['methods'\]"):
         EvaluateConfig(methods=["random"], suites={"num-cat": {"banks": str(tiny_banks), "methods": ["pun"]}})
+
+
+def test_a_scored_only_report_gathers_the_finished_cells_and_counts_the_rest(tiny_banks, tmp_path):
+    """A protocol that takes several sittings reports what finished: ``scored_only`` writes the reports
+    and protocol.md from the cells already scored, scores nothing, and counts the cells still to run."""
+    from pun_lightning.app.evaluate import EvaluateConfig, evaluate
+
+    suites = {"num-inst": {"banks": str(tiny_banks), "max_objects": 2}}
+    config = EvaluateConfig(methods=["random"], seeds=[0], num_views=3, num_candidates=8, score_at=[3],
+                            coverage_px=32, surface_samples=500, suites=suites, out_dir=str(tmp_path / "p"),
+                            resume=True)  # fmt: skip
+    first = evaluate(config, progress=False)
+    cells = sorted((tmp_path / "p" / "num-inst" / "cells").iterdir())
+    report = evaluate(dataclasses.replace(config, methods=["random", "uniform"], seeds=[0, 1], scored_only=True),
+                      progress=False)  # fmt: skip
+    assert report["rows"] == first["rows"]  # the finished cells, and nothing scored
+    assert sorted((tmp_path / "p" / "num-inst" / "cells").iterdir()) == cells
+    assert {(c["method"], c["seed"]) for c in report["pending"]} == {("uniform", 0), ("uniform", 1), ("random", 1)}
+    assert len(report["pending"]) == 6 and {c["suite"] for c in report["pending"]} == {"num-inst"}
+    protocol = (tmp_path / "p" / "protocol.md").read_text()
+    assert "**6 cells not scored yet**" in protocol and "uniform 4 (2 objects), random 2 (2 objects)" in protocol
+    assert "**6 cells not scored yet** (scored_only)" in (tmp_path / "p" / "num-inst" / "table.md").read_text()
+    with pytest.raises(ValueError, match="scored_only: true reports the cells that resume keeps; set resume: true"):
+        dataclasses.replace(config, resume=False, scored_only=True)
 
 
 def test_a_per_method_key_may_name_a_method_the_run_leaves_out_but_not_a_name_that_is_no_method(tmp_path):
