@@ -1,7 +1,7 @@
 """The verdict's report from whatever the protocol run has finished: tables and curves with bands.
 
     python benchmarks/verdict.py [--run runs/avs/quickstart_verdict] [--out docs/images/verdict_curves.png]
-        [--pairs docs/images/verdict_pairs.png]
+        [--pairs docs/images/verdict_pairs.png] [--headroom docs/images/verdict_headroom.png]
 
 Reads each suite's ``scores.csv`` of ``configs/avs/quickstart_verdict.yaml``'s run (a run cut short
 writes them only at its end; the cells of an unfinished one are in ``<suite>/cells/``, which this reads
@@ -13,6 +13,10 @@ against the number of views per method with a 95 % bootstrap band over objects.
 radius-2 baselines), and against how often the object is cropped at the reference's radius 2: the share
 of the frame's edge that the object covers in the radius-2 pool's views, read from the suite's banks
 (the config's ``suites``), beside the same share at the evaluation radius.
+
+``--headroom`` draws, per object with rotations of the lattice (``uniform-rotation``), each rotation's
+PSNR at 20 views and uniform's, PUN's, the oracle's and all-eval's, all minus the rotations' mean: how
+far any placement of 20 views moves this field, and where the policies fall in that range.
 """
 
 from __future__ import annotations
@@ -152,6 +156,53 @@ def pairs_figure(rows_by_suite: dict[str, list[dict]], crops: dict[str, tuple[fl
     print("written:", save_figure(figure, path, dpi=120))
 
 
+#: The methods of the headroom figure, against the rotations of the lattice (all-eval at its 40 views).
+HEADROOM = (("uniform", "x", "C1"), ("pun", "o", "C0"), ("pun-oracle", "^", "C2"), ("all-eval", "_", "black"))
+
+
+def headroom_figure(rows_by_suite: dict[str, list[dict]], path: Path) -> None:
+    """Per suite and object with rotations: the rotations' PSNR at ``PAIR_VIEWS`` views (grey) and the
+    methods of ``HEADROOM``, each minus the object's mean over the rotations; objects in order of
+    their rotations' spread."""
+    figure = new_figure(figsize=(6.0 * len(rows_by_suite), 3.8))
+    for column, (suite, rows) in enumerate(rows_by_suite.items()):
+        axes = figure.add_subplot(1, len(rows_by_suite), column + 1)
+        rotations: dict[str, list[float]] = {}
+        for row in rows:
+            if row["method"] == "uniform-rotation" and row["views"] == PAIR_VIEWS:
+                rotations.setdefault(row["object"], []).append(float(row["psnr"]))
+        names = sorted(rotations, key=lambda name: np.ptp(rotations[name]))
+        for position, name in enumerate(names):
+            values = np.array(rotations[name])
+            axes.scatter(
+                np.full(len(values), position),
+                values - values.mean(),
+                color="grey",
+                s=8,
+                alpha=0.6,
+                label="8 rotations of the lattice" if position == 0 else None,
+            )
+        for method, marker, colour in HEADROOM:
+            scores = per_object(rows, method, 40 if method == "all-eval" else PAIR_VIEWS)
+            shown = [
+                (position, scores[name] - np.mean(rotations[name]))
+                for position, name in enumerate(names)
+                if name in scores
+            ]
+            if shown:
+                x, y = zip(*shown, strict=True)
+                label = f"{method} (40 views)" if method == "all-eval" else method
+                axes.scatter(x, y, marker=marker, color=colour, s=28, label=label, zorder=3)
+        axes.axhline(0.0, color="grey", linewidth=0.8)
+        axes.set_xticks(range(len(names)), [name.replace("/proc-", " ") for name in names], rotation=60, fontsize=6)
+        axes.set_ylabel(f"PSNR@{PAIR_VIEWS} − the rotations' mean (dB)")
+        axes.set_title(f"{suite}: the headroom of 20 views, {len(names)} objects", fontsize=9)
+        axes.grid(alpha=0.3, axis="y")
+        axes.legend(fontsize=6)
+    figure.tight_layout()
+    print("written:", save_figure(figure, path, dpi=120))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, default=Path("runs/avs/quickstart_verdict"))
@@ -163,6 +214,7 @@ def main() -> None:
         help="the run's config (its methods give the order of the rows; its suites' banks, the crops)",
     )
     parser.add_argument("--pairs", type=Path, default=None, help="also draw the per-object paired figure here")
+    parser.add_argument("--headroom", type=Path, default=None, help="also draw the rotations' headroom figure here")
     options = parser.parse_args()
     config = yaml.safe_load(options.config.read_text()) if options.config.is_file() else {}
     order = config.get("methods")
@@ -207,6 +259,8 @@ def main() -> None:
             if name in rows_by_suite and banks.is_dir():
                 crops.update(bank_crops(banks))
         pairs_figure(rows_by_suite, crops, options.pairs)
+    if options.headroom is not None:
+        headroom_figure(rows_by_suite, options.headroom)
 
 
 if __name__ == "__main__":

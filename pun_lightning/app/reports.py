@@ -306,7 +306,35 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         if upper:
             gaps = [upper[name] - np.mean(v) for name, v in by_object.items() if name in upper]
             lines[-1] += f" all-eval minus the rotations' mean: {np.mean(gaps):+.2f} dB."
+        lines += ["", *headroom_table(rows, by_object, top, methods)]
     return "\n".join(lines)
+
+
+def headroom_table(
+    rows: list[dict[str, Any]], by_object: dict[str, list[float]], top: int, methods: list[str]
+) -> list[str]:
+    """Where each method's ``top``-view PSNR falls against the rotations of the uniform lattice, per object:
+    minus their mean and minus their best (mean over objects [95 % bootstrap interval], wins); all-eval
+    at its 40 views. A selection above the best of the rotations on most objects is more than a lucky
+    placement of uniform-like views."""
+    mean = {name: float(np.mean(v)) for name, v in by_object.items()}
+    best = {name: float(np.max(v)) for name, v in by_object.items()}
+    compared = [("the best rotation", best)]
+    compared += [
+        (m, per_object(rows, m, top)) for m in methods if m != "uniform-rotation" and not get_method(m).fixed_set
+    ]
+    compared += [(f"{m} (40 views)", per_object(rows, m, 40)) for m in methods if get_method(m).fixed_set]
+    lines = [
+        f"PSNR at {top} views against the rotations of the lattice, per object (objects with rotations):",
+        "",
+        "| method | − the rotations' mean | − the best rotation |",
+        "|---|---|---|",
+    ]
+    for name, values in compared:
+        if set(values) & set(mean):
+            against_best = "" if values is best else object_difference(values, best)
+            lines.append(f"| {name} | {object_difference(values, mean)} | {against_best} |")
+    return lines
 
 
 def speed_ratios(timing: dict[str, list[dict[str, float]]]) -> str:

@@ -81,3 +81,8 @@ def test_the_verdict_tables_pair_objects_and_bound_the_headroom():
     assert "| tammes-ref | -3.00 [-3.00, -3.00], 0 of 2 |" in text  # the radius effect, 2 − 2.732
     assert "8 rotations of the uniform lattice on 2 objects; the best is 3.50 dB above their mean" in text
     assert "all-eval minus the rotations' mean: +6.50 dB" in text
+    # each method against the rotations per object: pun 23 against their mean 23.5 and best 27
+    assert "| pun | -0.50 [-0.50, -0.50], 0 of 2 | -4.00 [-4.00, -4.00], 0 of 2 |" in text
+    assert "| uniform | -3.00 [-3.50, -2.50], 0 of 2 | -6.50 [-7.00, -6.00], 0 of 2 |" in text
+    assert "| the best rotation | +3.50 [+3.50, +3.50], 2 of 2 |  |" in text
+    assert "| all-eval (40 views) | +6.50 [+6.50, +6.50], 2 of 2 | +3.00 [+3.00, +3.00], 2 of 2 |" in text
