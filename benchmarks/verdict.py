@@ -7,7 +7,9 @@ Reads each suite's ``scores.csv`` of ``configs/avs/quickstart_verdict.yaml``'s r
 writes them only at its end; the cells of an unfinished one are in ``<suite>/cells/``, which this reads
 too), prints ``pun_lightning.app.reports.verdict_md`` per suite (the paper's Table 1 layout, PUN's
 paired differences with bootstrap intervals over objects, the rotations' headroom) and draws PSNR
-against the number of views per method with a 95 % bootstrap band over objects.
+against the number of views per method with a 95 % bootstrap band over objects. With several suites,
+the same tables over their objects together follow (the paper reports each suite; the pooled
+intervals are this project's summary).
 
 ``--pairs`` draws each object's PUN − baseline at 20 views (uniform, farthest and the reference's
 radius-2 baselines), and against how often the object is cropped at the reference's radius 2: the share
@@ -251,6 +253,10 @@ def main() -> None:
         axes.grid(alpha=0.3)
         axes.legend(fontsize=6)
     figure.tight_layout()
+    if len(rows_by_suite) > 1:  # the suites' objects together, each named with its suite
+        every = [{**row, "object": f"{suite}:{row['object']}"} for suite, rows in rows_by_suite.items() for row in rows]
+        names = " and ".join(rows_by_suite)
+        print(f"## {names} together: {len({r['object'] for r in every})} objects\n\n{verdict_md(every, order=order)}\n")
     print("written:", save_figure(figure, options.out, dpi=120))
     if options.pairs is not None:
         crops = {}
