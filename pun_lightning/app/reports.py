@@ -82,8 +82,9 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
                                                if "method" in failure else "") for failure in failures)  # fmt: skip
         note += f"\n**{len(failures)} objects or cells failed and are not in the table**: {names} (failures.json).\n"
         (out / "failures.json").write_text(json.dumps(failures, indent=2))
+    pending_text = pending_counts(pending, cell_seconds(timing)) if pending else ""
     if pending:
-        note += f"\n**{len(pending)} cells not scored yet** (scored_only): {pending_counts(pending)}.\n"
+        note += f"\n**{len(pending)} cells not scored yet** (scored_only): {pending_text}.\n"
     (out / "table.md").write_text("\n".join(lines) + "\n" + note)
 
     compared = ("psnr", "vis")
@@ -133,11 +134,23 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
                "failures": failures, "pending": pending}  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures, "objects": objects,
-            "objects_per_method": counts, "wins_md": wins_md, "speed_md": ratios, "pending": pending}  # fmt: skip
+            "objects_per_method": counts, "wins_md": wins_md, "speed_md": ratios, "pending": pending,
+            "pending_md": pending_text}  # fmt: skip
 
 
-def pending_counts(pending: list[dict[str, Any]]) -> str:
-    """The unscored cells per method, ``pun 3 (2 objects), wd 1 (1 object)``, in order of first appearance."""
+def cell_seconds(timing: dict[str, list[dict[str, float]]]) -> dict[str, float]:
+    """Each method's mean seconds a finished cell took (selection and scoring)."""
+    return {
+        method: float(np.mean([e.get("total_s", 0.0) + e.get("score_s", 0.0) for e in entries]))
+        for method, entries in timing.items()
+        if entries
+    }
+
+
+def pending_counts(pending: list[dict[str, Any]], seconds: dict[str, float] | None = None) -> str:
+    """The unscored cells per method, ``pun 3 (2 objects), wd 1 (1 object)``, in order of first appearance;
+    with ``seconds`` (``cell_seconds``), what they would cost at the mean time of each method's finished
+    cells (those of a method with none are counted apart)."""
     by_method: dict[str, list[dict[str, Any]]] = {}
     for cell in pending:
         by_method.setdefault(cell["method"], []).append(cell)
@@ -145,7 +158,13 @@ def pending_counts(pending: list[dict[str, Any]]) -> str:
     for method, cells in by_method.items():
         objects = len({cell["object"] for cell in cells})
         parts.append(f"{method} {len(cells)} ({objects} object{'s' if objects != 1 else ''})")
-    return ", ".join(parts)
+    text = ", ".join(parts)
+    if seconds is not None:
+        known = sum(seconds[cell["method"]] for cell in pending if cell["method"] in seconds)
+        unknown = sum(1 for cell in pending if cell["method"] not in seconds)
+        apart = f", and {unknown} cells of methods with none finished" if unknown else ""
+        text += f"; about {known / 3600:.1f} CPU-hours at the mean time of each method's finished cells here{apart}"
+    return text
 
 
 #: The paper's PSNR at 20 views (its Tab. 1, instant-NGP trained on the chosen views; PROTOCOL §5), by
@@ -186,7 +205,7 @@ def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str,
         if result["failures"]:
             lines += [f"**{len(result['failures'])} objects or cells failed** (`{name}/failures.json`).", ""]
         if result.get("pending"):
-            count, which = len(result["pending"]), pending_counts(result["pending"])
+            count, which = len(result["pending"]), result.get("pending_md") or pending_counts(result["pending"])
             lines += [f"**{count} cells not scored yet** (a `scored_only` report; resume scores them): {which}.", ""]
     path = out / "protocol.md"
     path.write_text("\n".join(lines))

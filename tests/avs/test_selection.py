@@ -463,7 +463,12 @@ def test_a_scored_only_report_gathers_the_finished_cells_and_counts_the_rest(tin
     assert {(c["method"], c["seed"]) for c in report["pending"]} == {("uniform", 0), ("uniform", 1), ("random", 1)}
     assert len(report["pending"]) == 6 and {c["suite"] for c in report["pending"]} == {"num-inst"}
     protocol = (tmp_path / "p" / "protocol.md").read_text()
-    assert "**6 cells not scored yet**" in protocol and "uniform 4 (2 objects), random 2 (2 objects)" in protocol
+    assert (
+        "**6 cells not scored yet**" in protocol and "uniform 4 (2 objects), random 2 (2 objects); about " in protocol
+    )
+    assert (
+        "CPU-hours at the mean time of each method's finished cells here, and 4 cells of methods with none" in protocol
+    )
     assert "**6 cells not scored yet** (scored_only)" in (tmp_path / "p" / "num-inst" / "table.md").read_text()
     with pytest.raises(ValueError, match="scored_only: true reports the cells that resume keeps; set resume: true"):
         dataclasses.replace(config, resume=False, scored_only=True)
