@@ -312,15 +312,21 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         by_object: dict[str, list[float]] = {}
         for row in rotations:
             by_object.setdefault(row["object"], []).append(float(row["psnr"]))
+        # the best of fewer rotations (an object a run has not finished) is not the same bound: only
+        # the objects with the most rotations count
+        full = max(len(v) for v in by_object.values())
+        short = sorted(name for name, v in by_object.items() if len(v) < full)
+        by_object = {name: v for name, v in by_object.items() if len(v) == full}
         spans = [max(v) - np.mean(v) for v in by_object.values()]
         stds = [np.std(v) for v in by_object.values()]
-        counts = "/".join(str(n) for n in sorted({len(v) for v in by_object.values()}))
         lines += [
             "",
-            f"Headroom at {top} views: {counts} rotations of the uniform lattice on {len(by_object)} "
+            f"Headroom at {top} views: {full} rotations of the uniform lattice on {len(by_object)} "
             f"objects; the best is {np.mean(spans):.2f} dB above their mean (std over rotations "
             f"{np.mean(stds):.2f} dB).",
         ]
+        if short:
+            lines[-1] += f" Left out, with fewer rotations so far: {', '.join(short)}."
         upper = per_object(rows, "all-eval", 40) or {}
         if upper:
             gaps = [upper[name] - np.mean(v) for name, v in by_object.items() if name in upper]

@@ -86,3 +86,8 @@ def test_the_verdict_tables_pair_objects_and_bound_the_headroom():
     assert "| uniform | -3.00 [-3.50, -2.50], 0 of 2 | -6.50 [-7.00, -6.00], 0 of 2 |" in text
     assert "| the best rotation | +3.50 [+3.50, +3.50], 2 of 2 |  |" in text
     assert "| all-eval (40 views) | +6.50 [+6.50, +6.50], 2 of 2 | +3.00 [+3.00, +3.00], 2 of 2 |" in text
+    # an object whose rotations are not all scored yet is left out of the bound, and named
+    partial = [{"object": "c/0", "method": "uniform-rotation", "seed": s, "views": 20, "psnr": 20.0} for s in (0, 1)]
+    text = verdict_md(rows + partial)
+    assert "8 rotations of the uniform lattice on 2 objects; the best is 3.50 dB" in text
+    assert "Left out, with fewer rotations so far: c/0." in text
