@@ -5,12 +5,13 @@
 # pun_lightning/avs/reference.py). After fit:
 #   python -m pun_lightning fit --config configs/quickstart.yaml                 # the model
 #   python -m pun_lightning evaluate --config configs/avs/quickstart_verdict.yaml
-# It takes some 30 CPU-hours (a cell, three fits, 1.5-5 min at one thread; about 45 cells an object); it
+# It takes some 70 CPU-hours (a cell, three fits, 1-10 min at one thread; about 45 cells an object); it
 # resumes where it stopped (resume: the finished cells are in runs/avs/quickstart_verdict/<suite>/cells/),
 # so run the same command again after a kill. `--max_objects N` runs the first N objects of each suite
 # (one category at a time), and `--methods '[pun, uniform]' --seeds '[0]'` a few of the methods (their
 # per-method keys below still apply): smaller runs that the full one continues (docs/avs.md gives the
-# order used). The report: runs/avs/quickstart_verdict/protocol.md, and `python benchmarks/verdict.py`
+# order used). The report: runs/avs/quickstart_verdict/protocol.md (`--scored_only true` writes it from the
+# finished cells and prices the rest), and `python benchmarks/verdict.py`
 # for the tables and figures (docs/avs.md, "The verdict").
 out_dir: runs/avs/quickstart_verdict
 ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
