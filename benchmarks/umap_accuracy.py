@@ -29,19 +29,11 @@ from pun_lightning.avs.statistics import per_object
 from pun_lightning.formats.shards import object_of_sample_key
 from pun_lightning.plots import new_figure, save_figure
 from pun_lightning.training import NUMDataModule
+from pun_lightning.training.upnet import PerMapCorrelation
 
 #: The verdict's suite of each split of the model's dataset.
 SUITES = {"test": "num-inst", "heldout": "num-cat"}
 VIEWS = 20
-
-
-def correlation(a: np.ndarray, b: np.ndarray, rank: bool = False) -> float:
-    """Pearson correlation of two vectors (of their ranks with ``rank``; ties broken by order)."""
-    if rank:
-        a, b = np.argsort(np.argsort(a)), np.argsort(np.argsort(b))
-    a, b = a - a.mean(), b - b.mean()
-    scale = np.sqrt((a * a).sum() * (b * b).sum())
-    return float((a * b).sum() / scale) if scale > 0 else float("nan")
 
 
 def object_accuracy(ckpt: str) -> dict[str, dict[str, float]]:
@@ -64,14 +56,14 @@ def object_accuracy(ckpt: str) -> dict[str, dict[str, float]]:
                 split_of[name] = split
     result = {}
     for name, pairs in maps.items():
-        predicted, target = np.stack([p for p, _ in pairs]), np.stack([t for _, t in pairs])
-        result[name] = {
-            "pearson": float(np.nanmean([correlation(p[1:], t[1:]) for p, t in pairs])),
-            "spearman": float(np.nanmean([correlation(p[1:], t[1:], rank=True) for p, t in pairs])),
-            "rmse": float(np.sqrt(np.mean((predicted - target) ** 2))),
-            "maps": len(pairs),
-            "split": split_of[name],
-        }
+        predicted = torch.from_numpy(np.stack([p for p, _ in pairs]))
+        target = torch.from_numpy(np.stack([t for _, t in pairs]))
+        values = {"rmse": float((predicted - target).square().mean().sqrt())}
+        for kind in ("pearson", "spearman"):  # the model's own test metrics, on this object's maps alone
+            metric = PerMapCorrelation(kind, skip_input_anchor=True)
+            metric.update(predicted, target)
+            values[kind] = float(metric.compute())
+        result[name] = {**values, "maps": len(pairs), "split": split_of[name]}
     return result
 
 
@@ -106,7 +98,7 @@ def main() -> None:
         if len(x) < 3:
             print(f"\n{label}: {len(x)} objects with both; nothing to correlate")
             continue
-        r = correlation(np.array(x), np.array(y))
+        r = float(np.corrcoef(x, y)[0, 1])
         print(
             f"\n{label} at {VIEWS} views against the per-map Pearson (without anchor 0): r {r:+.2f}, {len(x)} objects"
         )

@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pun_lightning.app.reports import verdict_md
+from pun_lightning.app.reports import fixed_set_views, rotations_by_object, verdict_md
+from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.reference import REFERENCE_RADIUS_M
 from pun_lightning.avs.statistics import per_object
 from pun_lightning.formats.banks import find_banks, load_bank, load_pool
@@ -169,10 +170,7 @@ def headroom_figure(rows_by_suite: dict[str, list[dict]], path: Path) -> None:
     figure = new_figure(figsize=(6.0 * len(rows_by_suite), 3.8))
     for column, (suite, rows) in enumerate(rows_by_suite.items()):
         axes = figure.add_subplot(1, len(rows_by_suite), column + 1)
-        rotations: dict[str, list[float]] = {}
-        for row in rows:
-            if row["method"] == "uniform-rotation" and row["views"] == PAIR_VIEWS:
-                rotations.setdefault(row["object"], []).append(float(row["psnr"]))
+        rotations, _ = rotations_by_object(rows, PAIR_VIEWS)  # the objects with all their rotations
         names = sorted(rotations, key=lambda name: np.ptp(rotations[name]))
         for position, name in enumerate(names):
             values = np.array(rotations[name])
@@ -185,7 +183,8 @@ def headroom_figure(rows_by_suite: dict[str, list[dict]], path: Path) -> None:
                 label="8 rotations of the lattice" if position == 0 else None,
             )
         for method, marker, colour in HEADROOM:
-            scores = per_object(rows, method, 40 if method == "all-eval" else PAIR_VIEWS)
+            fixed = get_method(method).fixed_set
+            scores = per_object(rows, method, fixed_set_views(rows, method) if fixed else PAIR_VIEWS)
             shown = [
                 (position, scores[name] - np.mean(rotations[name]))
                 for position, name in enumerate(names)
@@ -193,7 +192,7 @@ def headroom_figure(rows_by_suite: dict[str, list[dict]], path: Path) -> None:
             ]
             if shown:
                 x, y = zip(*shown, strict=True)
-                label = f"{method} (40 views)" if method == "all-eval" else method
+                label = f"{method} ({fixed_set_views(rows, method)} views)" if fixed else method
                 axes.scatter(x, y, marker=marker, color=colour, s=28, label=label, zorder=3)
         axes.axhline(0.0, color="grey", linewidth=0.8)
         axes.set_xticks(range(len(names)), [name.replace("/proc-", " ") for name in names], rotation=60, fontsize=6)

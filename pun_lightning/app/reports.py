@@ -205,7 +205,7 @@ def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str,
         if result["failures"]:
             lines += [f"**{len(result['failures'])} objects or cells failed** (`{name}/failures.json`).", ""]
         if result.get("pending"):
-            count, which = len(result["pending"]), result.get("pending_md") or pending_counts(result["pending"])
+            count, which = len(result["pending"]), result["pending_md"]
             lines += [f"**{count} cells not scored yet** (a `scored_only` report; resume scores them): {which}.", ""]
     path = out / "protocol.md"
     path.write_text("\n".join(lines))
@@ -307,16 +307,9 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         for near, far in moved:
             cells = [object_difference(per_object(rows, near, k), per_object(rows, far, k)) for k in views]
             lines.append(f"| {near} | " + " | ".join(cells) + " |")
-    rotations = [r for r in rows if r["method"] == "uniform-rotation" and r["views"] == top]
-    if rotations:
-        by_object: dict[str, list[float]] = {}
-        for row in rotations:
-            by_object.setdefault(row["object"], []).append(float(row["psnr"]))
-        # the best of fewer rotations (an object a run has not finished) is not the same bound: only
-        # the objects with the most rotations count
-        full = max(len(v) for v in by_object.values())
-        short = sorted(name for name, v in by_object.items() if len(v) < full)
-        by_object = {name: v for name, v in by_object.items() if len(v) == full}
+    by_object, short = rotations_by_object(rows, top)
+    if by_object:
+        full = len(next(iter(by_object.values())))
         spans = [max(v) - np.mean(v) for v in by_object.values()]
         stds = [np.std(v) for v in by_object.values()]
         lines += [
@@ -327,12 +320,30 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         ]
         if short:
             lines[-1] += f" Left out, with fewer rotations so far: {', '.join(short)}."
-        upper = per_object(rows, "all-eval", 40) or {}
+        upper = per_object(rows, "all-eval", fixed_set_views(rows, "all-eval") or 40)
         if upper:
             gaps = [upper[name] - np.mean(v) for name, v in by_object.items() if name in upper]
             lines[-1] += f" all-eval minus the rotations' mean: {np.mean(gaps):+.2f} dB."
         lines += ["", *headroom_table(rows, by_object, top, methods)]
     return "\n".join(lines)
+
+
+def rotations_by_object(rows: list[dict[str, Any]], views: int) -> tuple[dict[str, list[float]], list[str]]:
+    """Each object's PSNRs of the rotations of the lattice (``uniform-rotation``) at ``views``, for the
+    objects with the most rotations, and the names of those with fewer: the best of 3 of 8 (an object a
+    run has not finished) is not the same bound."""
+    by_object: dict[str, list[float]] = {}
+    for row in rows:
+        if row["method"] == "uniform-rotation" and row["views"] == views:
+            by_object.setdefault(row["object"], []).append(float(row["psnr"]))
+    full = max((len(v) for v in by_object.values()), default=0)
+    short = sorted(name for name, v in by_object.items() if len(v) < full)
+    return {name: v for name, v in by_object.items() if len(v) == full}, short
+
+
+def fixed_set_views(rows: list[dict[str, Any]], method: str) -> int | None:
+    """The number of views a fixed set (``all-eval``: the 40 evaluation views) was scored at, if it ran."""
+    return max((r["views"] for r in rows if r["method"] == method), default=None)
 
 
 def headroom_table(
@@ -348,7 +359,11 @@ def headroom_table(
     compared += [
         (m, per_object(rows, m, top)) for m in methods if m != "uniform-rotation" and not get_method(m).fixed_set
     ]
-    compared += [(f"{m} (40 views)", per_object(rows, m, 40)) for m in methods if get_method(m).fixed_set]
+    compared += [
+        (f"{m} ({fixed_set_views(rows, m)} views)", per_object(rows, m, fixed_set_views(rows, m)))
+        for m in methods
+        if get_method(m).fixed_set and fixed_set_views(rows, m) is not None
+    ]
     lines = [
         f"PSNR at {top} views against the rotations of the lattice, per object (objects with rotations):",
         "",
