@@ -8,8 +8,9 @@ first view), write the selection log, and score the first ``k`` views for every 
 ``score_at`` (``Scorer``). With ``logs``, existing logs are scored instead of selecting again.
 
 Outputs in ``out_dir``: ``logs/*.json``; ``scores.csv`` (one row per object, method, seed and
-``k``); ``table.csv`` and ``table.md`` (at ``num_views``: mean ± std over seeds of the per-seed mean
-over objects, the paper's columns; ``all-eval`` at its 40 views); ``wins.md`` (wins, ties and losses of
+``k``); ``table.csv`` and ``table.md`` (at ``num_views``: the mean over objects of each object's mean over
+seeds ± the std over seeds of the per-seed mean over the objects with every seed, the paper's
+columns; ``all-eval`` at its 40 views); ``wins.md`` (wins, ties and losses of
 each method against ``random`` and ``uniform`` on the same object and seed, and the mean
 difference with a bootstrap interval over objects); ``timing.md`` (per method:
 selection compute, rendering, inference, retraining, peak RAM, GPU memory on a GPU);

@@ -64,8 +64,9 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             writer.writerow([method, entry["views"], *[f"{v:.6g}" for c in columns for v in entry[c]]])
             cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
             lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
-    note = (f"\n{objects} objects × {len(seeds)} seeds; mean ± std over seeds of the per-seed mean "
-            f"over objects; reconstruction: {get_backbone(backbone).note}.\n")  # fmt: skip
+    note = (f"\n{objects} objects × {len(seeds)} seeds; the mean over objects of each object's mean over seeds "
+            "± the std over seeds of the per-seed mean over the objects with every seed; "
+            f"reconstruction: {get_backbone(backbone).note}.\n")  # fmt: skip
     counts = {method: len({row["object"] for row in rows if row["method"] == method}) for method in methods}
     fewer = {method: count for method, count in counts.items() if 0 < count < objects}
     if fewer:
@@ -196,8 +197,9 @@ def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str,
             cells.insert(1, f"{paper[method]:.2f}" if method in paper else "–")
             count = result["objects_per_method"].get(method, 0)
             lines.append(f"| {method} | {entry['views']} | {count} | " + " | ".join(cells) + " |")
-        lines += ["", "± is the std over seeds of the per-seed mean over objects (0 with one seed); the paper's "
-                  "column is its 20-view PSNR (instant-NGP, ShapeNet objects at 512 px).", ""]  # fmt: skip
+        lines += ["", "The mean is over objects of each object's mean over seeds; ± is the std over seeds of the "
+                  "per-seed mean over the objects that have every seed (0 with one seed, nan when none has); "
+                  "the paper's column is its 20-view PSNR (instant-NGP, ShapeNet objects at 512 px).", ""]  # fmt: skip
         lines += [verdict_md(result["rows"]), ""]
         lines += ["Paired differences (wins.md):", "", result["wins_md"].strip(), ""]
         if result["speed_md"]:

@@ -1,4 +1,4 @@
-"""Statistics of benchmark rows: per-seed means, paired wins and differences with bootstrap intervals.
+"""Statistics of benchmark rows: means over objects and seeds, paired wins and differences with bootstrap intervals.
 
 A row is one score of one selection (``object``, ``method``, ``seed``, ``views`` and the score columns,
 ``pun_lightning.avs.scoring``); a pair is the rows of two methods on the same object and seed.
@@ -15,14 +15,26 @@ from pun_lightning.avs.scoring import HIGHER_IS_BETTER
 
 
 def mean_std_over_seeds(rows: list[dict[str, Any]], column: str) -> tuple[float, float]:
-    by_seed = defaultdict(list)
+    """The mean over objects of each object's mean over its seeds, and the std over seeds of the per-seed
+    mean over the objects that have every seed of ``rows``.
+
+    Both are over fixed object sets, so a run whose later seeds have reached only some objects does not
+    mix object sets (a per-seed mean over 3 objects beside one over 14). On rows where every object has
+    every seed, the mean equals the mean over seeds of the per-seed means. The std is 0 with one seed,
+    and nan when no object has every seed.
+    """
+    by_object: dict[str, dict[int, float]] = defaultdict(dict)
     for row in rows:
         if column in row and np.isfinite(row[column]):
-            by_seed[row["seed"]].append(row[column])
-    means = [float(np.mean(values)) for values in by_seed.values()]
-    if not means:
+            by_object[row["object"]][row["seed"]] = float(row[column])
+    if not by_object:
         return float("nan"), float("nan")
-    return float(np.mean(means)), float(np.std(means))
+    mean = float(np.mean([np.mean(list(seeds.values())) for seeds in by_object.values()]))
+    seeds = sorted({seed for values in by_object.values() for seed in values})
+    complete = [values for values in by_object.values() if len(values) == len(seeds)]
+    if not complete:
+        return mean, float("nan")
+    return mean, float(np.std([np.mean([values[seed] for values in complete]) for seed in seeds]))
 
 
 def win_tie_loss(pairs: list[tuple[dict, dict]], column: str) -> str:

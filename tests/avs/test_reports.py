@@ -1,6 +1,8 @@
 """The evaluate command's paired comparisons (wins.md), on hand-made scores."""
 
-from pun_lightning.avs.statistics import paired_difference
+import numpy as np
+
+from pun_lightning.avs.statistics import mean_std_over_seeds, paired_difference
 from pun_lightning.avs.statistics import win_tie_loss as _win_tie_loss
 
 
@@ -26,6 +28,25 @@ def testpaired_difference_resamples_objects_not_seeds():
     assert text == "+0.00 [-1.00, +1.00]"
     # Vis differences are printed with four decimals
     assert paired_difference(_pairs({"a": [0.001], "b": [0.003]}, "vis"), "vis").startswith("+0.0020 [+0.0010, ")
+
+
+def test_the_table_mean_does_not_mix_object_sets_when_later_seeds_are_partial():
+    def row(name, seed, psnr):
+        return {"object": name, "seed": seed, "psnr": psnr}
+
+    # seed 0 on three objects, seeds 1 and 2 only on the hard one: the mean is over the three objects
+    # (each object's mean over its seeds), not the mean of the per-seed means ((20 + 12 + 14) / 3 ≈ 15.3)
+    rows = [row("a", 0, 25.0), row("b", 0, 25.0), row("c", 0, 10.0), row("c", 1, 12.0), row("c", 2, 14.0)]
+    mean, std = mean_std_over_seeds(rows, "psnr")
+    assert mean == (25.0 + 25.0 + 12.0) / 3
+    # the std over seeds is over the object that has every seed (c): std of 10, 12, 14
+    assert abs(std - float(np.std([10.0, 12.0, 14.0]))) < 1e-12
+    # a complete run: the same as the mean over seeds of the per-seed means, and their std
+    rows = [row(name, seed, 20.0 + seed + (name == "b")) for name in "ab" for seed in (0, 1)]
+    assert mean_std_over_seeds(rows, "psnr") == (21.0, 0.5)
+    # one seed: std 0; no object with every seed: nan
+    assert mean_std_over_seeds([row("a", 0, 20.0)], "psnr") == (20.0, 0.0)
+    assert np.isnan(mean_std_over_seeds([row("a", 0, 20.0), row("b", 1, 22.0)], "psnr")[1])
 
 
 def test_speed_ratios_compare_only_the_objects_both_methods_ran():
