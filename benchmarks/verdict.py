@@ -9,7 +9,8 @@ too), prints ``pun_lightning.app.reports.verdict_md`` per suite (the paper's Tab
 paired differences with bootstrap intervals over objects, the rotations' headroom) and draws PSNR
 against the number of views per method with a 95 % bootstrap band over objects. With several suites,
 the same tables over their objects together follow (the paper reports each suite; the pooled
-intervals are this project's summary).
+intervals are this project's summary), then the headline: PUN's and the headroom's comparisons per
+suite and together, in one table (``pun_lightning.app.reports.headline_md``).
 
 ``--pairs`` draws each object's PUN − baseline at 20 views (uniform, farthest and the reference's
 radius-2 baselines), and against how often the object is cropped at the reference's radius 2: the share
@@ -31,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pun_lightning.app.reports import fixed_set_views, rotations_by_object, verdict_md
+from pun_lightning.app.reports import fixed_set_views, headline_md, rotations_by_object, verdict_md
 from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.reference import REFERENCE_RADIUS_M
 from pun_lightning.avs.statistics import per_object
@@ -219,8 +220,10 @@ def main() -> None:
     options = parser.parse_args()
     config = yaml.safe_load(options.config.read_text()) if options.config.is_file() else {}
     order = config.get("methods")
+    listed = list(config.get("suites") or {})  # the config's order (NUM-inst first), then any others by name
     suites = sorted(
-        path for path in options.run.iterdir() if (path / "cells").is_dir() or (path / "scores.csv").is_file()
+        (path for path in options.run.iterdir() if (path / "cells").is_dir() or (path / "scores.csv").is_file()),
+        key=lambda path: (listed.index(path.name) if path.name in listed else len(listed), path.name),
     )
     figure = new_figure(figsize=(5.2 * len(suites), 3.8))
     rows_by_suite = {}
@@ -256,6 +259,10 @@ def main() -> None:
         every = [{**row, "object": f"{suite}:{row['object']}"} for suite, rows in rows_by_suite.items() for row in rows]
         names = " and ".join(rows_by_suite)
         print(f"## {names} together: {len({r['object'] for r in every})} objects\n\n{verdict_md(every, order=order)}\n")
+    print(
+        "## The headline\n\nPSNR, method − baseline, mean over the objects both ran [95 % bootstrap interval "
+        f"over objects], wins:\n\n{headline_md(rows_by_suite)}\n"
+    )
     print("written:", save_figure(figure, options.out, dpi=120))
     if options.pairs is not None:
         crops = {}

@@ -330,6 +330,81 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
     return "\n".join(lines)
 
 
+#: The headline comparisons of the verdict, method − baseline at a number of views: ``@mean`` and ``@best``
+#: are each object's mean and best of the rotations of the lattice (``uniform-rotation``), at 20 views;
+#: ``@better`` is the better of uniform and farthest, chosen on the objects both ran (``verdict_md``'s rule).
+HEADLINE = (
+    ("pun", "uniform", 5),
+    ("pun", "uniform", 10),
+    ("pun", "uniform", 20),
+    ("pun", "uniform-budget", 5),
+    ("pun", "uniform-budget", 10),
+    ("pun", "farthest", 20),
+    ("pun", "@better", 20),
+    ("pun", "random", 20),
+    ("pun", "tammes-ref", 20),
+    ("pun", "random-ref", 20),
+    ("pun", "tammes-ref-continuous", 20),
+    ("pun", "fibonacci-ref", 20),
+    ("pun-polar", "pun", 20),
+    ("@best", "@mean", 20),
+    ("pun", "@mean", 20),
+    ("pun", "@best", 20),
+    ("uniform", "@mean", 20),
+    ("pun-oracle", "uniform", 20),
+    ("pun-oracle", "@mean", 20),
+    ("all-eval", "@mean", 20),
+)
+
+
+def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
+    """The verdict's headline table: each comparison of ``HEADLINE`` per suite and over the suites'
+    objects together (mean over the objects both ran [95 % bootstrap interval over objects], wins); the
+    reference's baselines at their radius 2, all-eval at its 40 views; rows no suite can pair are left out."""
+
+    def scores(rows: list[dict[str, Any]], method: str, views: int) -> dict[str, float]:
+        if method == "@better":
+            both = {m: per_object(rows, m, views) for m in ("uniform", "farthest")}
+            common = sorted(set(both["uniform"]) & set(both["farthest"]))
+            if not common:
+                return {}
+            better = max(both, key=lambda m: np.mean([both[m][name] for name in common]))
+            return {name: both[better][name] for name in common}
+        if method.startswith("@"):
+            rotations, _ = rotations_by_object(rows, views)
+            reduce = np.max if method == "@best" else np.mean
+            return {name: float(reduce(values)) for name, values in rotations.items()}
+        if get_method(method).fixed_set:
+            views = fixed_set_views(rows, method) or 40
+        return per_object(rows, method, views)
+
+    suites = {name: rows for name, rows in rows_by_suite.items() if rows}
+    every = [row for rows in suites.values() for row in rows]
+
+    def label(method: str) -> str:
+        if method == "@better":
+            return "the better of `uniform` and `farthest`"
+        if method.startswith("@"):
+            return f"the {'best' if method == '@best' else 'mean'} of the rotations"
+        if get_method(method).fixed_set:
+            return f"`{method}` ({fixed_set_views(every, method)} views)"
+        radius = get_method(method).radius_m
+        return f"`{method}` at {radius:g}" if radius is not None else f"`{method}`"
+
+    if len(suites) > 1:
+        named = ({**row, "object": f"{name}:{row['object']}"} for name, rows in suites.items() for row in rows)
+        suites["both suites"] = list(named)
+    lines = [
+        "| comparison | views | " + " | ".join(suites) + " |",
+        "|---|---:|" + "---|" * len(suites),
+    ]
+    for method, base, views in HEADLINE:
+        cells = [object_difference(scores(rows, method, views), scores(rows, base, views)) for rows in suites.values()]
+        if any(cell != "–" for cell in cells):
+            lines.append(f"| {label(method)} − {label(base)} | {views} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def rotations_by_object(rows: list[dict[str, Any]], views: int) -> tuple[dict[str, list[float]], list[str]]:
     """Each object's PSNRs of the rotations of the lattice (``uniform-rotation``) at ``views``, for the
     objects with the most rotations, and the names of those with fewer: the best of 3 of 8 (an object a

@@ -112,3 +112,33 @@ def test_the_verdict_tables_pair_objects_and_bound_the_headroom():
     text = verdict_md(rows + partial)
     assert "8 rotations of the uniform lattice on 2 objects; the best is 3.50 dB" in text
     assert "Left out, with fewer rotations so far: c/0." in text
+
+
+def test_the_headline_pairs_each_suite_and_both_together():
+    from pun_lightning.app.reports import headline_md
+
+    def rows(offset: float) -> list[dict]:
+        out = []
+        for name in ("a/0", "b/0"):
+            out.append({"object": name, "method": "pun", "seed": 0, "views": 20, "psnr": 21.0 + offset})
+            out.append({"object": name, "method": "uniform", "seed": 0, "views": 20, "psnr": 20.0})
+            out.append({"object": name, "method": "all-eval", "seed": 0, "views": 40, "psnr": 30.0})
+            out += [{"object": name, "method": "uniform-rotation", "seed": seed, "views": 20, "psnr": 20.0 + seed}
+                    for seed in range(8)]  # fmt: skip
+        return out
+
+    text = headline_md({"num-inst": rows(0.0), "num-cat": rows(2.0)})
+    lines = text.splitlines()
+    assert lines[0] == "| comparison | views | num-inst | num-cat | both suites |"
+    # the same object names in two suites stay two objects in "both suites"
+    pun_uniform = "| `pun` − `uniform` | 20 | +1.00 [+1.00, +1.00], 2 of 2 | +3.00 [+3.00, +3.00], 2 of 2 | "
+    assert pun_uniform + "+2.00 [+1.00, +3.00], 4 of 4 |" in lines
+    best = "| the best of the rotations − the mean of the rotations | 20 | +3.50"
+    assert any(line.startswith(best) for line in lines)
+    assert any(line.startswith("| `all-eval` (40 views) − the mean of the rotations | 20 | +6.50") for line in lines)
+    # rows that no suite can pair (farthest, the reference's baselines) are left out
+    assert "farthest" not in text and "tammes-ref" not in text
+    # the better of uniform and farthest, per suite: farthest where it is better on the objects both ran
+    cat = [*rows(2.0), {"object": "a/0", "method": "farthest", "seed": 0, "views": 20, "psnr": 22.0}]
+    line = next(line for line in headline_md({"num-cat": cat}).splitlines() if "the better of" in line)
+    assert line == "| `pun` − the better of `uniform` and `farthest` | 20 | +1.00 [+1.00, +1.00], 1 of 1 |"
