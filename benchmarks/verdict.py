@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pun_lightning.app.reports import fixed_set_views, headline_md, rotations_by_object, verdict_md
+from pun_lightning.app.reports import fixed_set_views, headline_md, pool_suites, rotations_by_object, verdict_md
 from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.reference import REFERENCE_RADIUS_M
 from pun_lightning.avs.statistics import per_object
@@ -256,7 +256,7 @@ def main() -> None:
         axes.legend(fontsize=6)
     figure.tight_layout()
     if len(rows_by_suite) > 1:  # the suites' objects together, each named with its suite
-        every = [{**row, "object": f"{suite}:{row['object']}"} for suite, rows in rows_by_suite.items() for row in rows]
+        every = pool_suites(rows_by_suite)
         names = " and ".join(rows_by_suite)
         print(f"## {names} together: {len({r['object'] for r in every})} objects\n\n{verdict_md(every, order=order)}\n")
     print(

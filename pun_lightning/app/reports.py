@@ -258,11 +258,7 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         lines.append(f"| {method} | {count} | " + " | ".join(cells) + " |")
     puns = [m for m in methods if get_method(m).takes_policy]
     if puns:
-        # The better of uniform and farthest, and PUN against it, on the objects both ran (a mean over
-        # other object sets would pick the one that ran on the easier objects).
-        at_top = {m: per_object(rows, m, top) for m in ("uniform", "farthest")}
-        both = sorted(set(at_top["uniform"]) & set(at_top["farthest"]))
-        better = max(at_top, key=lambda m: np.mean([at_top[m][n] for n in both])) if both else None
+        better, both = better_of_uniform_and_farthest(rows, top)
         against = [m for m in ("uniform", "uniform-budget", "farthest", "random") if m in methods]
         against += reference_baselines(methods)
         lines += [
@@ -364,12 +360,8 @@ def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
 
     def scores(rows: list[dict[str, Any]], method: str, views: int) -> dict[str, float]:
         if method == "@better":
-            both = {m: per_object(rows, m, views) for m in ("uniform", "farthest")}
-            common = sorted(set(both["uniform"]) & set(both["farthest"]))
-            if not common:
-                return {}
-            better = max(both, key=lambda m: np.mean([both[m][name] for name in common]))
-            return {name: both[better][name] for name in common}
+            better, both = better_of_uniform_and_farthest(rows, views)
+            return {name: v for name, v in per_object(rows, better, views).items() if name in both} if better else {}
         if method.startswith("@"):
             rotations, _ = rotations_by_object(rows, views)
             reduce = np.max if method == "@best" else np.mean
@@ -392,8 +384,7 @@ def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
         return f"`{method}` at {radius:g}" if radius is not None else f"`{method}`"
 
     if len(suites) > 1:
-        named = ({**row, "object": f"{name}:{row['object']}"} for name, rows in suites.items() for row in rows)
-        suites["both suites"] = list(named)
+        suites["both suites"] = pool_suites(suites)
     lines = [
         "| comparison | views | " + " | ".join(suites) + " |",
         "|---|---:|" + "---|" * len(suites),
@@ -403,6 +394,23 @@ def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
         if any(cell != "–" for cell in cells):
             lines.append(f"| {label(method)} − {label(base)} | {views} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def better_of_uniform_and_farthest(rows: list[dict[str, Any]], views: int) -> tuple[str | None, list[str]]:
+    """Which of uniform and farthest scores higher at ``views`` on the objects both ran, and those objects
+    (None and [] when they share none): a mean over other object sets would pick the one that ran on the
+    easier objects."""
+    scores = {m: per_object(rows, m, views) for m in ("uniform", "farthest")}
+    both = sorted(set(scores["uniform"]) & set(scores["farthest"]))
+    if not both:
+        return None, []
+    return max(scores, key=lambda m: np.mean([scores[m][name] for name in both])), both
+
+
+def pool_suites(rows_by_suite: dict[str, list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """The suites' rows together, each object named with its suite (``num-inst:airplane/proc-0003``), so
+    that objects of the same name in two suites stay two objects."""
+    return [{**row, "object": f"{suite}:{row['object']}"} for suite, rows in rows_by_suite.items() for row in rows]
 
 
 def rotations_by_object(rows: list[dict[str, Any]], views: int) -> tuple[dict[str, list[float]], list[str]]:

@@ -123,8 +123,10 @@ def test_the_headline_pairs_each_suite_and_both_together():
             out.append({"object": name, "method": "pun", "seed": 0, "views": 20, "psnr": 21.0 + offset})
             out.append({"object": name, "method": "uniform", "seed": 0, "views": 20, "psnr": 20.0})
             out.append({"object": name, "method": "all-eval", "seed": 0, "views": 40, "psnr": 30.0})
-            out += [{"object": name, "method": "uniform-rotation", "seed": seed, "views": 20, "psnr": 20.0 + seed}
-                    for seed in range(8)]  # fmt: skip
+            for seed in range(8):
+                out.append(
+                    {"object": name, "method": "uniform-rotation", "seed": seed, "views": 20, "psnr": 20.0 + seed}
+                )
         return out
 
     text = headline_md({"num-inst": rows(0.0), "num-cat": rows(2.0)})
