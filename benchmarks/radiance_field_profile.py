@@ -171,6 +171,8 @@ def main() -> None:
     overrides = {key: yaml.safe_load(value) for key, _, value in (item.partition("=") for item in options.set)}
     bank = options.bank or find_banks(Path("data/banks/quickstart-val"))[0]
     torch.manual_seed(0)
+    # A process's first fused Adam imports torch._dynamo (about 2 s here): once per process, not a fit's cost.
+    torch.optim.Adam([torch.zeros(1, requires_grad=True)], fused=True)
     phases, fit_s, render_s, field = profile_fit(bank, options.views, {**PROTOCOL, **overrides})
     steps = phases.calls["fit: optimizer"]
     total = fit_s + render_s

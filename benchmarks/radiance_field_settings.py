@@ -13,7 +13,9 @@ For every named setting (``SETTINGS``) and every validation bank (ground truth a
   fit at its own training views): the thin-object check of the hull;
 - ``old`` runs the field as it was before the scorer was made faster (the module at commit
   ``OLD_COMMIT``, read with ``git show``: autograd's total variation, Adam unfused), at the settings
-  the protocol used then; every other setting runs the current code.
+  the protocol used then; ``NAME@COMMIT`` runs the setting ``NAME`` with the module at ``COMMIT``
+  (the same settings before and after a change of the code, in one run); every other setting runs
+  the current code.
 
 Then the floor: the 20-view fit's number of trilinear lookups with their backward pass, in a
 bare loop (``radiance_field_profile.floor``). Run it on an idle machine; tune on validation objects
@@ -65,14 +67,14 @@ SETTINGS: dict[str, dict] = {
 }
 
 
-def old_module():
-    """The radiance-field module at ``OLD_COMMIT``, imported under another name."""
+def module_at(commit: str):
+    """The radiance-field module at ``commit``, imported under another name."""
     source = subprocess.run(
-        ["git", "show", f"{OLD_COMMIT}:pun_lightning/avs/radiance_field.py"], check=True, capture_output=True, text=True
+        ["git", "show", f"{commit}:pun_lightning/avs/radiance_field.py"], check=True, capture_output=True, text=True
     ).stdout
-    path = Path(tempfile.mkdtemp()) / "radiance_field_old.py"
+    path = Path(tempfile.mkdtemp()) / f"radiance_field_{commit}.py"
     path.write_text(source)
-    spec = importlib.util.spec_from_file_location("radiance_field_old", path)
+    spec = importlib.util.spec_from_file_location(f"radiance_field_{commit}", path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
@@ -97,8 +99,9 @@ def measure(module, settings: dict, bank: Path, metrics: ImageMetrics) -> dict[s
     out = {}
     for name, views in (("10", uniform[np.arange(10)]), ("20", uniform), ("all-eval", eval_views)):
         lookups = [0]
-        # the training lookups: the active rows' (this code), the grid's with a gradient (the old code)
-        owner, attribute = (rf._ActiveSet, "lookup") if module is rf else (module.RadianceField, "_lookup")
+        # the training lookups: the active rows' (a field with an active set), the grid's with a gradient (the old code)
+        active = hasattr(module, "_ActiveSet")
+        owner, attribute = (module._ActiveSet, "lookup") if active else (module.RadianceField, "_lookup")
         original = getattr(owner, attribute)
 
         def counted(self, grid, points, original=original, lookups=lookups):
@@ -133,13 +136,20 @@ def main() -> None:
         )
     torch.manual_seed(0)
     metrics = ImageMetrics()
-    old = old_module() if "old" in options.settings else None
+    modules = {}  # commit → the module at it
+    for name in options.settings:
+        setting, _, commit = ("96³@" + OLD_COMMIT if name == "old" else name).partition("@")
+        if setting not in SETTINGS:
+            raise SystemExit(f"--settings: {name!r}: no setting {setting!r} (one of {list(SETTINGS)}, or NAME@COMMIT)")
+        if commit and commit not in modules:
+            modules[commit] = module_at(commit)
     print(f"{len(banks)} banks: {', '.join(path.name for path in banks)}; {torch.get_num_threads()} threads\n")
     header = "| setting | fit s (20 views) | render 40 s | PSNR@10 | PSNR@20 | all-eval | all-eval − 20 | 20 − 10 |"
     print(header + "\n|" + "---|" + "---:|" * 7)
     rows, fields = {}, {}
     for name in options.settings:
-        results = [measure(old if name == "old" else rf, SETTINGS[name], bank, metrics) for bank in banks]
+        setting, _, commit = ("96³@" + OLD_COMMIT if name == "old" else name).partition("@")
+        results = [measure(modules.get(commit, rf), SETTINGS[setting], bank, metrics) for bank in banks]
         fields[name] = (results[0].pop("field"), results[0]["lookups"])
         mean = {key: float(np.mean([r[key] for r in results])) for key in results[0] if key != "field"}
         rows[name] = results

@@ -258,9 +258,10 @@ class RadianceField:
         else:
             jitter = torch.full((len(origins), 1), 0.5, device=self.device)
         t = near[:, None] + (torch.arange(count, device=self.device, dtype=origins.dtype)[None] + jitter) * step
-        ray, sample = (t < far[:, None]).nonzero(as_tuple=True)
-        t = t[ray, sample]
-        points = origins[ray] + t[:, None] * directions[ray]
+        inside = t < far[:, None]
+        ray = inside.nonzero(as_tuple=True)[0]
+        t = t.masked_select(inside)  # row-major, the order of ``nonzero``
+        points = take_rows(origins, ray) + t[:, None] * take_rows(directions, ray)
         if self.hull is not None:
             keep = self.in_hull(points)
             ray, t, points = ray[keep], t[keep], points[keep]
@@ -271,7 +272,8 @@ class RadianceField:
         index = ((points + half) / (2 * half) * size).floor().long()
         within = ((index >= 0) & (index < size)).all(dim=-1)
         index = index.clamp(0, size - 1)
-        return within & self.hull[index[..., 2], index[..., 1], index[..., 0]]
+        flat = (index[..., 2] * size + index[..., 1]) * size + index[..., 0]
+        return within & take_rows(self.hull.reshape(-1), flat)
 
     def _lookup(self, grid: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """(M, C) trilinear values of the block ``grid`` (the field's grid or its variance) at (M, 3) world
@@ -311,7 +313,7 @@ class RadianceField:
         depth = self._optical_depth(values[:, 0], step)
         before = exclusive_segment_cumsum(depth, ray, rays)
         weights = torch.exp(-before) * (1.0 - torch.exp(-depth))
-        colour = self._colour(values[:, 1:], directions[ray])
+        colour = self._colour(values[:, 1:], take_rows(directions, ray))
         zeros = torch.zeros(rays, device=self.device)
         opacity = zeros.index_add(0, ray, weights)
         rgb = torch.zeros((rays, 3), device=self.device).index_add(0, ray, weights[:, None] * colour)
@@ -455,8 +457,15 @@ def _corners(points: torch.Tensor, size: torch.Size) -> tuple[torch.Tensor, torc
     return base[:, None] + offsets, weights
 
 
+def take_rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``table[index]``: the rows (dim 0) of ``table`` at an integer ``index`` of any shape, by one
+    ``index_select``. The same values as advanced indexing, which on the CPU copies them element by
+    element: 3-4× slower for the (M, 8) corner rows of a lookup (``benchmarks/radiance_field_profile.py``)."""
+    return table.index_select(0, index.reshape(-1)).view(*index.shape, *table.shape[1:])
+
+
 def _gather(table: torch.Tensor, index: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
-    return torch.bmm(weights[:, None, :], table[index]).squeeze(1)
+    return torch.bmm(weights[:, None, :], take_rows(table, index)).squeeze(1)
 
 
 class _Trilinear(torch.autograd.Function):
@@ -511,7 +520,7 @@ class _ActiveSet:
         rows = self.rows[name]
         padded = torch.cat([rows, rows.new_zeros((1, rows.shape[1]))])
         index, weights = _corners(points, self.size)
-        return _Trilinear.apply(padded, self.remap[index], weights)
+        return _Trilinear.apply(padded, take_rows(self.remap, index), weights)
 
     @torch.no_grad()
     def total_variation_grad(self, rows: torch.Tensor, resolution: int) -> torch.Tensor:
@@ -519,7 +528,7 @@ class _ActiveSet:
         axis a mean over the whole resolution³ lattice's n differences) over the pairs of active
         voxels, in closed form: 2/n · Σ over a voxel's neighbours of (its value − theirs). One gather."""
         scale = 2.0 / (rows.shape[1] * (resolution - 1) * resolution**2)
-        return (rows * 6.0 - rows[self.neighbours].sum(dim=1)).mul_(scale)
+        return (rows * 6.0 - take_rows(rows, self.neighbours).sum(dim=1)).mul_(scale)
 
     @torch.no_grad()
     def write_back(self) -> None:

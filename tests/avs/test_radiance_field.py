@@ -324,6 +324,23 @@ def test_the_closed_form_total_variation_gradient_is_autograds():
         torch.testing.assert_close(got, expected, rtol=1e-12, atol=1e-14)
 
 
+def test_take_rows_is_advanced_indexing_bit_for_bit():
+    """The field's gathers (corner rows, neighbours, hull cells, per-sample rays) moved from advanced
+    indexing to ``take_rows`` without changing a bit of a fit (FIELD_REVISION unchanged)."""
+    from pun_lightning.avs.radiance_field import take_rows
+
+    generator = torch.Generator().manual_seed(0)
+    table = torch.randn((50, 13), generator=generator)
+    index = torch.randint(0, 50, (30, 8), generator=generator)
+    assert torch.equal(take_rows(table, index), table[index])
+    assert take_rows(table, index).shape == (30, 8, 13)
+    flags = torch.rand(50, generator=generator) > 0.5
+    assert torch.equal(take_rows(flags, index[:, 0]), flags[index[:, 0]])
+    remap = torch.randperm(50, generator=generator)
+    assert torch.equal(take_rows(remap, index), remap[index])
+    assert take_rows(table, index[:0]).shape == (0, 8, 13)
+
+
 def test_trilinear_is_grid_sample_in_value_and_gradient():
     import torch.nn.functional as F
 

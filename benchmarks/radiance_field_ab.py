@@ -1,0 +1,86 @@
+"""The radiance field at a commit against the working tree's: seconds per 20-view fit, interleaved.
+
+    python benchmarks/radiance_field_ab.py --commit e6b5912 [--bank data/banks/quickstart-val64/<object>]
+        [--repeats 3] [--set sh_degree=1 sh_step=0.05]
+
+Fits the same 20 views (``fibonacci_sphere(20)``) of one bank at the verdict's scorer settings
+(``configs/avs/quickstart_verdict.yaml``'s ``radiance_field``, with ``--set`` over them), with the
+field's module at ``--commit`` (read with ``git show``) and with this tree's, alternately, and prints
+each fit's wall and CPU seconds, the medians and their ratio. Interleaving puts the machine's drift
+(other jobs, a slower day) on both sides; the CPU time is the steadier figure at one thread
+(``OMP_NUM_THREADS=1``). It also says whether the two fits' grids are the same to the bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from radiance_field_settings import module_at
+
+from pun_lightning.avs import radiance_field as rf
+from pun_lightning.avs.backbones import backbone_settings
+from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.formats.banks import find_banks
+from pun_lightning.geometry import fibonacci_sphere
+
+VERDICT = {"resolution": 96, "hull_resolution": 96, "sh_degree": 1, "sh_step": 0.05}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--commit", required=True, help="the field's module at this commit is the baseline")
+    parser.add_argument(
+        "--bank", type=Path, default=None, help="a view bank (default: the first quickstart-val64 bank)"
+    )
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="radiance_field settings (YAML)")
+    options = parser.parse_args()
+    bank = options.bank or find_banks(Path("data/banks/quickstart-val64"))[0]
+    settings = {**VERDICT, **{k: yaml.safe_load(v) for k, _, v in (item.partition("=") for item in options.set)}}
+    baseline = module_at(options.commit)
+    torch.optim.Adam([torch.zeros(1, requires_grad=True)], fused=True)  # the one-time import of torch._dynamo
+    env = BankEnvironment(bank)
+    views = env.observe(fibonacci_sphere(20))
+    config = backbone_settings("radiance-field", settings, env.object_scale)
+    fields = baseline.RadianceFieldConfig.__dataclass_fields__
+    sides = {
+        options.commit: (
+            baseline,
+            baseline.RadianceFieldConfig(**{k: v for k, v in vars(config).items() if k in fields}),
+        ),
+        "this tree": (rf, config),
+    }
+    seconds: dict[str, list[tuple[float, float]]] = {name: [] for name in sides}
+    grids = {}
+    print(f"{env.name}: 20 views, {settings}, {torch.get_num_threads()} threads")
+    for repeat in range(options.repeats):
+        for name, (module, side_config) in sides.items():
+            torch.manual_seed(0)
+            wall, cpu = time.perf_counter(), time.process_time()
+            field = module.RadianceFieldBackbone(side_config).fit(views)
+            seconds[name].append((time.perf_counter() - wall, time.process_time() - cpu))
+            grids[name] = field.grid.detach()
+            print(
+                f"  {repeat + 1} {name}: wall {seconds[name][-1][0]:.2f} s, CPU {seconds[name][-1][1]:.2f} s",
+                flush=True,
+            )
+    medians = {name: [statistics.median(s[i] for s in values) for i in (0, 1)] for name, values in seconds.items()}
+    for name, (wall, cpu) in medians.items():
+        print(f"{name}: median wall {wall:.2f} s, CPU {cpu:.2f} s")
+    (old_wall, old_cpu), (new_wall, new_cpu) = medians.values()
+    old_grid, new_grid = grids.values()
+    same = old_grid.shape == new_grid.shape and torch.equal(old_grid, new_grid)
+    ratio = f"wall {new_wall / old_wall:.2f}×, CPU {new_cpu / old_cpu:.2f}×"
+    print(f"this tree / {options.commit}: {ratio}; the grids are {'the same to the bit' if same else 'different'}")
+
+
+if __name__ == "__main__":
+    main()
