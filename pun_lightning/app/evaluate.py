@@ -270,6 +270,24 @@ SUITE_KEYS = ("banks", "bank_config", "objects", "max_objects")
 CELLS = "cells"
 
 
+def host() -> dict[str, Any]:
+    """Where a cell was scored: torch's version, the CPU's vector instructions that its kernels use, the
+    threads and the CPU's model. Not a setting (resume does not compare it): a fit is the same to the bit
+    on one machine and build, but another CPU (AVX2 against AVX-512) sums in another order, and a
+    20-view score can move by a few hundredths of a dB (docs/avs.md, "The same field, 14-23 % less CPU")."""
+    import torch
+
+    cpuinfo = Path("/proc/cpuinfo")
+    lines = cpuinfo.read_text().splitlines() if cpuinfo.exists() else []
+    model = next((line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")), None)
+    return {
+        "torch": torch.__version__,
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "threads": torch.get_num_threads(),
+        "cpu": model,
+    }
+
+
 def read_cell(path: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
     """The record of a cell scored before with ``settings`` (None: not scored yet, or an unreadable record,
     set aside as ``<name>.corrupt`` and scored again: ``formats.records.read_record``); one scored with
@@ -423,6 +441,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                     record = {
                         "method": spec,
                         "settings": settings,
+                        "host": host(),
                         "scores": {str(k): v for k, v in run.scores.items()},
                         "timing": {
                             **log.timings,

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from pun_lightning.avs.backbones import get_backbone
-from pun_lightning.avs.methods import get_method, method_names
+from pun_lightning.avs.methods import get_method, method_names, observation_radius
 from pun_lightning.avs.scoring import COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS
 from pun_lightning.avs.statistics import (
     mean_std_over_seeds,
@@ -329,6 +329,7 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
 #: The headline comparisons of the verdict, method − baseline at a number of views: ``@mean`` and ``@best``
 #: are each object's mean and best of the rotations of the lattice (``uniform-rotation``), at 20 views;
 #: ``@better`` is the better of uniform and farthest, chosen on the objects both ran (``verdict_md``'s rule).
+#: A reference baseline at 2.732 minus itself at 2 is the radius effect: the same directions, the crop removed.
 HEADLINE = (
     ("pun", "uniform", 5),
     ("pun", "uniform", 10),
@@ -342,6 +343,10 @@ HEADLINE = (
     ("pun", "random-ref", 20),
     ("pun", "tammes-ref-continuous", 20),
     ("pun", "fibonacci-ref", 20),
+    ("pun", "tammes-ref@r2.732", 20),
+    ("pun", "random-ref@r2.732", 20),
+    ("tammes-ref@r2.732", "tammes-ref", 20),
+    ("random-ref@r2.732", "random-ref", 20),
     ("pun-polar", "pun", 20),
     ("@best", "@mean", 20),
     ("pun", "@mean", 20),
@@ -380,8 +385,8 @@ def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
             return f"the {'best' if method == '@best' else 'mean'} of the rotations"
         if get_method(method).fixed_set:
             return f"`{method}` ({fixed_set_views(every, method)} views)"
-        radius = get_method(method).radius_m
-        return f"`{method}` at {radius:g}" if radius is not None else f"`{method}`"
+        radius = observation_radius(method)
+        return f"`{method.partition('@r')[0]}` at {radius:g}" if radius is not None else f"`{method}`"
 
     if len(suites) > 1:
         suites["both suites"] = pool_suites(suites)

@@ -144,3 +144,13 @@ def test_the_headline_pairs_each_suite_and_both_together():
     cat = [*rows(2.0), {"object": "a/0", "method": "farthest", "seed": 0, "views": 20, "psnr": 22.0}]
     line = next(line for line in headline_md({"num-cat": cat}).splitlines() if "the better of" in line)
     assert line == "| `pun` − the better of `uniform` and `farthest` | 20 | +1.00 [+1.00, +1.00], 1 of 1 |"
+    # the reference's directions at its radius 2 and at 2.732: the radius effect, labelled by radius
+    radius = [
+        *rows(0.0),
+        {"object": "a/0", "method": "tammes-ref", "seed": 0, "views": 20, "psnr": 18.0},
+        {"object": "a/0", "method": "tammes-ref@r2.732", "seed": 0, "views": 20, "psnr": 19.5},
+    ]
+    lines = headline_md({"num-inst": radius}).splitlines()
+    assert "| `pun` − `tammes-ref` at 2 | 20 | +3.00 [+3.00, +3.00], 1 of 1 |" in lines
+    assert "| `pun` − `tammes-ref` at 2.732 | 20 | +1.50 [+1.50, +1.50], 1 of 1 |" in lines
+    assert "| `tammes-ref` at 2.732 − `tammes-ref` at 2 | 20 | +1.50 [+1.50, +1.50], 1 of 1 |" in lines

@@ -456,6 +456,11 @@ def test_a_scored_only_report_gathers_the_finished_cells_and_counts_the_rest(tin
                             resume=True)  # fmt: skip
     first = evaluate(config, progress=False)
     cells = sorted((tmp_path / "p" / "num-inst" / "cells").iterdir())
+    # each cell says where it was scored (not a setting: resume does not compare it)
+    host = json.loads(cells[0].read_text())["host"]
+    assert host["torch"] == torch.__version__ and host["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    record = json.loads(cells[0].read_text())
+    cells[0].write_text(json.dumps({**record, "host": {**host, "cpu_capability": "AVX512"}}))  # another machine's
     report = evaluate(dataclasses.replace(config, methods=["random", "uniform"], seeds=[0, 1], scored_only=True),
                       progress=False)  # fmt: skip
     assert report["rows"] == first["rows"]  # the finished cells, and nothing scored
