@@ -6,9 +6,10 @@
 Fits the same 20 views (``fibonacci_sphere(20)``) of one bank at the verdict's scorer settings
 (``configs/avs/quickstart_verdict.yaml``'s ``radiance_field``, with ``--set`` over them), with the
 field's module at ``--commit`` (read with ``git show``) and with this tree's, alternately, and prints
-each fit's wall and CPU seconds, the medians and their ratio. Interleaving puts the machine's drift
+each fit's wall and CPU seconds (and those of rendering the 40 evaluation views after it, as a
+verdict cell does), the medians and their ratio. Interleaving puts the machine's drift
 (other jobs, a slower day) on both sides; the CPU time is the steadier figure at one thread
-(``OMP_NUM_THREADS=1``). It also says whether the two fits' grids are the same to the bit.
+(``OMP_NUM_THREADS=1``). It also says whether the two fits' grids and renders are the same to the bit.
 """
 
 from __future__ import annotations
@@ -59,7 +60,9 @@ def main() -> None:
         "this tree": (rf, config),
     }
     seconds: dict[str, list[tuple[float, float]]] = {name: [] for name in sides}
-    grids = {}
+    render_seconds: dict[str, list[tuple[float, float]]] = {name: [] for name in sides}
+    grids, images = {}, {}
+    eval_views = env.eval_views()
     print(f"{env.name}: 20 views, {settings}, {torch.get_num_threads()} threads")
     for repeat in range(options.repeats):
         for name, (module, side_config) in sides.items():
@@ -68,18 +71,25 @@ def main() -> None:
             field = module.RadianceFieldBackbone(side_config).fit(views)
             seconds[name].append((time.perf_counter() - wall, time.process_time() - cpu))
             grids[name] = field.grid.detach()
+            wall, cpu = time.perf_counter(), time.process_time()
+            images[name] = field.render(eval_views.c2w, eval_views.intrinsics, *eval_views.rgba.shape[1:3])
+            render_seconds[name].append((time.perf_counter() - wall, time.process_time() - cpu))
             print(
-                f"  {repeat + 1} {name}: wall {seconds[name][-1][0]:.2f} s, CPU {seconds[name][-1][1]:.2f} s",
+                f"  {repeat + 1} {name}: fit wall {seconds[name][-1][0]:.2f} s, CPU {seconds[name][-1][1]:.2f} s; "
+                f"render 40 views CPU {render_seconds[name][-1][1]:.2f} s",
                 flush=True,
             )
-    medians = {name: [statistics.median(s[i] for s in values) for i in (0, 1)] for name, values in seconds.items()}
-    for name, (wall, cpu) in medians.items():
-        print(f"{name}: median wall {wall:.2f} s, CPU {cpu:.2f} s")
-    (old_wall, old_cpu), (new_wall, new_cpu) = medians.values()
+    for label, table in (("fit", seconds), ("render 40 views", render_seconds)):
+        medians = {name: [statistics.median(s[i] for s in values) for i in (0, 1)] for name, values in table.items()}
+        for name, (wall, cpu) in medians.items():
+            print(f"{label}, {name}: median wall {wall:.2f} s, CPU {cpu:.2f} s")
+        (old_wall, old_cpu), (new_wall, new_cpu) = medians.values()
+        print(f"{label}, this tree / {options.commit}: wall {new_wall / old_wall:.2f}×, CPU {new_cpu / old_cpu:.2f}×")
     old_grid, new_grid = grids.values()
     same = old_grid.shape == new_grid.shape and torch.equal(old_grid, new_grid)
-    ratio = f"wall {new_wall / old_wall:.2f}×, CPU {new_cpu / old_cpu:.2f}×"
-    print(f"this tree / {options.commit}: {ratio}; the grids are {'the same to the bit' if same else 'different'}")
+    old_image, new_image = images.values()
+    same = same and bool((old_image == new_image).all())
+    print(f"the grids and renders are {'the same to the bit' if same else 'different'}")
 
 
 if __name__ == "__main__":

@@ -34,6 +34,7 @@ so every object fits it whatever its proportions.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 from typing import Any
@@ -218,19 +219,29 @@ class RadianceField:
         count = max(1, math.ceil(float((high - low).norm()) / step))
         enter = torch.zeros_like(near)
         leave = torch.zeros_like(near)
-        batch = max(1, 2_000_000 // count)
         offsets = torch.arange(count, device=self.device, dtype=origins.dtype) * step
-        for start in range(0, len(origins), batch):
-            part = slice(start, start + batch)
-            t = near[part, None] + offsets[None]
-            valid = t <= far[part, None] + step
-            hit = valid & self.in_hull(origins[part, None] + t[..., None] * directions[part, None])
+        # Each ray is marched only as far as its span through the box (the steps beyond are not valid):
+        # two more steps than the span holds, for rounding, so every valid step is marched and a ray
+        # gets what marching all ``count`` steps gives. Rays are taken in order of that length.
+        needed = (torch.searchsorted(offsets, (far + step - near).contiguous(), right=True) + 2).clamp_max(count)
+        needed, order = torch.sort(needed, stable=True)
+        lengths = needed.tolist()
+        start = 0
+        while start < len(order):
+            stop = _chunk_end(lengths, start, 2_000_000)
+            length = lengths[stop - 1]
+            part = order[start:stop]
+            t = take_rows(near, part)[:, None] + offsets[None, :length]
+            valid = t <= take_rows(far, part)[:, None] + step
+            points = take_rows(origins, part)[:, None] + t[..., None] * take_rows(directions, part)[:, None]
+            hit = valid & self.in_hull(points)
             any_hit = hit.any(dim=1)
             first = hit.float().argmax(dim=1)
-            last = count - 1 - hit.flip(1).float().argmax(dim=1)
+            last = length - 1 - hit.flip(1).float().argmax(dim=1)
             rows = torch.arange(len(t), device=self.device)
             enter[part] = torch.where(any_hit, (t[rows, first] - voxel).clamp_min(0.0), 0.0)
             leave[part] = torch.where(any_hit, t[rows, last] + voxel, 0.0)
+            start = stop
         return enter, leave
 
     def _box_span(self, origins: torch.Tensor, directions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -543,6 +554,13 @@ def _table(grid: torch.Tensor) -> torch.Tensor:
     if table.data_ptr() != grid.data_ptr() or not table.is_contiguous():
         raise ValueError("the field's grid must be stored channels-last (torch.channels_last_3d)")
     return table
+
+
+def _chunk_end(lengths: list[int], start: int, budget: int) -> int:
+    """The end of the longest run of rays from ``start`` whose (ascending) ``lengths`` march at most ``budget``
+    points together, each as long as the run's last (at least one ray)."""
+    ends = range(start + 1, len(lengths) + 1)
+    return start + max(1, bisect.bisect_right(ends, budget, key=lambda end: (end - start) * lengths[end - 1]))
 
 
 def exclusive_segment_cumsum(values: torch.Tensor, segment: torch.Tensor, segments: int) -> torch.Tensor:

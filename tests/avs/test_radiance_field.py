@@ -387,6 +387,36 @@ def test_a_field_on_the_hulls_block_renders_as_the_whole_lattice():
         )
 
 
+def test_ray_spans_march_each_ray_its_own_length_and_find_what_marching_every_step_finds():
+    """``ray_spans`` marches each ray only through its span of the box, in chunks of rays of like length:
+    the spans are those of marching every ray all the box's steps, to the bit (rays that miss the box,
+    graze it, or cross it)."""
+    import math
+
+    generator = torch.Generator().manual_seed(1)
+    size = TINY.resolution
+    hull = torch.zeros((size, size, size), dtype=torch.bool)
+    hull[3:11, 6:9, 2:13] = True  # [z, y, x]
+    hull[9:12, 2:5, 4:6] = True
+    field = RadianceField(TINY, torch.zeros((1, 4, size, size, size)), hull, None)
+    directions = torch.nn.functional.normalize(torch.randn((3000, 3), generator=generator), dim=-1)
+    origins = -2.7 * directions + 0.8 * torch.randn((3000, 3), generator=generator)
+    enter, leave = field.ray_spans(origins, directions)
+
+    near, far = field._box_span(origins, directions)  # the march of every step, as written before
+    voxel = 2 * TINY.half_side / size
+    low, high = field._box
+    count = max(1, math.ceil(float((high - low).norm()) / voxel))
+    t = near[:, None] + torch.arange(count, dtype=torch.float32)[None] * voxel
+    hit = (t <= far[:, None] + voxel) & field.in_hull(origins[:, None] + t[..., None] * directions[:, None])
+    rows = torch.arange(len(t))
+    first, last = hit.float().argmax(dim=1), count - 1 - hit.flip(1).float().argmax(dim=1)
+    any_hit = hit.any(dim=1)
+    assert 0.2 < any_hit.float().mean() < 0.8  # some rays meet the hull, some miss it
+    assert torch.equal(enter, torch.where(any_hit, (t[rows, first] - voxel).clamp_min(0.0), 0.0))
+    assert torch.equal(leave, torch.where(any_hit, t[rows, last] + voxel, 0.0))
+
+
 @pytest.mark.blender
 def test_training_updates_every_voxel_that_a_sample_reaches(tiny_banks):
     """Adam steps only the active voxels (``_active_voxels``): every trilinear corner of every sample
