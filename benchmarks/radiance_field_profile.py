@@ -18,8 +18,9 @@ timed by wrapping the field's own functions (wall clock, torch's threads include
 - ``render eval``: the 40 evaluation views at their size, after the fit.
 
 Beside them it prints the floor: the same number of trilinear lookups of the same grid, with
-their backward pass, in a bare loop. Run it on an idle machine: the shares are what the next
-optimisation should take on.
+their backward pass, in a bare loop, and the same loop with ``F.grid_sample`` and with the corner
+rows gathered by advanced indexing (``table[index]``, what ``radiance_field.take_rows`` replaced).
+Run it on an idle machine: the shares are what the next optimisation should take on.
 """
 
 from __future__ import annotations
@@ -182,10 +183,17 @@ def main() -> None:
         print(f"| {name} | {seconds:.2f} | {seconds / total:.0%} | {phases.calls[name]} |")
     bare = floor(field, phases.lookups, steps)
     baseline = grid_sample_floor(field, phases.lookups, steps)
+    take_rows = rf.take_rows  # the same loop with the corner rows gathered by advanced indexing, as before
+    rf.take_rows = lambda table, index: table[index]
+    try:
+        indexed = floor(field, phases.lookups, steps)
+    finally:
+        rf.take_rows = take_rows
     print(
         f"\nfloor: {phases.lookups / 1e6:.1f} M trilinear lookups with their backward pass in {steps} calls: "
         f"{bare:.2f} s, {fit_s / bare:.1f}× less than the fit ({torch.get_num_threads()} threads); the same "
-        f"with F.grid_sample: {baseline:.2f} s ({baseline / bare:.1f}× the trilinear lookups)"
+        f"with F.grid_sample: {baseline:.2f} s ({baseline / bare:.1f}× the trilinear lookups); with the corner rows "
+        f"gathered by advanced indexing (table[index]) instead of index_select: {indexed:.2f} s ({indexed / bare:.1f}×)"
     )
 
 
