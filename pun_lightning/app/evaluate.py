@@ -273,8 +273,8 @@ CELLS = "cells"
 def host() -> dict[str, Any]:
     """Where a cell was scored: torch's version, the CPU's vector instructions that its kernels use, the
     threads and the CPU's model. Not a setting (resume does not compare it): a fit is the same to the bit
-    on one machine and build, but another CPU (AVX2 against AVX-512) sums in another order, and a
-    20-view score can move by a few hundredths of a dB (docs/avs.md, "The same field, 14-23 % less CPU")."""
+    on one machine, build and thread count, but another CPU (AVX2 against AVX-512) sums in another
+    order, and a 20-view score can move by a few hundredths of a dB (docs/avs.md, "The same field")."""
     import torch
 
     cpuinfo = Path("/proc/cpuinfo")

@@ -268,10 +268,13 @@ class RadianceField:
             jitter = torch.rand((len(origins), 1), generator=generator, device=self.device)
         else:
             jitter = torch.full((len(origins), 1), 0.5, device=self.device)
-        t = near[:, None] + (torch.arange(count, device=self.device, dtype=origins.dtype)[None] + jitter) * step
-        inside = t < far[:, None]
-        ray = inside.nonzero(as_tuple=True)[0]
-        t = t.masked_select(inside)  # row-major, the order of ``nonzero``
+        # A ray's samples are t_k = near + (k + jitter)·step for k < count while t_k < far: a prefix of
+        # the k (t_k grows with k), so the packed samples are each ray's first n of them, in ray order.
+        jitter = jitter[:, 0]
+        n = _prefix_lengths(near, far, jitter, step, count)
+        ray = torch.repeat_interleave(torch.arange(len(near), device=self.device), n)
+        k = torch.arange(len(ray), device=self.device) - take_rows(torch.cumsum(n, 0) - n, ray)
+        t = take_rows(near, ray) + (k.to(origins.dtype) + take_rows(jitter, ray)) * step
         points = take_rows(origins, ray) + t[:, None] * take_rows(directions, ray)
         if self.hull is not None:
             keep = self.in_hull(points)
@@ -555,6 +558,22 @@ def _table(grid: torch.Tensor) -> torch.Tensor:
     if table.data_ptr() != grid.data_ptr() or not table.is_contiguous():
         raise ValueError("the field's grid must be stored channels-last (torch.channels_last_3d)")
     return table
+
+
+def _prefix_lengths(
+    near: torch.Tensor, far: torch.Tensor, jitter: torch.Tensor, step: float, count: int
+) -> torch.Tensor:
+    """(R,) for each ray the number n of k in [0, count) with near + (k + jitter)·step < far, as the
+    float32 arithmetic of ``_samples`` has it: the real-number count, within one of it, set exactly by
+    the samples on either side of the boundary (the k below the window are checked to be in front)."""
+    estimate = torch.ceil((far.double() - near.double()) / step - jitter.double()).long().clamp(0, count)
+    window = estimate[:, None] + torch.arange(-2, 2, device=near.device)  # k = estimate − 2 … estimate + 1
+    t = near[:, None] + (window.to(near.dtype) + jitter[:, None]) * step
+    inside = (t < far[:, None]) & (window >= 0) & (window < count)
+    # the window holds the boundary: the k below it are all in front (t grows with k), the last is not
+    if bool(((window[:, 0] >= 0) & ~inside[:, 0]).any()) or bool(inside[:, -1].any()):
+        raise RuntimeError("radiance field: a ray's sample count is off its estimate by more than one")
+    return (window[:, 0].clamp_min(0) + inside.sum(dim=1)).clamp_max(count)
 
 
 def _chunk_end(lengths: list[int], start: int, budget: int) -> int:

@@ -417,6 +417,40 @@ def test_ray_spans_march_each_ray_its_own_length_and_find_what_marching_every_st
     assert torch.equal(leave, torch.where(any_hit, t[rows, last] + voxel, 0.0))
 
 
+def test_samples_are_packed_as_the_mask_of_every_step_packs_them():
+    """``_samples`` builds each ray's samples from its own count (``_prefix_lengths``), not from a mask
+    over the longest span's steps: the same rays, distances and points to the bit, spans of zero, of
+    whole steps and of every length included, with jitter and without."""
+    import math
+
+    from pun_lightning.avs.radiance_field import _prefix_lengths
+
+    generator = torch.Generator().manual_seed(2)
+    field = RadianceField(TINY, torch.zeros((1, 4, 8, 8, 8)), None, None)
+    step = TINY.step_ratio * 2 * TINY.half_side / field.resolution
+    directions = torch.nn.functional.normalize(torch.randn((4000, 3), generator=generator), dim=-1)
+    origins = -2.7 * directions
+    near = 1.0 + torch.rand(4000, generator=generator)
+    far = near + torch.rand(4000, generator=generator) * 40 * step
+    far[:500] = near[:500]  # empty spans
+    far[500:1000] = near[500:1000] + torch.randint(1, 30, (500,), generator=generator) * step  # whole steps
+    for jitter_from in (torch.Generator().manual_seed(3), None):
+        state = None if jitter_from is None else jitter_from.get_state()
+        ray, t, points, _ = field._samples(origins, directions, jitter_from, (near, far))
+        if state is not None:  # the mask of every step, with the same jitter, as written before
+            jitter = torch.rand((4000, 1), generator=torch.Generator().set_state(state))
+        else:
+            jitter = torch.full((4000, 1), 0.5)
+        count = max(1, math.ceil(float((far - near).max()) / step))
+        every = near[:, None] + (torch.arange(count, dtype=torch.float32)[None] + jitter) * step
+        inside = every < far[:, None]
+        want_ray = inside.nonzero(as_tuple=True)[0]
+        want_t = every[inside]
+        assert torch.equal(ray, want_ray) and torch.equal(t, want_t)
+        assert torch.equal(points, origins[want_ray] + want_t[:, None] * directions[want_ray])
+        assert torch.equal(_prefix_lengths(near, far, jitter[:, 0], step, count), inside.sum(dim=1))
+
+
 @pytest.mark.blender
 def test_training_updates_every_voxel_that_a_sample_reaches(tiny_banks):
     """Adam steps only the active voxels (``_active_voxels``): every trilinear corner of every sample
