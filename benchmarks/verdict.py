@@ -33,7 +33,7 @@ import numpy as np
 import yaml
 
 from pun_lightning.app.reports import fixed_set_views, headline_md, pool_suites, rotations_by_object, verdict_md
-from pun_lightning.avs.methods import get_method
+from pun_lightning.avs.methods import get_method, observation_radius
 from pun_lightning.avs.reference import REFERENCE_RADIUS_M
 from pun_lightning.avs.statistics import per_object
 from pun_lightning.formats.banks import find_banks, load_bank, load_pool
@@ -54,7 +54,7 @@ CURVES = (
 
 
 #: The baselines of the paired figure, PUN − each at ``PAIR_VIEWS`` views.
-PAIRS = ("uniform", "farthest", "random-ref", "tammes-ref")
+PAIRS = ("uniform", "farthest", "random-ref", "tammes-ref", "tammes-ref@r2.732")
 PAIR_VIEWS = 20
 
 
@@ -108,6 +108,12 @@ def bank_crops(banks: Path) -> dict[str, tuple[float, float]]:
     return crops
 
 
+def pair_label(method: str) -> str:
+    """``− tammes-ref\nat 2`` for a baseline observed at its own radius, ``− uniform`` for the others."""
+    radius = observation_radius(method)
+    return f"− {method.partition('@r')[0]}" + (f"\nat {radius:g}" if radius is not None else "")
+
+
 def pairs_figure(rows_by_suite: dict[str, list[dict]], crops: dict[str, tuple[float, float]], path: Path) -> None:
     """Per suite, each object's PUN − baseline at ``PAIR_VIEWS`` views (dots) with the mean and its 95 %
     bootstrap interval over objects (bar); last, uniform − ``tammes-ref`` (radius 2) and PUN − uniform
@@ -128,7 +134,7 @@ def pairs_figure(rows_by_suite: dict[str, list[dict]], crops: dict[str, tuple[fl
             mean = difference.mean()
             axes.errorbar(position + 0.3, mean, yerr=[[mean - low], [high - mean]], fmt="s", color="black", capsize=3)
         axes.axhline(0.0, color="grey", linewidth=0.8)
-        axes.set_xticks(range(len(PAIRS)), [f"− {name}" for name in PAIRS], fontsize=7)
+        axes.set_xticks(range(len(PAIRS)), [pair_label(name) for name in PAIRS], fontsize=7)
         axes.set_ylabel(f"PUN − baseline, PSNR@{PAIR_VIEWS} (dB)")
         axes.set_title(f"{suite}: {len(pun)} objects (bar: mean, 95 % over objects)", fontsize=9)
         axes.grid(alpha=0.3, axis="y")
