@@ -24,6 +24,7 @@ import torch
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from radiance_field_profile import import_fused_adam
 from radiance_field_settings import module_at
 
 from pun_lightning.avs import radiance_field as rf
@@ -32,7 +33,7 @@ from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.formats.banks import find_banks
 from pun_lightning.geometry import fibonacci_sphere
 
-VERDICT = {"resolution": 96, "hull_resolution": 96, "sh_degree": 1, "sh_step": 0.05}
+VERDICT = Path("configs/avs/quickstart_verdict.yaml")  # its radiance_field: the scorer settings compared
 
 
 def main() -> None:
@@ -45,9 +46,10 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="radiance_field settings (YAML)")
     options = parser.parse_args()
     bank = options.bank or find_banks(Path("data/banks/quickstart-val64"))[0]
-    settings = {**VERDICT, **{k: yaml.safe_load(v) for k, _, v in (item.partition("=") for item in options.set)}}
+    overrides = {k: yaml.safe_load(v) for k, _, v in (item.partition("=") for item in options.set)}
+    settings = {**yaml.safe_load(VERDICT.read_text())["radiance_field"], **overrides}
     baseline = module_at(options.commit)
-    torch.optim.Adam([torch.zeros(1, requires_grad=True)], fused=True)  # the one-time import of torch._dynamo
+    import_fused_adam()
     env = BankEnvironment(bank)
     views = env.observe(fibonacci_sphere(20))
     config = backbone_settings("radiance-field", settings, env.object_scale)

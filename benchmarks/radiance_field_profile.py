@@ -82,6 +82,12 @@ class Phases:
         setattr(owner, attribute, timed)
 
 
+def import_fused_adam() -> None:
+    """A process's first fused Adam imports torch._dynamo (about 2 s here): once per process, not a fit's
+    cost, so the benchmarks pay it before they time a fit."""
+    torch.optim.Adam([torch.zeros(1, requires_grad=True)], fused=True)
+
+
 def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, float, rf.RadianceField]:
     env = BankEnvironment(bank)
     chosen = env.observe(fibonacci_sphere(views))
@@ -172,8 +178,7 @@ def main() -> None:
     overrides = {key: yaml.safe_load(value) for key, _, value in (item.partition("=") for item in options.set)}
     bank = options.bank or find_banks(Path("data/banks/quickstart-val"))[0]
     torch.manual_seed(0)
-    # A process's first fused Adam imports torch._dynamo (about 2 s here): once per process, not a fit's cost.
-    torch.optim.Adam([torch.zeros(1, requires_grad=True)], fused=True)
+    import_fused_adam()
     phases, fit_s, render_s, field = profile_fit(bank, options.views, {**PROTOCOL, **overrides})
     steps = phases.calls["fit: optimizer"]
     total = fit_s + render_s

@@ -81,6 +81,13 @@ def module_at(commit: str):
     return module
 
 
+def setting_and_commit(name: str) -> tuple[str, str]:
+    """``NAME@COMMIT`` → (``NAME``, ``COMMIT``); ``old`` is ``96³`` at ``OLD_COMMIT``; a bare name runs
+    this tree (commit "")."""
+    setting, _, commit = ("96³@" + OLD_COMMIT if name == "old" else name).partition("@")
+    return setting, commit
+
+
 def psnr(field, views, metrics: ImageMetrics) -> float:
     images = field.render(views.c2w, views.intrinsics, *views.rgba.shape[1:3])
     return float(metrics(torch.from_numpy(images), torch.from_numpy(views.on_white))["psnr"].mean())
@@ -138,7 +145,7 @@ def main() -> None:
     metrics = ImageMetrics()
     modules = {}  # commit → the module at it
     for name in options.settings:
-        setting, _, commit = ("96³@" + OLD_COMMIT if name == "old" else name).partition("@")
+        setting, commit = setting_and_commit(name)
         if setting not in SETTINGS:
             raise SystemExit(f"--settings: {name!r}: no setting {setting!r} (one of {list(SETTINGS)}, or NAME@COMMIT)")
         if commit and commit not in modules:
@@ -148,7 +155,7 @@ def main() -> None:
     print(header + "\n|" + "---|" + "---:|" * 7)
     rows, fields = {}, {}
     for name in options.settings:
-        setting, _, commit = ("96³@" + OLD_COMMIT if name == "old" else name).partition("@")
+        setting, commit = setting_and_commit(name)
         results = [measure(modules.get(commit, rf), SETTINGS[setting], bank, metrics) for bank in banks]
         fields[name] = (results[0].pop("field"), results[0]["lookups"])
         mean = {key: float(np.mean([r[key] for r in results])) for key in results[0] if key != "field"}

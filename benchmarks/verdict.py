@@ -33,7 +33,7 @@ import numpy as np
 import yaml
 
 from pun_lightning.app.reports import fixed_set_views, headline_md, pool_suites, rotations_by_object, verdict_md
-from pun_lightning.avs.methods import get_method, observation_radius
+from pun_lightning.avs.methods import get_method, observation_radius, without_radius
 from pun_lightning.avs.reference import REFERENCE_RADIUS_M
 from pun_lightning.avs.statistics import per_object
 from pun_lightning.formats.banks import find_banks, load_bank, load_pool
@@ -111,7 +111,7 @@ def bank_crops(banks: Path) -> dict[str, tuple[float, float]]:
 def pair_label(method: str) -> str:
     """``− tammes-ref\nat 2`` for a baseline observed at its own radius, ``− uniform`` for the others."""
     radius = observation_radius(method)
-    return f"− {method.partition('@r')[0]}" + (f"\nat {radius:g}" if radius is not None else "")
+    return f"− {without_radius(method)}" + (f"\nat {radius:g}" if radius is not None else "")
 
 
 def pairs_figure(rows_by_suite: dict[str, list[dict]], crops: dict[str, tuple[float, float]], path: Path) -> None:

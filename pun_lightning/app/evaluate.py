@@ -26,6 +26,7 @@ numbers (``PAPER_PSNR``).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 from collections import defaultdict
@@ -270,6 +271,7 @@ SUITE_KEYS = ("banks", "bank_config", "objects", "max_objects")
 CELLS = "cells"
 
 
+@functools.cache
 def host() -> dict[str, Any]:
     """Where a cell was scored: torch's version, the CPU's vector instructions that its kernels use, the
     threads and the CPU's model. Not a setting (resume does not compare it): a fit is the same to the bit

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from pun_lightning.avs.backbones import get_backbone
-from pun_lightning.avs.methods import get_method, method_names, observation_radius
+from pun_lightning.avs.methods import get_method, method_names, observation_radius, without_radius
 from pun_lightning.avs.scoring import COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS
 from pun_lightning.avs.statistics import (
     mean_std_over_seeds,
@@ -386,7 +386,7 @@ def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
         if get_method(method).fixed_set:
             return f"`{method}` ({fixed_set_views(every, method)} views)"
         radius = observation_radius(method)
-        return f"`{method.partition('@r')[0]}` at {radius:g}" if radius is not None else f"`{method}`"
+        return f"`{without_radius(method)}` at {radius:g}" if radius is not None else f"`{method}`"
 
     if len(suites) > 1:
         suites["both suites"] = pool_suites(suites)

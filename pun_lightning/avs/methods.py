@@ -213,6 +213,13 @@ def observation_radius(spec: str) -> float | None:
     return float(radius) if radius is not None else _REGISTRY[_SPEC.match(spec)["method"]].radius_m
 
 
+def without_radius(spec: str) -> str:
+    """``spec`` without its ``@r<radius>`` (``tammes-ref@r2.732`` → ``tammes-ref``; a policy stays)."""
+    parse_method(spec)
+    radius = _SPEC.match(spec)["radius"]
+    return spec if radius is None else spec[: -len(f"@r{radius}")]
+
+
 def get_method(spec: str) -> Method:
     """The registered method of a name or variant (``pun:small+all`` → ``pun``)."""
     return _REGISTRY[parse_method(spec)[0]]

@@ -265,12 +265,11 @@ class RadianceField:
         step = self.config.step_ratio * 2 * self.config.half_side / self.resolution
         count = max(1, math.ceil(float((far - near).max()) / step)) if len(near) else 1
         if generator is not None:
-            jitter = torch.rand((len(origins), 1), generator=generator, device=self.device)
+            jitter = torch.rand(len(origins), generator=generator, device=self.device)
         else:
-            jitter = torch.full((len(origins), 1), 0.5, device=self.device)
+            jitter = torch.full((len(origins),), 0.5, device=self.device)
         # A ray's samples are t_k = near + (k + jitter)·step for k < count while t_k < far: a prefix of
         # the k (t_k grows with k), so the packed samples are each ray's first n of them, in ray order.
-        jitter = jitter[:, 0]
         n = _prefix_lengths(near, far, jitter, step, count)
         ray = torch.repeat_interleave(torch.arange(len(near), device=self.device), n)
         k = torch.arange(len(ray), device=self.device) - take_rows(torch.cumsum(n, 0) - n, ray)
