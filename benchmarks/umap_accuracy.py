@@ -1,6 +1,6 @@
 """Does PUN win where its UMaps are right? UPNet's accuracy per object, against the verdict's PUN − uniform.
 
-    python benchmarks/umap_accuracy.py [--ckpt 'runs/quickstart/**/checkpoints/last.ckpt']
+    python benchmarks/umap_accuracy.py [--ckpt docs/results/quickstart_verdict/upnet.ckpt]
         [--run runs/avs/quickstart_verdict] [--out docs/images/verdict_umaps.png]
 
 For every object of the model's dataset's ``test`` and ``heldout`` splits (NUM-inst and NUM-cat), the
@@ -69,7 +69,11 @@ def object_accuracy(ckpt: str) -> dict[str, dict[str, float]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ckpt", default="runs/quickstart/**/checkpoints/last.ckpt", help="newest match")
+    parser.add_argument(
+        "--ckpt",
+        default="docs/results/quickstart_verdict/upnet.ckpt",
+        help="the verdict's model (a glob: the newest match)",
+    )
     parser.add_argument("--run", type=Path, default=Path("runs/avs/quickstart_verdict"))
     parser.add_argument("--out", type=Path, default=None, help="draw accuracy against PUN − uniform here")
     options = parser.parse_args()

@@ -200,3 +200,27 @@ def test_a_checkpoint_of_another_metric_nside_or_image_size_is_refused(key, save
                 ]
             )
     assert not (tmp_path / "run").exists()
+
+
+def test_exported_weights_load_as_the_same_model_a_third_of_the_size(crafted, tiny_dataset, tmp_path):
+    """``export``: the model alone (what a result keeps with it); the same UMaps to the bit, no optimizer state."""
+    from pun_lightning.app.sources import load_model_umaps
+    from pun_lightning.app.train import main as train
+    from pun_lightning.formats.checkpoints import WEIGHTS_KEYS, main
+
+    callbacks = [{"class_path": "lightning.pytorch.callbacks.ModelCheckpoint", "init_args": {"save_last": True}}]
+    fit = ["fit", "--config", "tests/conf/tiny_upnet.yaml", "--data.root", str(tiny_dataset)]
+    train([*fit, f"--trainer.default_root_dir={tmp_path / 'fit'}", f"--trainer.callbacks={json.dumps(callbacks)}"])
+    full, weights = tmp_path / "fit" / "checkpoints" / "last.ckpt", tmp_path / "kept" / "upnet.ckpt"
+    assert main(["export", str(full), str(weights)]) == 0
+    saved, whole = read_checkpoint(weights), read_checkpoint(full)
+    assert set(saved) == set(WEIGHTS_KEYS) and "optimizer_states" in whole
+    assert weights.stat().st_size < 0.5 * full.stat().st_size
+    images = torch.rand(3, 3, 32, 32)
+    a, b = load_model_umaps(full).model, load_model_umaps(weights).model
+    with torch.no_grad():
+        assert torch.equal(a(images), b(images))
+    path, witness = crafted  # what it reads is read without running code, as every loader
+    with pytest.raises(SystemExit, match=rf"export: --ckpt {path}: {REFUSED}"):
+        main(["export", str(path), str(tmp_path / "never.ckpt")])
+    assert not witness.exists() and not (tmp_path / "never.ckpt").exists()

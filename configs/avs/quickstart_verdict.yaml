@@ -2,8 +2,7 @@
 # object of the test split (NUM-inst, 14) and of the held-out categories (NUM-cat, 16), seeds 0-2, scores
 # at 5, 10 and 20 views, PUN with both candidate samplers, its oracle, this project's baselines and the
 # reference code's own baselines at its radius 2 and at the evaluation views' 2.732 (docs/PROTOCOL.md,
-# pun_lightning/avs/reference.py). After fit:
-#   python -m pun_lightning fit --config configs/quickstart.yaml                 # the model
+# pun_lightning/avs/reference.py). With the kept model below (no fit needed):
 #   python -m pun_lightning evaluate --config configs/avs/quickstart_verdict.yaml
 # It takes some 70 CPU-hours (a cell, three fits, 1-10 min at one thread; about 45 cells an object); it
 # resumes where it stopped (resume: the finished cells are in runs/avs/quickstart_verdict/<suite>/cells/),
@@ -14,7 +13,11 @@
 # finished cells and prices the rest), and `python benchmarks/verdict.py`
 # for the tables and figures (docs/avs.md, "The verdict").
 out_dir: runs/avs/quickstart_verdict
-ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
+# The verdict's model, kept with the result: the weights of the quickstart fit (configs/quickstart.yaml,
+# 15 epochs) that every PUN cell read, exported from its last.ckpt (docs/avs.md, "The verdict's model").
+# Your own fit instead: --ckpt 'runs/quickstart/**/checkpoints/last.ckpt' with another --out_dir (resume
+# refuses the PUN cells of other weights, naming checkpoint_sha256).
+ckpt: docs/results/quickstart_verdict/upnet.ckpt
 suites:
   num-inst: {banks: data/banks/quickstart-test, bank_config: configs/bank/quickstart_test.yaml}
   num-cat: {banks: data/banks/quickstart-heldout, bank_config: configs/bank/quickstart_heldout.yaml}

@@ -15,6 +15,7 @@ whose construction runs no code of the file's choosing.
 
 from __future__ import annotations
 
+import os
 import pickle
 import re
 from pathlib import Path
@@ -71,3 +72,55 @@ def read_checkpoint(path: str | Path, option: str = "--ckpt") -> dict[str, Any]:
     if not isinstance(checkpoint, dict) or "state_dict" not in checkpoint:
         raise CheckpointError(f"{option} {path}: not a Lightning checkpoint (no state_dict); use a `fit` checkpoint")
     return checkpoint
+
+
+#: What ``export_weights`` keeps of a ``fit`` checkpoint: the weights and what loading them as a model
+#: reads (``UPNet``'s and ``NUMDataModule``'s hyperparameters), with the epoch and step it was written at.
+WEIGHTS_KEYS = (
+    "epoch",
+    "global_step",
+    "pytorch-lightning_version",
+    "state_dict",
+    "hparams_name",
+    "hyper_parameters",
+    "datamodule_hparams_name",
+    "datamodule_hyper_parameters",
+)
+
+
+def export_weights(path: str | Path, out: str | Path) -> Path:
+    """Write the model of the ``fit`` checkpoint ``path`` alone to ``out`` (``WEIGHTS_KEYS``): a third of
+    its size, without the optimizer's moments, the schedulers', loops' and callbacks' states and the
+    logger's run. ``select``, ``evaluate``, ``test`` and ``next-view`` read it as they read the whole
+    checkpoint, and predict the same to the bit; ``fit --ckpt_path`` cannot resume training from it.
+    It is how a result's model is kept with the result (docs/avs.md, "The verdict's model"). Written
+    through a temporary file and a rename: never half a file."""
+    checkpoint = read_checkpoint(path)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    torch.save({key: checkpoint[key] for key in WEIGHTS_KEYS if key in checkpoint}, tmp)
+    os.replace(tmp, out)
+    return out
+
+
+def main(args: list[str] | None = None) -> int:
+    """``python -m pun_lightning.formats.checkpoints export CKPT OUT``: ``export_weights``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m pun_lightning.formats.checkpoints")
+    commands = parser.add_subparsers(dest="command", required=True)
+    export = commands.add_parser("export", help="write the model of a fit checkpoint alone (export_weights)")
+    export.add_argument("ckpt", type=Path, help="a fit checkpoint (read without running code)")
+    export.add_argument("out", type=Path, help="the file to write")
+    parsed = parser.parse_args(args)
+    try:
+        out = export_weights(parsed.ckpt, parsed.out)
+    except (CheckpointError, FileNotFoundError) as error:
+        raise SystemExit(f"export: {error}") from None
+    print(f"{out}: the weights of {parsed.ckpt} ({out.stat().st_size / 2**20:.1f} MiB)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
