@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -161,7 +162,8 @@ def pairs_figure(rows_by_suite: dict[str, list[dict]], crops: dict[str, tuple[fl
     axes.set_ylabel(f"PSNR@{PAIR_VIEWS} difference (dB)")
     axes.set_title(f"the radius effect against cropping ({len(shares)} objects)", fontsize=9)
     axes.grid(alpha=0.3)
-    axes.legend(fontsize=6)
+    if axes.get_legend_handles_labels()[0]:
+        axes.legend(fontsize=6)
     figure.tight_layout()
     print("written:", save_figure(figure, path, dpi=120))
 
@@ -274,8 +276,16 @@ def main() -> None:
         crops = {}
         for name, keys in (config.get("suites") or {}).items():
             banks = Path(keys.get("banks", ""))
-            if name in rows_by_suite and banks.is_dir():
+            if name not in rows_by_suite:
+                continue
+            if banks.is_dir():
                 crops.update(bank_crops(banks))
+            else:
+                print(
+                    f"{name}: no banks at {banks} (python -m data_gen bank --config {keys.get('bank_config')} "
+                    f"makes them): the cropping panel of {options.pairs} leaves this suite out",
+                    file=sys.stderr,
+                )
         pairs_figure(rows_by_suite, crops, options.pairs)
     if options.headroom is not None:
         headroom_figure(rows_by_suite, options.headroom)
