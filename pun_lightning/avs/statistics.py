@@ -46,10 +46,13 @@ def win_tie_loss(pairs: list[tuple[dict, dict]], column: str) -> str:
 
 
 def paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: int = 10_000) -> str:
-    """Mean of (first − second) over the pairs, and its 95 % bootstrap interval over objects.
+    """Mean over objects of each object's mean of (first − second) over its seeds, and its 95 % bootstrap
+    interval over objects.
 
     Objects are resampled with all their seeds (the seeds of one object are not independent), from a
-    fixed generator, so the interval is the same on every run of the same scores.
+    fixed generator, so the interval is the same on every run of the same scores. The mean weighs every
+    object once, as the interval does (and as ``mean_std_over_seeds`` does): where later seeds have reached
+    only some objects, a mean over the pairs would weigh those objects by their seed count.
     """
     differences = [(a["object"], a[column] - b[column]) for a, b in pairs]
     by_object: dict[str, list[float]] = defaultdict(list)
@@ -59,7 +62,7 @@ def paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: in
     draws = np.random.default_rng(0).integers(0, len(per_object), (resamples, len(per_object)))
     low, high = np.percentile(per_object[draws].mean(axis=1), [2.5, 97.5])
     digits = 2 if column == "psnr" else 4
-    mean = float(np.mean([difference for _, difference in differences]))
+    mean = float(per_object.mean())
     return f"{mean:+.{digits}f} [{low:+.{digits}f}, {high:+.{digits}f}]"
 
 

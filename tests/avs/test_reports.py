@@ -26,6 +26,9 @@ def testpaired_difference_resamples_objects_not_seeds():
     # treating the six rows as independent would give a far narrower interval
     text = paired_difference(_pairs({"a": [1.0] * 3, "b": [-1.0] * 3}), "psnr")
     assert text == "+0.00 [-1.00, +1.00]"
+    # later seeds on one object only: each object counts once, in the mean as in the interval (a mean over
+    # the four pairs would be +0.50, weighing the object with three seeds three times)
+    assert paired_difference(_pairs({"a": [1.0] * 3, "b": [-1.0]}), "psnr") == "+0.00 [-1.00, +1.00]"
     # Vis differences are printed with four decimals
     assert paired_difference(_pairs({"a": [0.001], "b": [0.003]}, "vis"), "vis").startswith("+0.0020 [+0.0010, ")
 
