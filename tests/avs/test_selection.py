@@ -237,9 +237,19 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
                  "--sampler", "polar_uniform"]) == 0  # fmt: skip
     oracle = SelectionLog.load(oracle_log)
     assert oracle.policy["metric"] == "mse" and oracle.environment["sampler"] == "polar_uniform"
-    # scoring the logs again without selecting gives the same scores
-    again = tmp_path / "again"
-    assert main([*args[:-1], str(again), "--logs", str(out / "logs")]) == 0
+
+
+@pytest.mark.slow  # evaluates twice: selecting, then scoring the logs alone
+def test_scoring_the_logs_again_without_selecting_gives_the_same_scores(tiny_checkpoint, tiny_banks, tmp_path):
+    from pun_lightning.app.avs_cli import main
+
+    checkpoint, _ = tiny_checkpoint
+    args = ["evaluate", "--ckpt", checkpoint, "--banks", str(tiny_banks), "--methods", "[pun,random,uniform,all-eval]",
+            "--seeds", "[0]", "--num_views", "4", "--num_candidates", "32", "--score_at", "[2,4]",
+            "--coverage_px", "64", "--out_dir"]  # fmt: skip
+    out, again = tmp_path / "eval", tmp_path / "again"
+    assert main([*args, str(out)]) == 0
+    assert main([*args, str(again), "--logs", str(out / "logs")]) == 0
     assert (again / "scores.csv").read_text() == (out / "scores.csv").read_text()
 
 
