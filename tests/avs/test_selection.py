@@ -202,6 +202,13 @@ def test_fused_cpu_inference_matches_eager_and_selects_the_same_views(tiny_check
         ModelUMaps(eager.model.to("meta"), eager.transform, fuse_cpu=True)
 
 
+def evaluate_args(checkpoint: str, banks: Path, out_dir: Path) -> list[str]:
+    """The small evaluate run that the command tests share: three methods and all-eval, 4 views, two prefixes."""
+    return ["evaluate", "--ckpt", checkpoint, "--banks", str(banks), "--methods", "[pun,random,uniform,all-eval]",
+            "--seeds", "[0]", "--num_views", "4", "--num_candidates", "32", "--score_at", "[2,4]",
+            "--coverage_px", "64", "--out_dir", str(out_dir)]  # fmt: skip
+
+
 def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     from pun_lightning.app.avs_cli import main
     from pun_lightning.geometry import read_transforms
@@ -215,10 +222,7 @@ def test_select_and_evaluate_commands(tiny_checkpoint, tiny_banks, tmp_path):
     assert len(cameras) == 4 and all((export / path).is_file() for path in cameras.file_paths)
     assert len(read_transforms(export / "eval" / "transforms.json")) == 40
     out = tmp_path / "eval"
-    args = ["evaluate", "--ckpt", checkpoint, "--banks", str(tiny_banks), "--methods", "[pun,random,uniform,all-eval]",
-            "--seeds", "[0]", "--num_views", "4", "--num_candidates", "32", "--score_at", "[2,4]",
-            "--coverage_px", "64", "--out_dir", str(out)]  # fmt: skip
-    assert main(args) == 0
+    assert main(evaluate_args(checkpoint, tiny_banks, out)) == 0
     table = (out / "table.md").read_text()
     assert "| pun | 4 |" in table and "| all-eval | 40 |" in table
     rows = (out / "scores.csv").read_text().splitlines()
@@ -244,12 +248,9 @@ def test_scoring_the_logs_again_without_selecting_gives_the_same_scores(tiny_che
     from pun_lightning.app.avs_cli import main
 
     checkpoint, _ = tiny_checkpoint
-    args = ["evaluate", "--ckpt", checkpoint, "--banks", str(tiny_banks), "--methods", "[pun,random,uniform,all-eval]",
-            "--seeds", "[0]", "--num_views", "4", "--num_candidates", "32", "--score_at", "[2,4]",
-            "--coverage_px", "64", "--out_dir"]  # fmt: skip
     out, again = tmp_path / "eval", tmp_path / "again"
-    assert main([*args, str(out)]) == 0
-    assert main([*args, str(again), "--logs", str(out / "logs")]) == 0
+    assert main(evaluate_args(checkpoint, tiny_banks, out)) == 0
+    assert main([*evaluate_args(checkpoint, tiny_banks, again), "--logs", str(out / "logs")]) == 0
     assert (again / "scores.csv").read_text() == (out / "scores.csv").read_text()
 
 
