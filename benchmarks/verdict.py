@@ -10,7 +10,8 @@ paired differences with bootstrap intervals over objects, the rotations' headroo
 against the number of views per method with a 95 % bootstrap band over objects. With several suites,
 the same tables over their objects together follow (the paper reports each suite; the pooled
 intervals are this project's summary), then the headline: PUN's and the headroom's comparisons per
-suite and together, in one table (``pun_lightning.app.reports.headline_md``).
+suite and together, in one table (``pun_lightning.app.reports.headline_md``), and how far the seeds go:
+the seeds each method ran, their spread, and PUN's comparisons seed by seed (``seeds_md``).
 
 ``--pairs`` draws each object's PUN − baseline at 20 views (uniform, farthest and the reference's
 radius-2 baselines), and against how often the object is cropped at the reference's radius 2: the share
@@ -33,7 +34,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from pun_lightning.app.reports import fixed_set_views, headline_md, pool_suites, rotations_by_object, verdict_md
+from pun_lightning.app.reports import (
+    fixed_set_views,
+    headline_md,
+    pool_suites,
+    rotations_by_object,
+    seeds_md,
+    verdict_md,
+)
 from pun_lightning.avs.methods import get_method, observation_radius, without_radius
 from pun_lightning.avs.reference import REFERENCE_RADIUS_M
 from pun_lightning.avs.statistics import per_object
@@ -271,6 +279,7 @@ def main() -> None:
         "## The headline\n\nPSNR, method − baseline, mean over the objects both ran [95 % bootstrap interval "
         f"over objects], wins:\n\n{headline_md(rows_by_suite)}\n"
     )
+    print(f"## Seed by seed\n\n{seeds_md(rows_by_suite)}\n")
     print("written:", save_figure(figure, options.out, dpi=120))
     if options.pairs is not None:
         crops = {}

@@ -359,6 +359,12 @@ HEADLINE = (
     ("pun-oracle", "uniform", 20),
     ("pun-oracle", "@mean", 20),
     ("all-eval", "@mean", 20),
+    ("pun", "wd", 20),
+    ("pun", "activenerf", 20),
+    ("pun", "nvf", 20),
+    ("uniform", "wd", 20),
+    ("uniform", "activenerf", 20),
+    ("uniform", "nvf", 20),
 )
 
 
@@ -382,16 +388,6 @@ def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
     suites = {name: rows for name, rows in rows_by_suite.items() if rows}
     every = [row for rows in suites.values() for row in rows]
 
-    def label(method: str) -> str:
-        if method == "@better":
-            return "the better of `uniform` and `farthest`"
-        if method.startswith("@"):
-            return f"the {'best' if method == '@best' else 'mean'} of the rotations"
-        if get_method(method).fixed_set:
-            return f"`{method}` ({fixed_set_views(every, method)} views)"
-        radius = observation_radius(method)
-        return f"`{without_radius(method)}` at {radius:g}" if radius is not None else f"`{method}`"
-
     if len(suites) > 1:
         suites["both suites"] = pool_suites(suites)
     lines = [
@@ -401,8 +397,79 @@ def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
     for method, base, views in HEADLINE:
         cells = [object_difference(scores(rows, method, views), scores(rows, base, views)) for rows in suites.values()]
         if any(cell != "–" for cell in cells):
-            lines.append(f"| {label(method)} − {label(base)} | {views} | " + " | ".join(cells) + " |")
+            pair = f"{_label(method, every)} − {_label(base, every)}"
+            lines.append(f"| {pair} | {views} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _label(method: str, rows: list[dict[str, Any]]) -> str:
+    """A headline's name for a method or a rotations' summary (``@best``, ``@mean``, ``@better``)."""
+    if method == "@better":
+        return "the better of `uniform` and `farthest`"
+    if method.startswith("@"):
+        return f"the {'best' if method == '@best' else 'mean'} of the rotations"
+    if get_method(method).fixed_set:
+        return f"`{method}` ({fixed_set_views(rows, method)} views)"
+    radius = observation_radius(method)
+    return f"`{without_radius(method)}` at {radius:g}" if radius is not None else f"`{method}`"
+
+
+#: The comparisons that ``seeds_md`` splits seed by seed: both sides draw from the same seed (its candidates
+#: and first view), so seed s of one is paired with seed s of the other.
+SEED_PAIRS = (("pun", "uniform"), ("pun", "farthest"), ("pun", "random"), ("pun-polar", "uniform"))
+
+
+def seeds_md(rows_by_suite: dict[str, list[dict[str, Any]]], views: int = 20) -> str:
+    """How far the verdict's seeds go, at ``views`` views: per method (not the fixed sets, not the lattice's
+    rotations, whose seed is a rotation), how many objects ran 1, 2, 3, ... seeds and the std over seeds of
+    one object's PSNR (mean and max over the objects with two or more); then each pair of ``SEED_PAIRS``
+    seed by seed (seed s of the method − seed s of the baseline, on the objects both ran with it) beside
+    the headline's mean over seeds, per suite and over the suites' objects together."""
+    suites = {name: rows for name, rows in rows_by_suite.items() if rows}
+    every = pool_suites(suites) if len(suites) > 1 else next(iter(suites.values()), [])
+    psnr: dict[tuple[str, str], dict[int, float]] = {}
+    for row in every:
+        if row["views"] == views and np.isfinite(row.get("psnr", np.nan)):
+            psnr.setdefault((row["method"], row["object"]), {})[int(row["seed"])] = float(row["psnr"])
+    methods = [
+        m for m in dict.fromkeys(method for method, _ in psnr)
+        if m != "uniform-rotation" and not get_method(m).fixed_set
+    ]  # fmt: skip
+    most = max((len(seeds) for (m, _), seeds in psnr.items() if m in methods), default=1)
+    lines = [
+        f"Seeds scored at {views} views, per method (the objects of every suite):",
+        "",
+        "| method | objects | with " + " / ".join(str(n) for n in range(1, most + 1)) + " seeds "
+        f"| std over seeds of an object's PSNR@{views}: mean (max) |",
+        "|---|---:|---|---|",
+    ]
+    for method in methods:
+        runs = [seeds for (m, _), seeds in psnr.items() if m == method]
+        counts = " / ".join(str(sum(len(seeds) == n for seeds in runs)) for n in range(1, most + 1))
+        stds = [float(np.std(list(seeds.values()), ddof=1)) for seeds in runs if len(seeds) > 1]
+        spread = f"{np.mean(stds):.2f} ({np.max(stds):.2f}), {len(stds)} objects" if stds else ""
+        lines.append(f"| {method} | {len(runs)} | {counts} | {spread} |")
+    seeds = sorted({int(row["seed"]) for row in every if row["method"] in methods})
+    if len(suites) > 1:
+        suites["both suites"] = every
+    table = [
+        "",
+        f"Seed by seed at {views} views (seed s − seed s on the objects both ran with it; last, the headline's "
+        "mean over each object's seeds):",
+        "",
+        "| comparison | seed | " + " | ".join(suites) + " |",
+        "|---|---|" + "---|" * len(suites),
+    ]
+    for method, base in SEED_PAIRS:
+        for seed in [*seeds, None]:
+            cells = []
+            for rows in suites.values():
+                chosen = rows if seed is None else [row for row in rows if int(row["seed"]) == seed]
+                cells.append(object_difference(per_object(chosen, method, views), per_object(chosen, base, views)))
+            if any(cell != "–" for cell in cells):
+                which = "mean over seeds" if seed is None else str(seed)
+                table.append(f"| `{method}` − `{base}` | {which} | " + " | ".join(cells) + " |")
+    return "\n".join(lines + (table if len(table) > 5 else []))
 
 
 def better_of_uniform_and_farthest(rows: list[dict[str, Any]], views: int) -> tuple[str | None, list[str]]:

@@ -157,3 +157,31 @@ def test_the_headline_pairs_each_suite_and_both_together():
     assert "| `pun` − `tammes-ref` at 2 | 20 | +3.00 [+3.00, +3.00], 1 of 1 |" in lines
     assert "| `pun` − `tammes-ref` at 2.732 | 20 | +1.50 [+1.50, +1.50], 1 of 1 |" in lines
     assert "| `tammes-ref` at 2.732 − `tammes-ref` at 2 | 20 | +1.50 [+1.50, +1.50], 1 of 1 |" in lines
+
+
+def test_the_seeds_table_counts_seeds_and_pairs_each_seed_with_itself():
+    from pun_lightning.app.reports import seeds_md
+
+    def row(name: str, method: str, seed: int, psnr: float) -> dict:
+        return {"object": name, "method": method, "seed": seed, "views": 20, "psnr": psnr}
+
+    # pun: a/0 at seeds 0, 1 (20, 22), b/0 at seed 0 (25); uniform: a/0 at 0, 1 (21, 21), b/0 at 0 (24)
+    inst = [row("a/0", "pun", 0, 20.0), row("a/0", "pun", 1, 22.0), row("b/0", "pun", 0, 25.0)]
+    inst += [row("a/0", "uniform", 0, 21.0), row("a/0", "uniform", 1, 21.0), row("b/0", "uniform", 0, 24.0)]
+    inst += [row("a/0", "uniform-rotation", seed, 20.0 + seed) for seed in range(8)]  # a rotation, not a seed
+    inst += [{"object": "a/0", "method": "all-eval", "seed": 0, "views": 40, "psnr": 30.0}]
+    lines = seeds_md({"num-inst": inst}).splitlines()
+    assert "| method | objects | with 1 / 2 seeds | std over seeds of an object's PSNR@20: mean (max) |" in lines
+    spread = np.std([20.0, 22.0], ddof=1)
+    assert f"| pun | 2 | 1 / 1 | {spread:.2f} ({spread:.2f}), 1 objects |" in lines
+    assert "| uniform | 2 | 1 / 1 | 0.00 (0.00), 1 objects |" in lines
+    assert not any(line.startswith(("| uniform-rotation", "| all-eval")) for line in lines)
+    # seed 0: a/0 -1, b/0 +1; seed 1: a/0 +1 (b/0 has no seed 1); the mean over seeds: a/0 0, b/0 +1
+    assert "| `pun` − `uniform` | 0 | +0.00 [-1.00, +1.00], 1 of 2 |" in lines
+    assert "| `pun` − `uniform` | 1 | +1.00 [+1.00, +1.00], 1 of 1 |" in lines
+    assert "| `pun` − `uniform` | mean over seeds | +0.50 [+0.00, +1.00], 1 of 2 |" in lines
+    assert not any("farthest" in line for line in lines)  # a pair that nothing ran is left out
+    # two suites: the same object names stay two objects in "both suites"
+    text = seeds_md({"num-inst": inst, "num-cat": inst})
+    assert "| pun | 4 | 2 / 2 |" in text
+    assert "| `pun` − `uniform` | 1 | +1.00 [+1.00, +1.00], 1 of 1 | +1.00 [+1.00, +1.00], 1 of 1 | +1.00" in text
