@@ -279,7 +279,7 @@ def main() -> None:
         "## The headline\n\nPSNR, method − baseline, mean over the objects both ran [95 % bootstrap interval "
         f"over objects], wins:\n\n{headline_md(rows_by_suite)}\n"
     )
-    print(f"## Seed by seed\n\n{seeds_md(rows_by_suite)}\n")
+    print(f"## Seed by seed\n\n{seeds_md(rows_by_suite, order=order)}\n")
     print("written:", save_figure(figure, options.out, dpi=120))
     if options.pairs is not None:
         crops = {}

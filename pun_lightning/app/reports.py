@@ -419,22 +419,22 @@ def _label(method: str, rows: list[dict[str, Any]]) -> str:
 SEED_PAIRS = (("pun", "uniform"), ("pun", "farthest"), ("pun", "random"), ("pun-polar", "uniform"))
 
 
-def seeds_md(rows_by_suite: dict[str, list[dict[str, Any]]], views: int = 20) -> str:
+def seeds_md(rows_by_suite: dict[str, list[dict[str, Any]]], views: int = 20, order: list[str] | None = None) -> str:
     """How far the verdict's seeds go, at ``views`` views: per method (not the fixed sets, not the lattice's
     rotations, whose seed is a rotation), how many objects ran 1, 2, 3, ... seeds and the std over seeds of
     one object's PSNR (mean and max over the objects with two or more); then each pair of ``SEED_PAIRS``
     seed by seed (seed s of the method − seed s of the baseline, on the objects both ran with it) beside
-    the headline's mean over seeds, per suite and over the suites' objects together."""
+    the headline's mean over seeds, per suite and over the suites' objects together. Methods in ``order``
+    (a config's), then any others in the order of the rows."""
     suites = {name: rows for name, rows in rows_by_suite.items() if rows}
     every = pool_suites(suites) if len(suites) > 1 else next(iter(suites.values()), [])
     psnr: dict[tuple[str, str], dict[int, float]] = {}
     for row in every:
         if row["views"] == views and np.isfinite(row.get("psnr", np.nan)):
             psnr.setdefault((row["method"], row["object"]), {})[int(row["seed"])] = float(row["psnr"])
-    methods = [
-        m for m in dict.fromkeys(method for method, _ in psnr)
-        if m != "uniform-rotation" and not get_method(m).fixed_set
-    ]  # fmt: skip
+    present = list(dict.fromkeys(method for method, _ in psnr))
+    methods = [m for m in (order or []) if m in present] + [m for m in present if m not in (order or [])]
+    methods = [m for m in methods if m != "uniform-rotation" and not get_method(m).fixed_set]
     most = max((len(seeds) for (m, _), seeds in psnr.items() if m in methods), default=1)
     lines = [
         f"Seeds scored at {views} views, per method (the objects of every suite):",
@@ -447,7 +447,7 @@ def seeds_md(rows_by_suite: dict[str, list[dict[str, Any]]], views: int = 20) ->
         runs = [seeds for (m, _), seeds in psnr.items() if m == method]
         counts = " / ".join(str(sum(len(seeds) == n for seeds in runs)) for n in range(1, most + 1))
         stds = [float(np.std(list(seeds.values()), ddof=1)) for seeds in runs if len(seeds) > 1]
-        spread = f"{np.mean(stds):.2f} ({np.max(stds):.2f}), {len(stds)} objects" if stds else ""
+        spread = f"{np.mean(stds):.2f} ({np.max(stds):.2f}), {len(stds)} object{'s' * (len(stds) > 1)}" if stds else ""
         lines.append(f"| {method} | {len(runs)} | {counts} | {spread} |")
     seeds = sorted({int(row["seed"]) for row in every if row["method"] in methods})
     if len(suites) > 1:

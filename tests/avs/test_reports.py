@@ -173,8 +173,8 @@ def test_the_seeds_table_counts_seeds_and_pairs_each_seed_with_itself():
     lines = seeds_md({"num-inst": inst}).splitlines()
     assert "| method | objects | with 1 / 2 seeds | std over seeds of an object's PSNR@20: mean (max) |" in lines
     spread = np.std([20.0, 22.0], ddof=1)
-    assert f"| pun | 2 | 1 / 1 | {spread:.2f} ({spread:.2f}), 1 objects |" in lines
-    assert "| uniform | 2 | 1 / 1 | 0.00 (0.00), 1 objects |" in lines
+    assert f"| pun | 2 | 1 / 1 | {spread:.2f} ({spread:.2f}), 1 object |" in lines
+    assert "| uniform | 2 | 1 / 1 | 0.00 (0.00), 1 object |" in lines
     assert not any(line.startswith(("| uniform-rotation", "| all-eval")) for line in lines)
     # seed 0: a/0 -1, b/0 +1; seed 1: a/0 +1 (b/0 has no seed 1); the mean over seeds: a/0 0, b/0 +1
     assert "| `pun` − `uniform` | 0 | +0.00 [-1.00, +1.00], 1 of 2 |" in lines
