@@ -219,14 +219,17 @@ def reference_baselines(methods: list[str]) -> list[str]:
     return [m for m in methods if get_method(m).radius_m is not None or "@r" in m]
 
 
+def in_order(present: list[str], order: list[str] | None) -> list[str]:
+    """The methods of ``present`` in ``order`` (a config's), then the others in their own order."""
+    return [m for m in (order or []) if m in present] + [m for m in present if m not in (order or [])]
+
+
 def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20), order: list[str] | None = None) -> str:
     """The paper's Table 1 layout (every method, PSNR at each number of views, the reference's two PSNR
     conventions at the largest), PUN's paired differences with 95 % bootstrap intervals over objects
     (seeds averaged per object first), and the headroom of 8 rotations of the uniform lattice; methods
     in ``order`` (a config's), then any others in the order of the rows."""
-    present_methods = list(dict.fromkeys(row["method"] for row in rows))
-    methods = [m for m in (order or []) if m in present_methods]
-    methods += [m for m in present_methods if m not in methods]
+    methods = in_order(list(dict.fromkeys(row["method"] for row in rows)), order)
     present = sorted({row["views"] for row in rows})
     views = tuple(k for k in views if k in present) or tuple(present[-1:])
     top = max(views)
@@ -432,8 +435,7 @@ def seeds_md(rows_by_suite: dict[str, list[dict[str, Any]]], views: int = 20, or
     for row in every:
         if row["views"] == views and np.isfinite(row.get("psnr", np.nan)):
             psnr.setdefault((row["method"], row["object"]), {})[int(row["seed"])] = float(row["psnr"])
-    present = list(dict.fromkeys(method for method, _ in psnr))
-    methods = [m for m in (order or []) if m in present] + [m for m in present if m not in (order or [])]
+    methods = in_order(list(dict.fromkeys(method for method, _ in psnr)), order)
     methods = [m for m in methods if m != "uniform-rotation" and not get_method(m).fixed_set]
     most = max((len(seeds) for (m, _), seeds in psnr.items() if m in methods), default=1)
     lines = [
