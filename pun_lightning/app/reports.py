@@ -470,7 +470,8 @@ def seeds_md(rows_by_suite: dict[str, list[dict[str, Any]]], views: int = 20, or
                 cells.append(object_difference(per_object(chosen, method, views), per_object(chosen, base, views)))
             if any(cell != "–" for cell in cells):
                 which = "mean over seeds" if seed is None else str(seed)
-                table.append(f"| `{method}` − `{base}` | {which} | " + " | ".join(cells) + " |")
+                pair = f"{_label(method, every)} − {_label(base, every)}"
+                table.append(f"| {pair} | {which} | " + " | ".join(cells) + " |")
     return "\n".join(lines + (table if len(table) > 5 else []))
 
 
