@@ -29,22 +29,18 @@ from pathlib import Path
 
 import numpy as np
 
-from pun_lightning.geometry import load_eval_poses
+from pun_lightning.geometry import angular_distance, load_eval_poses
 from pun_lightning.plots import new_figure, save_figure
 
 MEASURES = ("nn", "overlap", "cov", "acc", "vis")
 NEIGHBOUR_DEG = 60.0
 
 
-def unit(points: np.ndarray) -> np.ndarray:
-    return points / np.linalg.norm(points, axis=-1, keepdims=True)
-
-
 def spread(directions: np.ndarray, eval_directions: np.ndarray) -> dict[str, float]:
-    """``nn``, ``overlap`` and ``cov`` (module docstring) of (k, 3) unit view directions."""
-    angles = np.degrees(np.arccos(np.clip(directions @ directions.T, -1.0, 1.0)))
+    """``nn``, ``overlap`` and ``cov`` (module docstring) of (k, 3) view directions (camera positions)."""
+    angles = np.degrees(angular_distance(directions, directions))
     np.fill_diagonal(angles, np.inf)
-    nearest_chosen = np.degrees(np.arccos(np.clip(eval_directions @ directions.T, -1.0, 1.0).max(axis=1)))
+    nearest_chosen = np.degrees(angular_distance(eval_directions, directions).min(axis=1))
     nn = float(angles.min(axis=1).mean()) if len(directions) > 1 else float("nan")
     overlap = float((angles < NEIGHBOUR_DEG).sum(axis=1).mean())
     return {"nn": nn, "overlap": overlap, "cov": float(nearest_chosen.mean())}
@@ -52,7 +48,7 @@ def spread(directions: np.ndarray, eval_directions: np.ndarray) -> dict[str, flo
 
 def read_rows(run: Path, methods: list[str], views: list[int]) -> list[dict]:
     """One row per (suite, object, seed, method, k) whose log and cell are both in ``run``."""
-    eval_directions = unit(load_eval_poses().c2w[:, :3, 3])
+    eval_directions = load_eval_poses().c2w[:, :3, 3]
     rows = []
     for suite in sorted(path.parent.name for path in run.glob("*/logs")):
         for log in sorted((run / suite / "logs").glob("*.json")):
@@ -61,7 +57,7 @@ def read_rows(run: Path, methods: list[str], views: list[int]) -> list[dict]:
             if method not in methods or not cell.is_file():
                 continue
             steps = json.loads(log.read_text())["steps"]
-            directions = unit(np.array([np.asarray(step["c2w"])[:3, 3] for step in steps]))
+            directions = np.array([np.asarray(step["c2w"])[:3, 3] for step in steps])
             scores = json.loads(cell.read_text())["scores"]
             for k in views:
                 if str(k) not in scores or len(directions) < k:
