@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pun_lightning.avs.rollout import SelectionLog
 from pun_lightning.geometry import angular_distance, load_eval_poses
 from pun_lightning.plots import new_figure, save_figure
 
@@ -56,7 +57,7 @@ def read_rows(run: Path, methods: list[str], views: list[int]) -> list[dict]:
             cell = run / suite / "cells" / log.name
             if method not in methods or not cell.is_file():
                 continue
-            steps = json.loads(log.read_text())["steps"]
+            steps = SelectionLog.load(log).steps
             directions = np.array([np.asarray(step["c2w"])[:3, 3] for step in steps])
             scores = json.loads(cell.read_text())["scores"]
             for k in views:
