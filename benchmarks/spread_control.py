@@ -1,0 +1,242 @@
+"""Does the spread of a few views set their score? A controlled test on the validation objects.
+
+    python -m data_gen bank --config configs/bank/quickstart_val_verdict.yaml
+    python benchmarks/spread_control.py [--banks data/banks/quickstart-val-verdict] [--views 5]
+        [--separations 0 30 50 70 85] [--seeds 0 1] [--rows runs/spread_control/rows.jsonl]
+        [--out docs/images/spread_control.png]
+
+The verdict found that at 5 views the methods score in the reverse order of their spread
+(``benchmarks/view_spread.py``): ``random``'s clustered views beat the lattice's, with a field whose
+surface is closer to the mesh. Between methods much else differs too. Here the spread is the one thing
+that changes: per object and seed, every set starts from the same first view (the one every step-by-step
+method starts from, ``rollout.candidate_set``'s first candidate) and draws its other views, step by step,
+from the same candidates as the methods (``candidate_set`` at each step), uniformly at random among those
+at least ``d`` degrees from every view so far (``sep d``; the farthest candidate when none is, counted
+as a fallback). ``sep 0`` is a random draw like ``random``'s; a larger ``d`` spreads the set out, up to
+about 90°, the most 5 directions can be apart. Beside them, the methods ``uniform``, ``farthest`` and
+``random`` as the verdict runs them (their first ``k`` of 20 views).
+
+Each set is scored as the verdict's cells are (``configs/avs/quickstart_verdict.yaml``'s field and
+scorer): the field fitted from scratch on the set, PSNR at the 40 evaluation views, ``acc`` (the field's
+surface points to the mesh), ``vis``. Per set it prints the means of the spread (``nn``, ``overlap``,
+``cov``: ``view_spread.spread``) and of the scores, each score also minus its object-seed's mean over the
+sets, with a 95 % bootstrap interval over objects; then pairs (the least against the most separated set,
+``random`` against ``uniform`` and ``farthest``, ``uniform`` against the most separated set: per object
+the mean over its seeds, the mean over objects with a bootstrap interval, and wins); then Pearson r of
+PSNR with ``nn`` within object-seeds over the controlled sets alone. Rows are appended to ``--rows`` as they are scored, and a run resumes
+from them (the key: object, seed, set). Tune nothing here on test or held-out objects: this runs on the
+validation split.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from view_spread import spread
+
+from pun_lightning.app.evaluate import EvaluateConfig
+from pun_lightning.avs.backbones import get_backbone, make_backbone
+from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.avs.methods import SelectorParts
+from pun_lightning.avs.rollout import candidate_set, select_and_score
+from pun_lightning.avs.scoring import Scorer
+from pun_lightning.formats.banks import find_banks
+from pun_lightning.geometry import angular_distance, load_eval_poses
+from pun_lightning.metrics import ImageMetrics
+from pun_lightning.plots import new_figure, save_figure
+from pun_lightning.settings import from_mapping
+
+METHODS = ("uniform", "farthest", "random")
+SCORES = ("psnr", "ssim", "acc", "vis")
+
+
+def separated_set(env: BankEnvironment, seed: int, views: int, separation_deg: float) -> tuple[np.ndarray, int]:
+    """(views, 3) directions: the shared first view, then at each step a random candidate of the methods'
+    candidates at that step at least ``separation_deg`` from the views so far (the farthest when none is);
+    and how many steps fell back to the farthest."""
+    rng = np.random.default_rng([seed, round(separation_deg * 10), 7919])
+    chosen = [candidate_set(env, seed, 0)[0]]
+    fallbacks = 0
+    for step in range(1, views):
+        candidates = candidate_set(env, seed, step)
+        nearest = np.degrees(angular_distance(candidates, np.array(chosen)).min(axis=1))
+        allowed = np.flatnonzero(nearest >= separation_deg)
+        if len(allowed):
+            chosen.append(candidates[rng.choice(allowed)])
+        else:
+            fallbacks += 1
+            chosen.append(candidates[int(np.argmax(nearest))])
+    return np.array(chosen), fallbacks
+
+
+def scorer_of(config: EvaluateConfig, env: BankEnvironment) -> Scorer:
+    """The verdict's scorer of one object (``evaluate``'s): its backbone at the object's scale."""
+    settings = getattr(config, get_backbone(config.backbone).key, None)
+    backbone = make_backbone(config.backbone, settings, env.object_scale)
+    return Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=ImageMetrics(),
+                  surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
+                  coverage_px=config.coverage_px)  # fmt: skip
+
+
+def score_sets(options, config: EvaluateConfig, done: dict[tuple, dict]) -> None:
+    """Score every (object, seed, set) not in ``done``, appending each row to ``options.rows``."""
+    eval_directions = load_eval_poses().c2w[:, :3, 3]
+    sets = [f"sep {d:g}" for d in options.separations] + list(options.methods)
+    options.rows.parent.mkdir(parents=True, exist_ok=True)
+    for seed in options.seeds:
+        for bank in find_banks(options.banks):
+            env = BankEnvironment(bank)
+            if all((env.name, seed, name) in done for name in sets):
+                continue
+            scorer = scorer_of(config, env)
+            for name in sets:
+                if (env.name, seed, name) in done:
+                    continue
+                start = time.perf_counter()
+                if name.startswith("sep "):
+                    directions, fallbacks = separated_set(env, seed, options.views, float(name[4:]))
+                    views = env.observe(directions)
+                    scores = scorer.score(views, [options.views])[options.views]
+                else:
+                    selection = select_and_score(env, scorer, name, SelectorParts(), num_views=20, seed=seed,
+                                                 score_at=[options.views])  # fmt: skip
+                    views, scores, fallbacks = selection.views, selection.scores[options.views], 0
+                    directions = views.c2w[: options.views, :3, 3]
+                row = {"object": env.name, "seed": seed, "set": name, "views": options.views, "fallbacks": fallbacks,
+                       **spread(directions[: options.views], eval_directions),
+                       **{key: scores[key] for key in SCORES}, "seconds": time.perf_counter() - start}  # fmt: skip
+                with options.rows.open("a") as handle:
+                    handle.write(json.dumps(row) + "\n")
+                done[(env.name, seed, name)] = row
+                print(f"{env.name} seed {seed} {name:>9}: nn {row['nn']:5.1f}°  PSNR {row['psnr']:.2f}  "
+                      f"acc {row['acc']:.3f}  ({row['seconds']:.0f} s)", flush=True)  # fmt: skip
+            env.close()
+
+
+def bootstrap(values: np.ndarray, groups: np.ndarray, resamples: int = 5_000, seed: int = 0) -> tuple[float, float]:
+    """95 % interval of the mean of ``values``, resampling the groups (objects) they belong to."""
+    rng = np.random.default_rng(seed)
+    names = np.unique(groups)
+    members = [np.flatnonzero(groups == name) for name in names]
+    means = []
+    for _ in range(resamples):
+        pick = np.concatenate([members[i] for i in rng.integers(0, len(names), len(names))])
+        means.append(values[pick].mean())
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def report(rows: list[dict], sets: list[str], out: str | None) -> None:
+    by_key: dict[tuple, dict[str, dict]] = {}
+    for row in rows:
+        by_key.setdefault((row["object"], row["seed"]), {})[row["set"]] = row
+    groups = [group for _, group in sorted(by_key.items()) if set(sets) <= set(group)]
+    if not groups:
+        print(f"no object-seed has a row of every set ({sets})")
+        return
+    objects = np.array([group[sets[0]]["object"] for group in groups])
+    views = groups[0][sets[0]]["views"]
+    print(f"# Spread against the score at {views} views, controlled (validation objects)\n")
+    print(f"{len(groups)} object-seeds ({len(set(objects))} objects) with every set; Δ: minus the object-seed's "
+          "mean over the sets, [95 % bootstrap over objects]\n")  # fmt: skip
+    print("| set | nn (°) | overlap | cov (°) | fallbacks | acc | Δ acc | vis | PSNR | Δ PSNR |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    columns = {(name, key): np.array([group[name][key] for group in groups], dtype=float)
+               for name in sets for key in ("nn", "overlap", "cov", "fallbacks", "acc", "vis", "psnr")}  # fmt: skip
+    mean_psnr = np.mean([columns[name, "psnr"] for name in sets], axis=0)
+    mean_acc = np.mean([columns[name, "acc"] for name in sets], axis=0)
+    for name in sets:
+        column = lambda key, name=name: columns[name, key]  # noqa: E731
+        d_psnr, d_acc = column("psnr") - mean_psnr, column("acc") - mean_acc
+        low, high = bootstrap(d_psnr, objects)
+        alow, ahigh = bootstrap(d_acc, objects)
+        print(f"| {name} | {column('nn').mean():.1f} | {column('overlap').mean():.2f} | {column('cov').mean():.1f} | "
+              f"{column('fallbacks').mean():.2f} | {column('acc').mean():.3f} | {d_acc.mean():+.3f} "
+              f"[{alow:+.3f}, {ahigh:+.3f}] | {column('vis').mean():.3f} | {column('psnr').mean():.2f} | "
+              f"{d_psnr.mean():+.2f} [{low:+.2f}, {high:+.2f}] |")  # fmt: skip
+    controlled = [name for name in sets if name.startswith("sep ")]
+    pairs = [(controlled[0], controlled[-1])] if len(controlled) > 1 else []
+    pairs += [(a, b) for a, b in (("random", "uniform"), ("random", "farthest"), ("uniform", controlled[-1:] and
+              controlled[-1])) if a in sets and b in sets]  # fmt: skip
+    if pairs:
+        print("\nPairs (per object, mean over its seeds; mean over objects [95 % bootstrap], objects where the "
+              "first is higher):\n")  # fmt: skip
+    for a, b in pairs:
+        per_object = {}
+        for group, name in zip(groups, objects, strict=True):
+            per_object.setdefault(name, []).append(group[a]["psnr"] - group[b]["psnr"])
+        values = np.array([np.mean(v) for v in per_object.values()])
+        low, high = bootstrap(values, np.arange(len(values)))
+        wins = int((values > 0).sum())
+        print(f"- {a} − {b}: {values.mean():+.2f} [{low:+.2f}, {high:+.2f}] dB, {wins}/{len(values)}")
+    if len(controlled) > 1:
+        nn = np.array([[group[name]["nn"] for name in controlled] for group in groups])
+        psnr = np.array([[group[name]["psnr"] for name in controlled] for group in groups])
+        nn, psnr = nn - nn.mean(axis=1, keepdims=True), psnr - psnr.mean(axis=1, keepdims=True)
+        rng = np.random.default_rng(0)
+        draws = [np.corrcoef(nn[p].ravel(), psnr[p].ravel())[0, 1]
+                 for p in (rng.integers(0, len(groups), len(groups)) for _ in range(5_000))]  # fmt: skip
+        low, high = np.nanpercentile(draws, [2.5, 97.5])
+        r = np.corrcoef(nn.ravel(), psnr.ravel())[0, 1]
+        print(f"\nOver the controlled sets ({', '.join(controlled)}), within an object-seed: r(PSNR, nn) = {r:+.2f} "
+              f"[{low:+.2f}, {high:+.2f}] (bootstrap over object-seeds)")  # fmt: skip
+    if out:
+        figure = new_figure(figsize=(4.2, 3.2))
+        axes = figure.add_subplot(1, 1, 1)
+        colours = dict(zip(sets, ("#c6dbef", "#9ecae1", "#6baed6", "#3182bd", "#08519c", "#08306b",
+                                  "tab:blue", "tab:green", "tab:orange"), strict=False))  # fmt: skip
+        for index, name in enumerate(sets):
+            nn = np.array([group[name]["nn"] for group in groups])
+            d_psnr = np.array([group[name]["psnr"] for group in groups]) - mean_psnr
+            marker = "o" if name.startswith("sep ") else "s"
+            axes.scatter(nn, d_psnr, s=10, alpha=0.35, color=colours.get(name, f"C{index}"), marker=marker)
+            axes.errorbar(nn.mean(), d_psnr.mean(), fmt=marker, ms=7, color=colours.get(name, f"C{index}"),
+                          mec="black", label=name)  # fmt: skip
+        axes.axhline(0, color="grey", lw=0.5)
+        axes.set_xlabel(f"mean nearest-neighbour angle of the {views} views (°)")
+        axes.set_ylabel("PSNR − object-seed mean (dB)")
+        axes.legend(fontsize=6, ncol=2)
+        save_figure(figure, out)
+        print(f"\nfigure: {out}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--banks", type=Path, default=Path("data/banks/quickstart-val-verdict"))
+    parser.add_argument("--config", type=Path, default=Path("configs/avs/quickstart_verdict.yaml"),
+                        help="the run whose field and scorer score the sets")  # fmt: skip
+    parser.add_argument("--views", type=int, default=5)
+    parser.add_argument("--separations", nargs="+", type=float, default=[0, 30, 50, 70, 85])
+    parser.add_argument("--methods", nargs="*", default=list(METHODS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
+    parser.add_argument("--rows", type=Path, default=Path("runs/spread_control/rows.jsonl"))
+    parser.add_argument("--report_only", action="store_true", help="print the table from --rows, score nothing")
+    parser.add_argument("--out", default=None, help="a figure: PSNR minus the object-seed's mean against nn")
+    options = parser.parse_args()
+    if not options.report_only and not find_banks(options.banks):
+        raise SystemExit(
+            f"{options.banks}: no view banks; python -m data_gen bank --config configs/bank/quickstart_val_verdict.yaml"
+        )
+    if any(not 0 <= d < 180 for d in options.separations):
+        raise SystemExit(f"--separations: angles in degrees in [0, 180), got {options.separations}")
+    raw = yaml.safe_load(options.config.read_text())
+    config = from_mapping(EvaluateConfig, raw, "evaluate")
+    lines = options.rows.read_text().splitlines() if options.rows.is_file() else []
+    rows = [json.loads(line) for line in lines if line]
+    done = {(row["object"], row["seed"], row["set"]): row for row in rows if row["views"] == options.views}
+    if not options.report_only:
+        score_sets(options, config, done)
+    sets = [f"sep {d:g}" for d in options.separations] + list(options.methods)
+    report(list(done.values()), sets, options.out)
+
+
+if __name__ == "__main__":
+    main()
