@@ -2,7 +2,7 @@
 
     python -m data_gen bank --config configs/bank/quickstart_val_verdict.yaml
     python benchmarks/spread_control.py [--banks data/banks/quickstart-val-verdict] [--views 5]
-        [--separations 0 30 50 70 85] [--seeds 0 1] [--rows runs/spread_control/rows.jsonl]
+        [--separations 0 40 60 80] [--antipodal 80] [--seeds 0 1] [--rows runs/spread_control/rows.jsonl]
         [--out docs/images/spread_control.png]
 
 The verdict found that at 5 views the methods score in the reverse order of their spread
@@ -13,7 +13,10 @@ method starts from, ``rollout.candidate_set``'s first candidate) and draws its o
 from the same candidates as the methods (``candidate_set`` at each step), uniformly at random among those
 at least ``d`` degrees from every view so far (``sep d``; the farthest candidate when none is, counted
 as a fallback). ``sep 0`` is a random draw like ``random``'s; a larger ``d`` spreads the set out, up to
-about 90°, the most 5 directions can be apart. Beside them, the methods ``uniform``, ``farthest`` and
+about 90°, the most 5 directions can be apart. ``anti d`` (``--antipodal d``) is ``sep d`` with its second
+view the candidate farthest from the first, near its antipode, as ``farthest``'s and ``uniform``'s second
+views are (an antipodal view's silhouette is nearly the mirror of the first's, so it carves little that the
+first did not). Beside them, the methods ``uniform``, ``farthest`` and
 ``random`` as the verdict runs them (their first ``k`` of 20 views).
 
 Each set is scored as the verdict's cells are (``configs/avs/quickstart_verdict.yaml``'s field and
@@ -21,10 +24,11 @@ scorer): the field fitted from scratch on the set, PSNR at the 40 evaluation vie
 surface points to the mesh), ``vis``. Per set it prints the means of the spread (``nn``, ``overlap``,
 ``cov``: ``view_spread.spread``) and of the scores, each score also minus its object-seed's mean over the
 sets, with a 95 % bootstrap interval over objects; then pairs (the least against the most separated set,
-``random`` against ``uniform`` and ``farthest``, ``uniform`` against the most separated set: per object
-the mean over its seeds, the mean over objects with a bootstrap interval, and wins); then Pearson r of
-PSNR with ``nn`` within object-seeds over the controlled sets alone. Rows are appended to ``--rows`` as they are scored, and a run resumes
-from them (the key: object, seed, set). Tune nothing here on test or held-out objects: this runs on the
+each ``anti d`` against ``sep d``, ``random`` against ``uniform`` and ``farthest``, ``uniform`` against
+the most separated set: per object the mean over its seeds, the mean over objects with a bootstrap
+interval, and wins); then Pearson r of PSNR with ``nn`` within object-seeds over the ``sep`` sets alone.
+Rows are appended to ``--rows`` as they are scored, and a run resumes from them (the key: object, seed,
+set). Tune nothing here on test or held-out objects: this runs on the
 validation split.
 """
 
@@ -58,10 +62,13 @@ METHODS = ("uniform", "farthest", "random")
 SCORES = ("psnr", "ssim", "acc", "vis")
 
 
-def separated_set(env: BankEnvironment, seed: int, views: int, separation_deg: float) -> tuple[np.ndarray, int]:
+def separated_set(env: BankEnvironment, seed: int, views: int, separation_deg: float,
+                  antipodal_second: bool = False) -> tuple[np.ndarray, int]:  # fmt: skip
     """(views, 3) directions: the shared first view, then at each step a random candidate of the methods'
     candidates at that step at least ``separation_deg`` from the views so far (the farthest when none is);
-    and how many steps fell back to the farthest."""
+    and how many steps fell back to the farthest. ``antipodal_second``: the second view is the candidate
+    farthest from the first (nearest its antipode), as ``farthest``'s and ``uniform``'s second views are;
+    the later ones are drawn the same way."""
     rng = np.random.default_rng([seed, round(separation_deg * 10), 7919])
     chosen = [candidate_set(env, seed, 0)[0]]
     fallbacks = 0
@@ -69,12 +76,20 @@ def separated_set(env: BankEnvironment, seed: int, views: int, separation_deg: f
         candidates = candidate_set(env, seed, step)
         nearest = np.degrees(angular_distance(candidates, np.array(chosen)).min(axis=1))
         allowed = np.flatnonzero(nearest >= separation_deg)
-        if len(allowed):
+        if antipodal_second and step == 1:
+            chosen.append(candidates[int(np.argmax(nearest))])
+        elif len(allowed):
             chosen.append(candidates[rng.choice(allowed)])
         else:
             fallbacks += 1
             chosen.append(candidates[int(np.argmax(nearest))])
     return np.array(chosen), fallbacks
+
+
+def set_names(options) -> list[str]:
+    """The sets scored: ``sep d`` per separation, ``anti d`` per antipodal separation, then the methods."""
+    return ([f"sep {d:g}" for d in options.separations] + [f"anti {d:g}" for d in options.antipodal]
+            + list(options.methods))  # fmt: skip
 
 
 def scorer_of(config: EvaluateConfig, env: BankEnvironment) -> Scorer:
@@ -89,7 +104,7 @@ def scorer_of(config: EvaluateConfig, env: BankEnvironment) -> Scorer:
 def score_sets(options, config: EvaluateConfig, done: dict[tuple, dict]) -> None:
     """Score every (object, seed, set) not in ``done``, appending each row to ``options.rows``."""
     eval_directions = load_eval_poses().c2w[:, :3, 3]
-    sets = [f"sep {d:g}" for d in options.separations] + list(options.methods)
+    sets = set_names(options)
     options.rows.parent.mkdir(parents=True, exist_ok=True)
     for seed in options.seeds:
         for bank in find_banks(options.banks):
@@ -101,8 +116,9 @@ def score_sets(options, config: EvaluateConfig, done: dict[tuple, dict]) -> None
                 if (env.name, seed, name) in done:
                     continue
                 start = time.perf_counter()
-                if name.startswith("sep "):
-                    directions, fallbacks = separated_set(env, seed, options.views, float(name[4:]))
+                if name.startswith(("sep ", "anti ")):
+                    kind, angle = name.split()
+                    directions, fallbacks = separated_set(env, seed, options.views, float(angle), kind == "anti")
                     views = env.observe(directions)
                     scores = scorer.score(views, [options.views])[options.views]
                 else:
@@ -164,6 +180,7 @@ def report(rows: list[dict], sets: list[str], out: str | None) -> None:
               f"{d_psnr.mean():+.2f} [{low:+.2f}, {high:+.2f}] |")  # fmt: skip
     controlled = [name for name in sets if name.startswith("sep ")]
     pairs = [(controlled[0], controlled[-1])] if len(controlled) > 1 else []
+    pairs += [(name, "sep " + name[5:]) for name in sets if name.startswith("anti ") and "sep " + name[5:] in sets]
     pairs += [(a, b) for a, b in (("random", "uniform"), ("random", "farthest"), ("uniform", controlled[-1:] and
               controlled[-1])) if a in sets and b in sets]  # fmt: skip
     if pairs:
@@ -188,15 +205,21 @@ def report(rows: list[dict], sets: list[str], out: str | None) -> None:
         r = np.corrcoef(nn.ravel(), psnr.ravel())[0, 1]
         print(f"\nOver the controlled sets ({', '.join(controlled)}), within an object-seed: r(PSNR, nn) = {r:+.2f} "
               f"[{low:+.2f}, {high:+.2f}] (bootstrap over object-seeds)")  # fmt: skip
+        raw = np.array([[group[name]["psnr"] for name in controlled] for group in groups])
+        std, span = raw.std(axis=1, ddof=1).mean(), np.ptp(raw, axis=1).mean()
+        print(f"How far apart sets of one object-seed score: the std of PSNR over the controlled sets, mean over "
+              f"object-seeds, {std:.2f} dB; their range, {span:.2f} dB")  # fmt: skip
     if out:
-        figure = new_figure(figsize=(4.2, 3.2))
+        figure = new_figure(figsize=(4.8, 3.6), layout="constrained")
         axes = figure.add_subplot(1, 1, 1)
-        colours = dict(zip(sets, ("#c6dbef", "#9ecae1", "#6baed6", "#3182bd", "#08519c", "#08306b",
-                                  "tab:blue", "tab:green", "tab:orange"), strict=False))  # fmt: skip
+        greys = iter(np.linspace(0.75, 0.1, max(len(controlled), 1)))
+        colours = {name: str(next(greys)) for name in controlled}  # the sep sets: darker, more separated
+        colours.update({"uniform": "tab:blue", "farthest": "tab:green", "random": "tab:orange"})  # view_spread's
+        colours.update({name: "tab:purple" for name in sets if name.startswith("anti ")})
         for index, name in enumerate(sets):
             nn = np.array([group[name]["nn"] for group in groups])
             d_psnr = np.array([group[name]["psnr"] for group in groups]) - mean_psnr
-            marker = "o" if name.startswith("sep ") else "s"
+            marker = "o" if name.startswith("sep ") else "^" if name.startswith("anti ") else "s"
             axes.scatter(nn, d_psnr, s=10, alpha=0.35, color=colours.get(name, f"C{index}"), marker=marker)
             axes.errorbar(nn.mean(), d_psnr.mean(), fmt=marker, ms=7, color=colours.get(name, f"C{index}"),
                           mec="black", label=name)  # fmt: skip
@@ -214,7 +237,9 @@ def main() -> None:
     parser.add_argument("--config", type=Path, default=Path("configs/avs/quickstart_verdict.yaml"),
                         help="the run whose field and scorer score the sets")  # fmt: skip
     parser.add_argument("--views", type=int, default=5)
-    parser.add_argument("--separations", nargs="+", type=float, default=[0, 30, 50, 70, 85])
+    parser.add_argument("--separations", nargs="+", type=float, default=[0, 40, 60, 80])
+    parser.add_argument("--antipodal", nargs="*", type=float, default=[],
+                        help="separations of sets whose second view is the first's antipode (``anti d``)")  # fmt: skip
     parser.add_argument("--methods", nargs="*", default=list(METHODS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     parser.add_argument("--rows", type=Path, default=Path("runs/spread_control/rows.jsonl"))
@@ -225,8 +250,9 @@ def main() -> None:
         raise SystemExit(
             f"{options.banks}: no view banks; python -m data_gen bank --config configs/bank/quickstart_val_verdict.yaml"
         )
-    if any(not 0 <= d < 180 for d in options.separations):
-        raise SystemExit(f"--separations: angles in degrees in [0, 180), got {options.separations}")
+    for key in ("separations", "antipodal"):
+        if any(not 0 <= d < 180 for d in getattr(options, key)):
+            raise SystemExit(f"--{key}: angles in degrees in [0, 180), got {getattr(options, key)}")
     raw = yaml.safe_load(options.config.read_text())
     config = from_mapping(EvaluateConfig, raw, "evaluate")
     lines = options.rows.read_text().splitlines() if options.rows.is_file() else []
@@ -234,7 +260,7 @@ def main() -> None:
     done = {(row["object"], row["seed"], row["set"]): row for row in rows if row["views"] == options.views}
     if not options.report_only:
         score_sets(options, config, done)
-    sets = [f"sep {d:g}" for d in options.separations] + list(options.methods)
+    sets = set_names(options)
     report(list(done.values()), sets, options.out)
 
 
