@@ -16,8 +16,8 @@ as a fallback). ``sep 0`` is a random draw like ``random``'s; a larger ``d`` spr
 about 90°, the most 5 directions can be apart. ``anti d`` (``--antipodal d``) is ``sep d`` with its second
 view the candidate farthest from the first, near its antipode, as ``farthest``'s and ``uniform``'s second
 views are (an antipodal view's silhouette is nearly the mirror of the first's, so it carves little that the
-first did not). Beside them, the methods ``uniform``, ``farthest`` and
-``random`` as the verdict runs them (their first ``k`` of 20 views).
+first did not). Beside them, the methods ``uniform``, ``farthest`` and ``random`` as the verdict runs
+them (their first ``k`` of 20 views).
 
 Each set is scored as the verdict's cells are (``configs/avs/quickstart_verdict.yaml``'s field and
 scorer): the field fitted from scratch on the set, PSNR at the 40 evaluation views, ``acc`` (the field's
@@ -28,8 +28,8 @@ each ``anti d`` against ``sep d``, ``random`` against ``uniform`` and ``farthest
 the most separated set: per object the mean over its seeds, the mean over objects with a bootstrap
 interval, and wins); then Pearson r of PSNR with ``nn`` within object-seeds over the ``sep`` sets alone.
 Rows are appended to ``--rows`` as they are scored, and a run resumes from them (the key: object, seed,
-set). Tune nothing here on test or held-out objects: this runs on the
-validation split.
+set). Tune nothing here on test or held-out objects: this runs on the validation split. Findings:
+docs/avs.md, "The controlled test, on the validation objects".
 """
 
 from __future__ import annotations
