@@ -46,12 +46,11 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from view_spread import spread
 
-from pun_lightning.app.evaluate import EvaluateConfig
-from pun_lightning.avs.backbones import get_backbone, make_backbone
+from pun_lightning.app.evaluate import EvaluateConfig, scorer_for
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import SelectorParts
 from pun_lightning.avs.rollout import candidate_set, select_and_score
-from pun_lightning.avs.scoring import Scorer
+from pun_lightning.avs.statistics import bootstrap_mean, object_difference
 from pun_lightning.formats.banks import find_banks
 from pun_lightning.geometry import angular_distance, load_eval_poses
 from pun_lightning.metrics import ImageMetrics
@@ -92,18 +91,9 @@ def set_names(options) -> list[str]:
             + list(options.methods))  # fmt: skip
 
 
-def scorer_of(config: EvaluateConfig, env: BankEnvironment) -> Scorer:
-    """The verdict's scorer of one object (``evaluate``'s): its backbone at the object's scale."""
-    settings = getattr(config, get_backbone(config.backbone).key, None)
-    backbone = make_backbone(config.backbone, settings, env.object_scale)
-    return Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=ImageMetrics(),
-                  surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
-                  coverage_px=config.coverage_px)  # fmt: skip
-
-
 def score_sets(options, config: EvaluateConfig, done: dict[tuple, dict]) -> None:
     """Score every (object, seed, set) not in ``done``, appending each row to ``options.rows``."""
-    eval_directions = load_eval_poses().c2w[:, :3, 3]
+    eval_directions, metrics = load_eval_poses().c2w[:, :3, 3], ImageMetrics()
     sets = set_names(options)
     options.rows.parent.mkdir(parents=True, exist_ok=True)
     for seed in options.seeds:
@@ -111,7 +101,7 @@ def score_sets(options, config: EvaluateConfig, done: dict[tuple, dict]) -> None
             env = BankEnvironment(bank)
             if all((env.name, seed, name) in done for name in sets):
                 continue
-            scorer = scorer_of(config, env)
+            scorer = scorer_for(config, env, metrics)
             for name in sets:
                 if (env.name, seed, name) in done:
                     continue
@@ -137,17 +127,9 @@ def score_sets(options, config: EvaluateConfig, done: dict[tuple, dict]) -> None
             env.close()
 
 
-def bootstrap(values: np.ndarray, groups: np.ndarray, resamples: int = 5_000, seed: int = 0) -> tuple[float, float]:
-    """95 % interval of the mean of ``values``, resampling the groups (objects) they belong to."""
-    rng = np.random.default_rng(seed)
-    names = np.unique(groups)
-    members = [np.flatnonzero(groups == name) for name in names]
-    means = []
-    for _ in range(resamples):
-        pick = np.concatenate([members[i] for i in rng.integers(0, len(names), len(names))])
-        means.append(values[pick].mean())
-    low, high = np.percentile(means, [2.5, 97.5])
-    return float(low), float(high)
+def per_object_mean(values: np.ndarray, objects: np.ndarray) -> np.ndarray:
+    """One value per object (in ``np.unique`` order): the mean of its object-seeds' ``values``."""
+    return np.array([values[objects == name].mean() for name in np.unique(objects)])
 
 
 def report(rows: list[dict], sets: list[str], out: str | None) -> None:
@@ -172,12 +154,12 @@ def report(rows: list[dict], sets: list[str], out: str | None) -> None:
     for name in sets:
         column = lambda key, name=name: columns[name, key]  # noqa: E731
         d_psnr, d_acc = column("psnr") - mean_psnr, column("acc") - mean_acc
-        low, high = bootstrap(d_psnr, objects)
-        alow, ahigh = bootstrap(d_acc, objects)
+        psnr_mean, low, high = bootstrap_mean(per_object_mean(d_psnr, objects), 10_000)
+        acc_mean, alow, ahigh = bootstrap_mean(per_object_mean(d_acc, objects), 10_000)
         print(f"| {name} | {column('nn').mean():.1f} | {column('overlap').mean():.2f} | {column('cov').mean():.1f} | "
-              f"{column('fallbacks').mean():.2f} | {column('acc').mean():.3f} | {d_acc.mean():+.3f} "
+              f"{column('fallbacks').mean():.2f} | {column('acc').mean():.3f} | {acc_mean:+.3f} "
               f"[{alow:+.3f}, {ahigh:+.3f}] | {column('vis').mean():.3f} | {column('psnr').mean():.2f} | "
-              f"{d_psnr.mean():+.2f} [{low:+.2f}, {high:+.2f}] |")  # fmt: skip
+              f"{psnr_mean:+.2f} [{low:+.2f}, {high:+.2f}] |")  # fmt: skip
     controlled = [name for name in sets if name.startswith("sep ")]
     pairs = [(controlled[0], controlled[-1])] if len(controlled) > 1 else []
     pairs += [(name, "sep " + name[5:]) for name in sets if name.startswith("anti ") and "sep " + name[5:] in sets]
@@ -187,13 +169,11 @@ def report(rows: list[dict], sets: list[str], out: str | None) -> None:
         print("\nPairs (per object, mean over its seeds; mean over objects [95 % bootstrap], objects where the "
               "first is higher):\n")  # fmt: skip
     for a, b in pairs:
-        per_object = {}
-        for group, name in zip(groups, objects, strict=True):
-            per_object.setdefault(name, []).append(group[a]["psnr"] - group[b]["psnr"])
-        values = np.array([np.mean(v) for v in per_object.values()])
-        low, high = bootstrap(values, np.arange(len(values)))
-        wins = int((values > 0).sum())
-        print(f"- {a} − {b}: {values.mean():+.2f} [{low:+.2f}, {high:+.2f}] dB, {wins}/{len(values)}")
+        psnr_of = {}
+        for name in (a, b):
+            values = per_object_mean(np.array([group[name]["psnr"] for group in groups]), objects)
+            psnr_of[name] = dict(zip(np.unique(objects), values, strict=True))
+        print(f"- {a} − {b}: {object_difference(psnr_of[a], psnr_of[b])} objects")
     if len(controlled) > 1:
         nn = np.array([[group[name]["nn"] for name in controlled] for group in groups])
         psnr = np.array([[group[name]["psnr"] for name in controlled] for group in groups])

@@ -419,7 +419,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                     continue
                 if record is None:
                     if scorer is None:
-                        scorer = _scorer(config, env, image_metrics)
+                        scorer = scorer_for(config, env, image_metrics)
                     try:
                         logged = SelectionLog.load(Path(config.logs) / path.name) if config.logs is not None else None
                         run = select_and_score(
@@ -470,7 +470,7 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     return write_reports(out, rows, timing, config.methods, config.all_seeds(), config.backbone, failures, pending)
 
 
-def _scorer(config: EvaluateConfig, env, image_metrics: ImageMetrics) -> Scorer:
+def scorer_for(config: EvaluateConfig, env, image_metrics: ImageMetrics) -> Scorer:
     """The scorer of one object: its evaluation views and mesh, the config's backbone at its scale."""
     # the backbone's settings are the config key its entry names (radiance_field, nerfstudio), if any
     settings = getattr(config, get_backbone(config.backbone).key, None)
@@ -487,4 +487,5 @@ __all__ = [
     "EvaluateConfig",
     "evaluate",
     "prepare_banks",
+    "scorer_for",
 ]

@@ -57,12 +57,12 @@ def paired_difference(pairs: list[tuple[dict, dict]], column: str, resamples: in
     by_object: dict[str, list[float]] = defaultdict(list)
     for a, b in pairs:
         by_object[a["object"]].append(a[column] - b[column])
-    mean, low, high = _bootstrap_mean(np.array([np.mean(values) for values in by_object.values()]), resamples)
+    mean, low, high = bootstrap_mean(np.array([np.mean(values) for values in by_object.values()]), resamples)
     digits = 2 if column == "psnr" else 4
     return f"{mean:+.{digits}f} [{low:+.{digits}f}, {high:+.{digits}f}]"
 
 
-def _bootstrap_mean(per_object: np.ndarray, resamples: int) -> tuple[float, float, float]:
+def bootstrap_mean(per_object: np.ndarray, resamples: int) -> tuple[float, float, float]:
     """The mean of one value per object and its 95 % bootstrap interval (objects resampled, a fixed generator)."""
     draws = np.random.default_rng(0).integers(0, len(per_object), (resamples, len(per_object)))
     low, high = np.percentile(per_object[draws].mean(axis=1), [2.5, 97.5])
@@ -85,5 +85,5 @@ def object_difference(a: dict[str, float], b: dict[str, float], resamples: int =
     if not common:
         return "–"
     difference = np.array([a[name] - b[name] for name in common])
-    mean, low, high = _bootstrap_mean(difference, resamples)
+    mean, low, high = bootstrap_mean(difference, resamples)
     return f"{mean:+.2f} [{low:+.2f}, {high:+.2f}], {int((difference > 0).sum())} of {len(common)}"
