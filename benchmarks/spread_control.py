@@ -49,7 +49,7 @@ from view_spread import spread
 from pun_lightning.app.evaluate import EvaluateConfig, scorer_for
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import SelectorParts
-from pun_lightning.avs.rollout import candidate_set, select_and_score
+from pun_lightning.avs.rollout import NUM_VIEWS, candidate_set, select_and_score
 from pun_lightning.avs.statistics import bootstrap_mean, object_difference
 from pun_lightning.formats.banks import find_banks
 from pun_lightning.geometry import angular_distance, load_eval_poses
@@ -112,7 +112,7 @@ def score_sets(options, config: EvaluateConfig, done: dict[tuple, dict]) -> None
                     views = env.observe(directions)
                     scores = scorer.score(views, [options.views])[options.views]
                 else:
-                    selection = select_and_score(env, scorer, name, SelectorParts(), num_views=20, seed=seed,
+                    selection = select_and_score(env, scorer, name, SelectorParts(), num_views=NUM_VIEWS, seed=seed,
                                                  score_at=[options.views])  # fmt: skip
                     views, scores, fallbacks = selection.views, selection.scores[options.views], 0
                     directions = views.c2w[: options.views, :3, 3]
@@ -152,27 +152,24 @@ def report(rows: list[dict], sets: list[str], out: str | None) -> None:
     mean_psnr = np.mean([columns[name, "psnr"] for name in sets], axis=0)
     mean_acc = np.mean([columns[name, "acc"] for name in sets], axis=0)
     for name in sets:
-        column = lambda key, name=name: columns[name, key]  # noqa: E731
-        d_psnr, d_acc = column("psnr") - mean_psnr, column("acc") - mean_acc
-        psnr_mean, low, high = bootstrap_mean(per_object_mean(d_psnr, objects), 10_000)
-        acc_mean, alow, ahigh = bootstrap_mean(per_object_mean(d_acc, objects), 10_000)
-        print(f"| {name} | {column('nn').mean():.1f} | {column('overlap').mean():.2f} | {column('cov').mean():.1f} | "
-              f"{column('fallbacks').mean():.2f} | {column('acc').mean():.3f} | {acc_mean:+.3f} "
-              f"[{alow:+.3f}, {ahigh:+.3f}] | {column('vis').mean():.3f} | {column('psnr').mean():.2f} | "
-              f"{psnr_mean:+.2f} [{low:+.2f}, {high:+.2f}] |")  # fmt: skip
+        mean = {key: columns[name, key].mean() for key in ("nn", "overlap", "cov", "fallbacks", "acc", "vis", "psnr")}
+        psnr_mean, low, high = bootstrap_mean(per_object_mean(columns[name, "psnr"] - mean_psnr, objects), 10_000)
+        acc_mean, alow, ahigh = bootstrap_mean(per_object_mean(columns[name, "acc"] - mean_acc, objects), 10_000)
+        print(f"| {name} | {mean['nn']:.1f} | {mean['overlap']:.2f} | {mean['cov']:.1f} | {mean['fallbacks']:.2f} | "
+              f"{mean['acc']:.3f} | {acc_mean:+.3f} [{alow:+.3f}, {ahigh:+.3f}] | {mean['vis']:.3f} | "
+              f"{mean['psnr']:.2f} | {psnr_mean:+.2f} [{low:+.2f}, {high:+.2f}] |")  # fmt: skip
     controlled = [name for name in sets if name.startswith("sep ")]
     pairs = [(controlled[0], controlled[-1])] if len(controlled) > 1 else []
     pairs += [(name, "sep " + name[5:]) for name in sets if name.startswith("anti ") and "sep " + name[5:] in sets]
-    pairs += [(a, b) for a, b in (("random", "uniform"), ("random", "farthest"), ("uniform", controlled[-1:] and
-              controlled[-1])) if a in sets and b in sets]  # fmt: skip
+    pairs += [(a, b) for a, b in (("random", "uniform"), ("random", "farthest")) if a in sets and b in sets]
+    if controlled and "uniform" in sets:
+        pairs.append(("uniform", controlled[-1]))
     if pairs:
         print("\nPairs (per object, mean over its seeds; mean over objects [95 % bootstrap], objects where the "
               "first is higher):\n")  # fmt: skip
     for a, b in pairs:
-        psnr_of = {}
-        for name in (a, b):
-            values = per_object_mean(np.array([group[name]["psnr"] for group in groups]), objects)
-            psnr_of[name] = dict(zip(np.unique(objects), values, strict=True))
+        psnr_of = {name: dict(zip(np.unique(objects), per_object_mean(columns[name, "psnr"], objects), strict=True))
+                   for name in (a, b)}  # fmt: skip
         print(f"- {a} − {b}: {object_difference(psnr_of[a], psnr_of[b])} objects")
     if len(controlled) > 1:
         nn = np.array([[group[name]["nn"] for name in controlled] for group in groups])
