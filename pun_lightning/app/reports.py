@@ -417,9 +417,18 @@ def _label(method: str, rows: list[dict[str, Any]]) -> str:
     return f"`{without_radius(method)}` at {radius:g}" if radius is not None else f"`{method}`"
 
 
-#: The comparisons that ``seeds_md`` splits seed by seed: both sides draw from the same seed (its candidates
-#: and first view), so seed s of one is paired with seed s of the other.
-SEED_PAIRS = (("pun", "uniform"), ("pun", "farthest"), ("pun", "random"), ("pun-polar", "uniform"))
+#: The comparisons that ``seeds_md`` splits seed by seed, seed s of one with seed s of the other: PUN's
+#: variants and the correctly placed baselines share a seed's candidates and first view; the reference's
+#: random draws have no candidates (the seed is their draw), so there the pairing is by the seed's number.
+SEED_PAIRS = (
+    ("pun", "uniform"),
+    ("pun", "farthest"),
+    ("pun", "random"),
+    ("pun-polar", "uniform"),
+    ("pun-oracle", "uniform"),
+    ("pun", "random-ref"),
+    ("pun", "random-ref@r2.732"),
+)
 
 
 def seeds_md(rows_by_suite: dict[str, list[dict[str, Any]]], views: int = 20, order: list[str] | None = None) -> str:
