@@ -36,6 +36,7 @@ from pun_lightning.formats.banks import (
     save_bank,
     save_pool,
 )
+from pun_lightning.formats.records import write_json_atomic
 from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
 from pun_lightning.settings import unknown_keys
@@ -223,9 +224,7 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
         if renderer is not None:
             renderer.close()
     index = {"config": dataclasses.asdict(config), "banks": banks, "failures": failures}
-    temporary = out / (INDEX_FILE + ".tmp")
-    temporary.write_text(json.dumps(index, indent=2))
-    temporary.replace(out / INDEX_FILE)
+    write_json_atomic(out / INDEX_FILE, index)  # evaluate's stages rewrite it, several processes at once
     return index
 
 

@@ -45,6 +45,7 @@ from pun_lightning.avs.methods import (
 )
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.avs.selectors import Selector
+from pun_lightning.formats.records import write_json_atomic
 from pun_lightning.seeding import name_key
 from pun_lightning.views import Views
 
@@ -93,10 +94,7 @@ class SelectionLog:
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        temporary = path.with_name(path.name + ".tmp")
-        temporary.write_text(json.dumps(self.to_dict(), indent=1))
-        temporary.replace(path)
+        write_json_atomic(path, self.to_dict(), indent=1)
         return path
 
     @classmethod

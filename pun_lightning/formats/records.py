@@ -2,8 +2,10 @@
 
 One home for the two halves (``sweep`` jobs and ``evaluate``'s cells use them): ``write_json_atomic``
 writes through a temporary file and a rename, so a killed writer leaves either no record or a whole
-one; ``read_record`` reads one back, and sets aside a record that is not a JSON object (cut or edited
-outside the program) as ``<name>.corrupt``, kept, not lost, so its job counts as unfinished.
+one, and two processes writing the same record (two ``evaluate`` stages of one suite each rewrite
+its ``banks.json``) each rename a whole file of their own (the temporary name carries the process
+id); ``read_record`` reads one back, and sets aside a record that is not a JSON object (cut or
+edited outside the program) as ``<name>.corrupt``, kept, not lost, so its job counts as unfinished.
 """
 
 from __future__ import annotations
@@ -16,9 +18,12 @@ from typing import Any
 
 
 def write_json_atomic(path: Path, value: Any, indent: int = 2) -> None:
-    """Write JSON to ``path`` through a temporary file and a rename (never a half-written result)."""
+    """Write JSON to ``path`` through a temporary file and a rename (never a half-written result).
+
+    The temporary file is ``<name>.<pid>.tmp``: a writer in another process never renames it away.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(value, indent=indent, default=float))
     os.replace(tmp, path)
 

@@ -235,6 +235,24 @@ def test_a_corrupt_result_is_kept_aside_counted_unfinished_and_made_again(tiny_b
     assert results[0].read_text() != original[: len(original) // 2]
 
 
+def test_two_processes_rewriting_one_record_both_finish_and_leave_it_whole(tmp_path):
+    """Two ``evaluate`` stages of one suite, started together, rewrite its ``banks.json``: with one
+    temporary name for both, one renamed the other's file away and stopped with FileNotFoundError
+    on ``banks.json.tmp`` before scoring a cell."""
+    record = tmp_path / "banks.json"
+    writer = (
+        "import sys; from pathlib import Path; from pun_lightning.formats.records import write_json_atomic\n"
+        "for _ in range(400):\n"
+        "    write_json_atomic(Path(sys.argv[1]), {'writer': sys.argv[2], 'banks': list(range(200))})"
+    )
+    writers = [subprocess.Popen([sys.executable, "-c", writer, str(record), name], stderr=subprocess.PIPE, text=True)
+               for name in ("a", "b")]  # fmt: skip
+    errors = [process.communicate(timeout=120)[1] for process in writers]
+    assert [process.returncode for process in writers] == [0, 0], errors
+    assert json.loads(record.read_text())["banks"] == list(range(200))
+    assert list(tmp_path.iterdir()) == [record]  # no temporary file left behind
+
+
 def test_refusals_of_sweep_run_are_one_line(tiny_banks, tmp_path, monkeypatch):
     """A second concurrent ``sweep run`` printed a traceback; a full disk was a bare ENOSPC naming no file."""
     import errno
