@@ -49,6 +49,8 @@ from pun_lightning.metrics import ImageMetrics
 OLD_COMMIT = "53d42b1"  # the field before the closed-form total variation and fused Adam
 OLD = {"resolution": 96, "hull_resolution": 96}  # configs/avs/quickstart_protocol.yaml's radiance_field then
 
+SH1 = {**OLD, "sh_degree": 1, "sh_step": 0.05}  # the protocol's setting of 2026-12-18
+
 #: name → RadianceFieldConfig overrides (the object's scale is filled in per bank).
 SETTINGS: dict[str, dict] = {
     "old": OLD,
@@ -59,8 +61,17 @@ SETTINGS: dict[str, dict] = {
     "96³ sh1 w0.01": {**OLD, "sh_degree": 1, "sh_weight": 0.01},
     "96³ sh2 w0.01": {**OLD, "sh_degree": 2, "sh_weight": 0.01},
     "96³ sh2 w0.1": {**OLD, "sh_degree": 2, "sh_weight": 0.1},
-    "96³ sh1 step 0.05": {**OLD, "sh_degree": 1, "sh_step": 0.05},
+    "96³ sh1 step 0.05": SH1,
     "96³ sh1 step 0.01": {**OLD, "sh_degree": 1, "sh_step": 0.01},
+    # fewer lookups a fit at the protocol's setting: wider sample steps, a longer coarse stage (its samples
+    # are 3× farther apart at 32³), fewer rays or steps (all fields of RadianceFieldConfig: no new revision)
+    "96³ sh1 step 0.05 ratio 1.5": {**SH1, "step_ratio": 1.5},
+    "96³ sh1 step 0.05 ratio 1.25": {**SH1, "step_ratio": 1.25},
+    "96³ sh1 step 0.05 coarse 0.6": {**SH1, "coarse_fraction": 0.6},
+    "96³ sh1 step 0.05 coarse 0.7": {**SH1, "coarse_fraction": 0.7},
+    "96³ sh1 step 0.05 coarse 0.6 ratio 1.25": {**SH1, "coarse_fraction": 0.6, "step_ratio": 1.25},
+    "96³ sh1 step 0.05 rays 1536": {**SH1, "rays_per_step": 1536},
+    "96³ sh1 step 0.05 250 steps": {**SH1, "iterations": 250},
     "112³ sh1 step 0.05": {"resolution": 112, "hull_resolution": 112, "sh_degree": 1, "sh_step": 0.05},
     "112³": {"resolution": 112, "hull_resolution": 112},
     "128³": {"resolution": 128, "hull_resolution": 128},

@@ -19,8 +19,10 @@ max_objects_per_method: {wd: 1, activenerf: 1, nvf: 1}
 seeds: [0]
 score_at: [10, 20]
 backbone: radiance-field
-# A 96³ grid (32³ coarse) with view-dependent colour (SH degree 1, its higher coefficients at 0.05× the
-# step), 300 Adam steps from scratch, 40 a view warm-started. Chosen on the 2 validation objects with
-# 64-sample ground truth (benchmarks/radiance_field_settings.py, docs/avs.md "The scorer's settings"):
-# 10.3 s a 20-view fit, all-eval 1.96 dB above uniform's 20 views, uniform +1.44 dB from 10 to 20.
-radiance_field: {resolution: 96, hull_resolution: 96, sh_degree: 1, sh_step: 0.05}
+# A 96³ grid with view-dependent colour (SH degree 1, its higher coefficients at 0.05× the step), 300 Adam
+# steps from scratch, the first 60 % of them on the 32³ coarse grid (whose samples are 3× farther apart),
+# 40 a view warm-started. Chosen on the 2 validation objects with 64-sample ground truth
+# (benchmarks/radiance_field_settings.py, docs/avs.md "The scorer's settings", 2026-12-25): 9.9 s a 20-view
+# fit against the old field's 21.5 s in the same run, all-eval 2.05 dB above uniform's 20 views, uniform
+# +1.28 dB from 10 to 20. The verdict (quickstart_verdict.yaml) keeps coarse_fraction 0.4: its cells.
+radiance_field: {resolution: 96, hull_resolution: 96, sh_degree: 1, sh_step: 0.05, coarse_fraction: 0.6}

@@ -43,5 +43,7 @@ score_at: [5, 10, 20]
 score_at_per_method: {uniform-rotation: [20]}
 resume: true
 backbone: radiance-field
-# The scorer's settings chosen on the validation objects (docs/avs.md, "The scorer's settings").
+# The scorer's settings chosen on the validation objects (docs/avs.md, "The scorer's settings") when the
+# verdict began. Kept: every cell records them and resume refuses a cell scored otherwise, so the protocol's
+# later choice (quickstart_protocol.yaml: coarse_fraction 0.6, 0.76-0.78× the time) would restart 1,278 cells.
 radiance_field: {resolution: 96, hull_resolution: 96, sh_degree: 1, sh_step: 0.05}
