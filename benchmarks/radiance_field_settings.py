@@ -49,7 +49,7 @@ from pun_lightning.metrics import ImageMetrics
 OLD_COMMIT = "53d42b1"  # the field before the closed-form total variation and fused Adam
 OLD = {"resolution": 96, "hull_resolution": 96}  # configs/avs/quickstart_protocol.yaml's radiance_field then
 
-SH1 = {**OLD, "sh_degree": 1, "sh_step": 0.05}  # the protocol's setting of 2026-12-18
+SH1 = {**OLD, "sh_degree": 1, "sh_step": 0.05}  # the verdict's setting (the protocol's 2026-12-18 to 2026-12-24)
 
 #: name → RadianceFieldConfig overrides (the object's scale is filled in per bank).
 SETTINGS: dict[str, dict] = {
@@ -72,7 +72,7 @@ SETTINGS: dict[str, dict] = {
     "96³ sh1 step 0.05 coarse 0.6 ratio 1.25": {**SH1, "coarse_fraction": 0.6, "step_ratio": 1.25},
     "96³ sh1 step 0.05 rays 1536": {**SH1, "rays_per_step": 1536},
     "96³ sh1 step 0.05 250 steps": {**SH1, "iterations": 250},
-    "112³ sh1 step 0.05": {"resolution": 112, "hull_resolution": 112, "sh_degree": 1, "sh_step": 0.05},
+    "112³ sh1 step 0.05": {**SH1, "resolution": 112, "hull_resolution": 112},
     "112³": {"resolution": 112, "hull_resolution": 112},
     "128³": {"resolution": 128, "hull_resolution": 128},
 }
