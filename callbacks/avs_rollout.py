@@ -34,7 +34,7 @@ from typing_extensions import override
 from pun_lightning.app.sources import make_oracle
 from pun_lightning.avs.backbones import backbone_settings
 from pun_lightning.avs.environment import BankEnvironment
-from pun_lightning.avs.methods import SelectorParts, get_method
+from pun_lightning.avs.methods import SelectorParts, first_with, get_method
 from pun_lightning.avs.rollout import select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.avs.selectors import ModelUMaps
@@ -119,12 +119,13 @@ class AVSRollout(pl.Callback):
                         sums.setdefault(f"avs/{spec}/{name}@{k}", []).append(values[name])
             figures[env.name] = chosen
         metrics = {key: float(np.mean(values)) for key, values in sums.items()}
-        if "uniform" in self.methods:
+        lattice = first_with(self.methods, lattice=True)  # the gap to the uniform lattice, logged per method
+        if lattice is not None:
             for spec in self.methods:
                 for k in self.score_at:
-                    if spec != "uniform" and f"avs/{spec}/psnr@{k}" in metrics and f"avs/uniform/psnr@{k}" in metrics:
-                        metrics[f"avs/{spec}/psnr_gap_uniform@{k}"] = (
-                            metrics[f"avs/{spec}/psnr@{k}"] - metrics[f"avs/uniform/psnr@{k}"]
+                    if spec != lattice and f"avs/{spec}/psnr@{k}" in metrics and f"avs/{lattice}/psnr@{k}" in metrics:
+                        metrics[f"avs/{spec}/psnr_gap_{lattice}@{k}"] = (
+                            metrics[f"avs/{spec}/psnr@{k}"] - metrics[f"avs/{lattice}/psnr@{k}"]
                         )
         return metrics, figures
 

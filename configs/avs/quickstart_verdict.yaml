@@ -17,7 +17,7 @@ out_dir: runs/avs/quickstart_verdict
 # 15 epochs) that every PUN cell read, exported from its last.ckpt (docs/avs.md, "The verdict's model").
 # Your own fit instead: --ckpt 'runs/quickstart/**/checkpoints/last.ckpt' with another --out_dir (resume
 # refuses the PUN cells of other weights, naming checkpoint_sha256).
-ckpt: docs/results/quickstart_verdict/upnet.ckpt
+ckpt: studies/verdict/upnet.ckpt
 suites:
   num-inst: {banks: data/banks/quickstart-test, bank_config: configs/bank/quickstart_test.yaml}
   num-cat: {banks: data/banks/quickstart-heldout, bank_config: configs/bank/quickstart_heldout.yaml}

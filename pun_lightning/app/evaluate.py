@@ -20,7 +20,7 @@ With ``suites`` (the paper's protocol: NUM-inst on the ``test`` split's objects,
 held-out categories), each named object set runs in turn into ``out_dir/<suite>/`` with the same
 methods and settings, and ``out_dir/protocol.md`` gathers the tables at ``num_views``, the paired
 differences against random, uniform and the upper bound, and the speed ratios, next to the paper's
-numbers (``PAPER_PSNR``).
+numbers (``pun_lightning/resources/paper/table1.json``).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from data_gen.bank import bank_config_from_yaml, make_banks
 from data_gen.objects.sources import ObjectLoadError
 from data_gen.settings import RenderSettings
 from pun_lightning.app.environments import BlenderEnvironment
-from pun_lightning.app.reports import PAPER_PSNR, write_protocol, write_reports
+from pun_lightning.app.reports import write_protocol, write_reports
 from pun_lightning.app.sources import mesh_object_scale, selection_parts, training_objects
 from pun_lightning.avs.backbones import backbone_names, get_backbone, make_backbone
 from pun_lightning.avs.environment import BankEnvironment
@@ -211,8 +211,9 @@ class EvaluateConfig(SelectionSettings):
         needs_model = [spec for spec in self.methods if get_method(spec).needs == "model"]
         if needs_model and self.ckpt is None and self.logs is None:
             raise ValueError(f"evaluate: methods {needs_model} need a UPNet checkpoint but ckpt is not set")
-        if self.backbone == "nerfstudio":
-            make_backbone("nerfstudio", self.nerfstudio)  # its commands must exist before anything runs
+        entry = get_backbone(self.backbone)
+        if entry.external:  # its commands must exist before anything runs
+            make_backbone(self.backbone, getattr(self, entry.key))
         if self.coverage_px is not None and self.coverage_px < 1:
             raise ValueError(f"evaluate: coverage_px must be a positive pixel count or null, got {self.coverage_px}")
 
@@ -235,7 +236,6 @@ class EvaluateConfig(SelectionSettings):
             "object_scale",
             "sampler",
             "backbone",
-            "radiance_field",
             "policy",
             "oracle_nside",
             "cr_threshold",
@@ -243,9 +243,10 @@ class EvaluateConfig(SelectionSettings):
             "coverage_px",
             "lpips_weights",
             "lpips_alex_weights",
-            "nerfstudio",
         )
-        settings = {key: getattr(self, key) for key in keys}
+        # and every backbone's settings (its registry entry names the key; None where this config has none)
+        keys += tuple(dict.fromkeys(get_backbone(name).key for name in backbone_names()))
+        settings = {key: getattr(self, key, None) for key in keys}
         settings = json.loads(json.dumps(settings, default=lambda value: dataclasses.asdict(value)))
         model = get_method(spec).needs == "model"
         return {
@@ -482,7 +483,6 @@ def scorer_for(config: EvaluateConfig, env, image_metrics: ImageMetrics) -> Scor
 
 __all__ = [
     "DEFAULT_METHODS",
-    "PAPER_PSNR",
     "SUITE_KEYS",
     "EvaluateConfig",
     "evaluate",

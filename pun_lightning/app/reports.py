@@ -10,6 +10,7 @@ retrain a backbone are the slow baselines of the speed ratios.
 from __future__ import annotations
 
 import csv
+import importlib.resources
 import json
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from pun_lightning.avs.backbones import get_backbone
-from pun_lightning.avs.methods import get_method, method_names, observation_radius, without_radius
+from pun_lightning.avs.methods import first_with, get_method, method_names
 from pun_lightning.avs.scoring import COLUMN_NOTES, HIGHER_IS_BETTER, TABLE_COLUMNS
 from pun_lightning.avs.statistics import (
     mean_std_over_seeds,
@@ -92,7 +93,7 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
     header = " | ".join([*(f"{c} win / tie / loss" for c in compared), *(f"{c} Δ [95 % CI]" for c in compared)])
     wins = [f"| method | vs | {header} |", "|---|---|---|---|---|---|"]
     # the fixed sets (all-eval) are the upper bound: the same backbone on the 40 evaluation views
-    for reference in ("random", "uniform", *method_names(fixed_set=True)):
+    for reference in (*method_names(wins_reference=True), *method_names(fixed_set=True)):
         base = {(r["object"], r["seed"]): r for r in final(reference)}
         for method in methods:
             if method == reference or get_method(method).fixed_set or not base:
@@ -168,25 +169,25 @@ def pending_counts(pending: list[dict[str, Any]], seconds: dict[str, float] | No
     return text
 
 
-#: The paper's PSNR at 20 views (its Tab. 1, instant-NGP trained on the chosen views; PROTOCOL §5), by
-#: suite and this project's method name, for protocol.md. The paper gives no WD row in that table.
-PAPER_PSNR = {
-    "num-inst": {"pun": 33.19, "activenerf": 32.71, "nvf": 33.08, "uniform": 31.14, "all-eval": 36.47},
-    "num-cat": {"pun": 34.74, "activenerf": 33.16, "nvf": 33.15, "uniform": 31.62, "all-eval": 36.91},
-}
+def paper_psnr() -> dict[str, dict[str, float]]:
+    """The paper's PSNR at 20 views by suite and method (its Tab. 1), for protocol.md's "paper psnr"
+    column: data shipped with the package (``pun_lightning/resources/paper/table1.json``)."""
+    resource = importlib.resources.files("pun_lightning").joinpath("resources/paper/table1.json")
+    return json.loads(resource.read_text())["psnr_at_20"]
 
 
 def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str, seeds: list[int], num_views: int,
                    num_candidates: int) -> Path:  # fmt: skip
     """``protocol.md``: for each suite, the table at ``num_views`` with each method's object count and the
     paper's PSNR beside it, the paired differences (the suite's wins.md) and the speed ratios (timing.md)."""
+    paper_scores = paper_psnr()
     lines = [f"# The protocol: {', '.join(results)}", "",
              f"Reconstruction: {get_backbone(backbone).note}. Seeds {list(seeds)}; "
              f"{num_views} views chosen from {num_candidates} candidates a step. Each suite's "
              "files (scores.csv, table.md, wins.md, timing.md, metric_vs_views.png, logs/) are in its folder.",
              ""]  # fmt: skip
     for name, result in results.items():
-        paper = PAPER_PSNR.get(name, {})
+        paper = paper_scores.get(name, {})
         columns = [c for c in TABLE_COLUMNS if any(c in entry for entry in result["table"].values())]
         header = ["method", "views", "objects", *[f"{c} {'↑' if HIGHER_IS_BETTER[c] else '↓'}" for c in columns]]
         header.insert(4, "paper psnr")
@@ -261,8 +262,8 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         lines.append(f"| {method} | {count} | " + " | ".join(cells) + " |")
     puns = [m for m in methods if get_method(m).takes_policy]
     if puns:
-        better, both = better_of_uniform_and_farthest(rows, top)
-        against = [m for m in ("uniform", "uniform-budget", "farthest", "random") if m in methods]
+        better, both = better_coverage(rows, top)
+        against = [m for m in methods if m in method_names(baseline=True)]
         against += reference_baselines(methods)
         lines += [
             "",
@@ -274,7 +275,8 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         ]
         for pun in puns:
             if better is not None:
-                label = f"the better of uniform and farthest on the {len(both)} objects both ran ({better})"
+                coverage = " and ".join(method_names(coverage=True))
+                label = f"the better of {coverage} on the {len(both)} objects both ran ({better})"
                 cells = [
                     object_difference(
                         per_object(rows, pun, k), {n: v for n, v in per_object(rows, better, k).items() if n in both}
@@ -285,15 +287,16 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
             for base in against:
                 cells = [object_difference(per_object(rows, pun, k), per_object(rows, base, k)) for k in views]
                 lines.append(f"| {pun} | {base} | " + " | ".join(cells) + " |")
+        headline, lattice = (first_with(methods, headline=True), first_with(methods, lattice=True))
         pooled = [
-            (c, object_difference(per_object(rows, "pun", top, c), per_object(rows, "uniform", top, c)))
+            (c, object_difference(per_object(rows, headline, top, c), per_object(rows, lattice, top, c)))
             for c in ("psnr_pooled", "psnr_distinct")
-            if "pun" in methods and "uniform" in methods
+            if headline is not None and lattice is not None
         ]
         if pooled:
             lines += [
                 "",
-                f"pun − uniform at {top} views in the reference's conventions: "
+                f"{headline} − {lattice} at {top} views in the reference's conventions: "
                 + "; ".join(f"{c}: {d}" for c, d in pooled),
             ]
     moved = [(m, f"{m}@r2.732") for m in methods if get_method(m).radius_m is not None and f"{m}@r2.732" in methods]
@@ -321,193 +324,34 @@ def verdict_md(rows: list[dict[str, Any]], views: tuple[int, ...] = (5, 10, 20),
         ]
         if short:
             lines[-1] += f" Left out, with fewer rotations so far: {', '.join(short)}."
-        upper = per_object(rows, "all-eval", fixed_set_views(rows, "all-eval") or 40)
+        bound = next((m for m in methods if get_method(m).fixed_set), None)
+        upper = per_object(rows, bound, fixed_set_views(rows, bound) or 40) if bound is not None else {}
         if upper:
             gaps = [upper[name] - np.mean(v) for name, v in by_object.items() if name in upper]
-            lines[-1] += f" all-eval minus the rotations' mean: {np.mean(gaps):+.2f} dB."
+            lines[-1] += f" {bound} minus the rotations' mean: {np.mean(gaps):+.2f} dB."
         lines += ["", *headroom_table(rows, by_object, top, methods)]
     return "\n".join(lines)
 
 
-#: The headline comparisons of the verdict, method − baseline at a number of views: ``@mean`` and ``@best``
-#: are each object's mean and best of the rotations of the lattice (``uniform-rotation``), at 20 views;
-#: ``@better`` is the better of uniform and farthest, chosen on the objects both ran (``verdict_md``'s rule).
-#: A reference baseline at 2.732 minus itself at 2 is the radius effect: the same directions, the crop removed.
-HEADLINE = (
-    ("pun", "uniform", 5),
-    ("pun", "uniform", 10),
-    ("pun", "uniform", 20),
-    ("pun", "uniform-budget", 5),
-    ("pun", "uniform-budget", 10),
-    ("pun", "farthest", 20),
-    ("pun", "@better", 20),
-    ("pun", "random", 20),
-    ("pun", "tammes-ref", 20),
-    ("pun", "random-ref", 20),
-    ("pun", "tammes-ref-continuous", 20),
-    ("pun", "fibonacci-ref", 20),
-    ("pun", "tammes-ref@r2.732", 20),
-    ("pun", "random-ref@r2.732", 20),
-    ("pun", "tammes-ref-continuous@r2.732", 20),
-    ("pun", "fibonacci-ref@r2.732", 20),
-    ("tammes-ref@r2.732", "tammes-ref", 20),
-    ("random-ref@r2.732", "random-ref", 20),
-    ("tammes-ref-continuous@r2.732", "tammes-ref-continuous", 20),
-    ("fibonacci-ref@r2.732", "fibonacci-ref", 20),
-    ("pun-polar", "pun", 20),
-    ("@best", "@mean", 20),
-    ("pun", "@mean", 20),
-    ("pun", "@best", 20),
-    ("uniform", "@mean", 20),
-    ("pun-oracle", "uniform", 20),
-    ("pun-oracle", "@mean", 20),
-    ("all-eval", "@mean", 20),
-    ("pun", "wd", 20),
-    ("pun", "activenerf", 20),
-    ("pun", "nvf", 20),
-    ("uniform", "wd", 20),
-    ("uniform", "activenerf", 20),
-    ("uniform", "nvf", 20),
-)
-
-
-def headline_md(rows_by_suite: dict[str, list[dict[str, Any]]]) -> str:
-    """The verdict's headline table: each comparison of ``HEADLINE`` per suite and over the suites'
-    objects together (mean over the objects both ran [95 % bootstrap interval over objects], wins); the
-    reference's baselines at their radius 2, all-eval at its 40 views; rows no suite can pair are left out."""
-
-    def scores(rows: list[dict[str, Any]], method: str, views: int) -> dict[str, float]:
-        if method == "@better":
-            better, both = better_of_uniform_and_farthest(rows, views)
-            return {name: v for name, v in per_object(rows, better, views).items() if name in both} if better else {}
-        if method.startswith("@"):
-            rotations, _ = rotations_by_object(rows, views)
-            reduce = np.max if method == "@best" else np.mean
-            return {name: float(reduce(values)) for name, values in rotations.items()}
-        if get_method(method).fixed_set:
-            views = fixed_set_views(rows, method) or 40
-        return per_object(rows, method, views)
-
-    suites = {name: rows for name, rows in rows_by_suite.items() if rows}
-    every = [row for rows in suites.values() for row in rows]
-
-    if len(suites) > 1:
-        suites["both suites"] = pool_suites(suites)
-    lines = [
-        "| comparison | views | " + " | ".join(suites) + " |",
-        "|---|---:|" + "---|" * len(suites),
-    ]
-    for method, base, views in HEADLINE:
-        cells = [object_difference(scores(rows, method, views), scores(rows, base, views)) for rows in suites.values()]
-        if any(cell != "–" for cell in cells):
-            pair = f"{_label(method, every)} − {_label(base, every)}"
-            lines.append(f"| {pair} | {views} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def _label(method: str, rows: list[dict[str, Any]]) -> str:
-    """A headline's name for a method or a rotations' summary (``@best``, ``@mean``, ``@better``)."""
-    if method == "@better":
-        return "the better of `uniform` and `farthest`"
-    if method.startswith("@"):
-        return f"the {'best' if method == '@best' else 'mean'} of the rotations"
-    if get_method(method).fixed_set:
-        return f"`{method}` ({fixed_set_views(rows, method)} views)"
-    radius = observation_radius(method)
-    return f"`{without_radius(method)}` at {radius:g}" if radius is not None else f"`{method}`"
-
-
-#: The comparisons that ``seeds_md`` splits seed by seed, seed s of one with seed s of the other: PUN's
-#: variants and the correctly placed baselines share a seed's candidates and first view; the reference's
-#: random draws have no candidates (the seed is their draw), so there the pairing is by the seed's number.
-SEED_PAIRS = (
-    ("pun", "uniform"),
-    ("pun", "farthest"),
-    ("pun", "random"),
-    ("pun-polar", "uniform"),
-    ("pun-oracle", "uniform"),
-    ("pun", "random-ref"),
-    ("pun", "random-ref@r2.732"),
-)
-
-
-def seeds_md(rows_by_suite: dict[str, list[dict[str, Any]]], views: int = 20, order: list[str] | None = None) -> str:
-    """How far the verdict's seeds go, at ``views`` views: per method (not the fixed sets, not the lattice's
-    rotations, whose seed is a rotation), how many objects ran 1, 2, 3, ... seeds and the std over seeds of
-    one object's PSNR (mean and max over the objects with two or more); then each pair of ``SEED_PAIRS``
-    seed by seed (seed s of the method − seed s of the baseline, on the objects both ran with it) beside
-    the headline's mean over seeds, per suite and over the suites' objects together. Methods in ``order``
-    (a config's), then any others in the order of the rows."""
-    suites = {name: rows for name, rows in rows_by_suite.items() if rows}
-    every = pool_suites(suites) if len(suites) > 1 else next(iter(suites.values()), [])
-    psnr: dict[tuple[str, str], dict[int, float]] = {}
-    for row in every:
-        if row["views"] == views and np.isfinite(row.get("psnr", np.nan)):
-            psnr.setdefault((row["method"], row["object"]), {})[int(row["seed"])] = float(row["psnr"])
-    methods = in_order(list(dict.fromkeys(method for method, _ in psnr)), order)
-    methods = [m for m in methods if m != "uniform-rotation" and not get_method(m).fixed_set]
-    most = max((len(seeds) for (m, _), seeds in psnr.items() if m in methods), default=1)
-    lines = [
-        f"Seeds scored at {views} views, per method (the objects of every suite):",
-        "",
-        "| method | objects | with " + " / ".join(str(n) for n in range(1, most + 1)) + " seeds "
-        f"| std over seeds of an object's PSNR@{views}: mean (max) |",
-        "|---|---:|---|---|",
-    ]
-    for method in methods:
-        runs = [seeds for (m, _), seeds in psnr.items() if m == method]
-        counts = " / ".join(str(sum(len(seeds) == n for seeds in runs)) for n in range(1, most + 1))
-        stds = [float(np.std(list(seeds.values()), ddof=1)) for seeds in runs if len(seeds) > 1]
-        spread = f"{np.mean(stds):.2f} ({np.max(stds):.2f}), {len(stds)} object{'s' * (len(stds) > 1)}" if stds else ""
-        lines.append(f"| {method} | {len(runs)} | {counts} | {spread} |")
-    seeds = sorted({int(row["seed"]) for row in every if row["method"] in methods})
-    if len(suites) > 1:
-        suites["both suites"] = every
-    table = [
-        "",
-        f"Seed by seed at {views} views (seed s − seed s on the objects both ran with it; last, the headline's "
-        "mean over each object's seeds):",
-        "",
-        "| comparison | seed | " + " | ".join(suites) + " |",
-        "|---|---|" + "---|" * len(suites),
-    ]
-    for method, base in SEED_PAIRS:
-        for seed in [*seeds, None]:
-            cells = []
-            for rows in suites.values():
-                chosen = rows if seed is None else [row for row in rows if int(row["seed"]) == seed]
-                cells.append(object_difference(per_object(chosen, method, views), per_object(chosen, base, views)))
-            if any(cell != "–" for cell in cells):
-                which = "mean over seeds" if seed is None else str(seed)
-                pair = f"{_label(method, every)} − {_label(base, every)}"
-                table.append(f"| {pair} | {which} | " + " | ".join(cells) + " |")
-    return "\n".join(lines + (table if len(table) > 5 else []))
-
-
-def better_of_uniform_and_farthest(rows: list[dict[str, Any]], views: int) -> tuple[str | None, list[str]]:
-    """Which of uniform and farthest scores higher at ``views`` on the objects both ran, and those objects
-    (None and [] when they share none): a mean over other object sets would pick the one that ran on the
-    easier objects."""
-    scores = {m: per_object(rows, m, views) for m in ("uniform", "farthest")}
-    both = sorted(set(scores["uniform"]) & set(scores["farthest"]))
+def better_coverage(rows: list[dict[str, Any]], views: int) -> tuple[str | None, list[str]]:
+    """Which coverage baseline (``uniform``, ``farthest``: the registry's ``coverage`` trait) scores higher
+    at ``views`` on the objects all of them ran, and those objects (None and [] when they share none): a
+    mean over other object sets would pick the one that ran on the easier objects."""
+    scores = {m: per_object(rows, m, views) for m in method_names(coverage=True)}
+    both = sorted(set.intersection(*(set(values) for values in scores.values())))
     if not both:
         return None, []
     return max(scores, key=lambda m: np.mean([scores[m][name] for name in both])), both
-
-
-def pool_suites(rows_by_suite: dict[str, list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    """The suites' rows together, each object named with its suite (``num-inst:airplane/proc-0003``), so
-    that objects of the same name in two suites stay two objects."""
-    return [{**row, "object": f"{suite}:{row['object']}"} for suite, rows in rows_by_suite.items() for row in rows]
 
 
 def rotations_by_object(rows: list[dict[str, Any]], views: int) -> tuple[dict[str, list[float]], list[str]]:
     """Each object's PSNRs of the rotations of the lattice (``uniform-rotation``) at ``views``, for the
     objects with the most rotations, and the names of those with fewer: the best of 3 of 8 (an object a
     run has not finished) is not the same bound."""
+    rotations = method_names(rotation=True)
     by_object: dict[str, list[float]] = {}
     for row in rows:
-        if row["method"] == "uniform-rotation" and row["views"] == views:
+        if row["method"] in rotations and row["views"] == views:
             by_object.setdefault(row["object"], []).append(float(row["psnr"]))
     full = max((len(v) for v in by_object.values()), default=0)
     short = sorted(name for name, v in by_object.items() if len(v) < full)
@@ -530,7 +374,7 @@ def headroom_table(
     best = {name: float(np.max(v)) for name, v in by_object.items()}
     compared = [("the best rotation", best)]
     compared += [
-        (m, per_object(rows, m, top)) for m in methods if m != "uniform-rotation" and not get_method(m).fixed_set
+        (m, per_object(rows, m, top)) for m in methods if not (get_method(m).rotation or get_method(m).fixed_set)
     ]
     compared += [
         (f"{m} ({fixed_set_views(rows, m)} views)", per_object(rows, m, fixed_set_views(rows, m)))

@@ -35,6 +35,8 @@ class BackboneEntry:
         factory: settings → ``Backbone``.
         note: what the tables say the reconstruction is.
         key: the evaluate config key that holds its settings (``radiance_field``).
+        external: it runs tools outside this package (nerfstudio's commands): a config that names it
+            makes one when it is read, so a missing tool fails before any cell runs.
     """
 
     name: str
@@ -42,6 +44,7 @@ class BackboneEntry:
     factory: Callable[[Any], Backbone]
     note: str
     key: str
+    external: bool = False
 
     @property
     def follows_object_scale(self) -> bool:
@@ -105,4 +108,4 @@ register_backbone(BackboneEntry(
 register_backbone(BackboneEntry(
     "nerfstudio", NerfstudioConfig, NerfstudioBackbone,
     "an external nerfstudio trained on the chosen views and scored by its ns-eval (pun_lightning.avs.nerfstudio; "
-    "no MSE or mesh metrics)", "nerfstudio"))  # fmt: skip
+    "no MSE or mesh metrics)", "nerfstudio", external=True))  # fmt: skip

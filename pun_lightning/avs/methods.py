@@ -24,6 +24,11 @@ A method's traits (``Method``):
   environment's. Any method's spec may set it: ``uniform@r2`` is uniform observed at radius 2,
   ``random-ref@r2.732`` the reference's random draws at the evaluation views' radius.
 - ``default``: ``evaluate`` runs it when no ``methods`` are given.
+- the reports' roles: ``headline`` (the method the tables lead with and the sweeps' tables compare
+  against: ``pun``); ``lattice`` (the spread lattice every gap is measured from: ``uniform``);
+  ``coverage`` (a coverage baseline: "the better of" them is a report's strongest training-free
+  baseline); ``baseline`` (the reports pair every PUN variant with it); ``wins_reference`` (``wins.md``
+  pairs every method with it); ``rotation`` (a random rotation of the lattice: the headroom's draws).
 - derived: ``cacheable`` (a training-time rollout may keep its first selection: it does not read the
   model being trained) and ``captures`` (it can choose from a user's own captures, ``next-view``:
   step by step, from images alone).
@@ -59,7 +64,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, Literal
 
 from pun_lightning.avs.backbones import backbone_settings
-from pun_lightning.avs.nerf_selectors import RetrainingSelector
+from pun_lightning.avs.nerf_selectors import Acquisition, RetrainingSelector
 from pun_lightning.avs.policy import PolicyConfig
 from pun_lightning.avs.radiance_field import RadianceFieldConfig
 from pun_lightning.avs.reference import (
@@ -137,6 +142,12 @@ class Method:
     radius_m: float | None = None
     sampler: str | None = None
     planned: bool = False
+    headline: bool = False
+    lattice: bool = False
+    coverage: bool = False
+    baseline: bool = False
+    wins_reference: bool = False
+    rotation: bool = False
 
     @property
     def cacheable(self) -> bool:
@@ -182,6 +193,12 @@ def list_methods(**traits: Any) -> list[Method]:
 def method_names(**traits: Any) -> tuple[str, ...]:
     """The names of ``list_methods(**traits)``."""
     return tuple(method.name for method in list_methods(**traits))
+
+
+def first_with(specs: list[str], **traits: Any) -> str | None:
+    """The first of ``specs`` (exact registered names) whose traits equal ``traits``; None if none."""
+    names = method_names(**traits)
+    return next((spec for spec in specs if spec in names), None)
 
 
 def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
@@ -256,16 +273,18 @@ def _pun_factory(source_field: Literal["model", "oracle"]) -> Factory:
     return build
 
 
-def _retraining(spec: str, overrides: dict[str, Any], parts: SelectorParts) -> Selector:
-    return RetrainingSelector(parse_method(spec)[0], parts.radiance_field)
+def _retraining(acquisition: Acquisition) -> Factory:
+    """A retraining baseline that scores candidates with ``acquisition`` (``RetrainingSelector``)."""
+    return lambda spec, overrides, parts: RetrainingSelector(parse_method(spec)[0], acquisition, parts.radiance_field)
 
 
-def _plain(cls: Callable[[], Selector]) -> Factory:
-    return lambda spec, overrides, parts: cls()
+def _plain(cls: Callable[[str], Selector]) -> Factory:
+    """A selector that takes nothing but its registered name."""
+    return lambda spec, overrides, parts: cls(parse_method(spec)[0])
 
 
 register_method(Method("pun", _pun_factory("model"), "model", "the PUN policy on UPNet's UMaps",
-                       takes_policy=True, default=True))  # fmt: skip
+                       takes_policy=True, default=True, headline=True))  # fmt: skip
 register_method(
     Method(
         "pun-polar",
@@ -278,23 +297,26 @@ register_method(
 )
 register_method(Method("pun-oracle", _pun_factory("oracle"), "oracle", "the PUN policy on true UMaps",
                        takes_policy=True, default=True))  # fmt: skip
-register_method(Method("random", _plain(RandomSelector), "nothing", "a uniformly random candidate", default=True))
+register_method(Method("random", _plain(RandomSelector), "nothing", "a uniformly random candidate", default=True,
+                       baseline=True, wins_reference=True))  # fmt: skip
 register_method(Method("uniform", _plain(UniformSelector), "nothing", "a Fibonacci sphere, visited farthest-first",
-                       default=True))  # fmt: skip
+                       default=True, lattice=True, coverage=True, baseline=True, wins_reference=True))  # fmt: skip
 register_method(Method("farthest", _plain(FarthestSelector), "nothing", "the candidate farthest from the views",
-                       default=True))  # fmt: skip
+                       default=True, coverage=True, baseline=True))  # fmt: skip
 register_method(Method("all-eval", _plain(AllEvalSelector), "nothing", "the 40 evaluation views (upper bound)",
                        fixed_set=True, default=True))  # fmt: skip
-register_method(Method("wd", _retraining, "backbone", "weight-distribution entropy of a retrained field"))
-register_method(Method("activenerf", _retraining, "backbone", "ActiveNeRF's variance reduction"))
-register_method(Method("nvf", _retraining, "backbone", "NVF's visibility-field entropy of a retrained field"))
+register_method(Method("wd", _retraining("entropy"), "backbone", "weight-distribution entropy of a retrained field"))
+register_method(Method("activenerf", _retraining("variance_reduction"), "backbone", "ActiveNeRF's variance reduction"))
+register_method(Method("nvf", _retraining("nvf_entropy"), "backbone",
+                       "NVF's visibility-field entropy of a retrained field"))  # fmt: skip
 register_method(
     Method(
         "uniform-budget",
-        _plain(lambda: UniformSelector("uniform-budget")),
+        _plain(UniformSelector),
         "nothing",
         "a Fibonacci lattice of exactly the views scored, visited farthest-first",
         budgeted=True,
+        baseline=True,
     )
 )
 register_method(
@@ -305,6 +327,7 @@ register_method(
         "a Fibonacci lattice under a random rotation from the seed",
         budgeted=True,
         planned=True,
+        rotation=True,
     )
 )
 register_method(

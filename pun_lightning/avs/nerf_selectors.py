@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Literal, get_args
 
 import numpy as np
 import torch
@@ -48,10 +49,11 @@ from pun_lightning.geometry import camera_rays_torch, look_at_directions, projec
 from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
-#: The acquisition each retraining baseline scores candidates with (a ``RadianceField.render_rays`` extra).
-ACQUISITIONS = {"wd": "entropy", "activenerf": "variance_reduction", "nvf": "nvf_entropy"}
-#: The baselines whose field learns ActiveNeRF's per-sample variance β².
-_WITH_VARIANCE = ("activenerf", "nvf")
+#: What a retraining baseline scores candidates with (a ``RadianceField.render_rays`` extra): WD's
+#: entropy, ActiveNeRF's variance reduction, NVF's entropy (the method registry names each method's).
+Acquisition = Literal["entropy", "variance_reduction", "nvf_entropy"]
+#: The acquisitions whose field learns ActiveNeRF's per-sample variance β².
+_WITH_VARIANCE = ("variance_reduction", "nvf_entropy")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,22 +85,29 @@ class RetrainingSelector(SelectorBase):
     """Retrain the field on the views so far, render the candidates, take the best score (module docstring).
 
     Args:
-        name: ``wd``, ``activenerf`` or ``nvf``.
+        name: the method's registered name (logs and errors).
+        acquisition: what candidates are scored with (``Acquisition``).
         config: the radiance field's settings (those of the evaluation's backbone).
         candidate_px: image side of the candidate renders.
         nvf: NVF's constants (``nvf`` only).
     """
 
     def __init__(
-        self, name: str, config: RadianceFieldConfig | None = None, candidate_px: int = 16, nvf: NVFConfig | None = None
+        self,
+        name: str,
+        acquisition: Acquisition,
+        config: RadianceFieldConfig | None = None,
+        candidate_px: int = 16,
+        nvf: NVFConfig | None = None,
     ):
-        if name not in ACQUISITIONS:
-            raise ValueError(f"retraining baseline {name!r} is not one of {list(ACQUISITIONS)}")
+        if acquisition not in get_args(Acquisition):
+            raise ValueError(f"{name}: acquisition {acquisition!r} is not one of {list(get_args(Acquisition))}")
         if candidate_px < 1:
             raise ValueError(f"{name}: candidate_px must be positive, got {candidate_px}")
         super().__init__(name)
         self.stopwatch = Stopwatch("inference", "select", "retrain")
-        self.backbone = RadianceFieldBackbone(config, variance=name in _WITH_VARIANCE)
+        self.acquisition = acquisition
+        self.backbone = RadianceFieldBackbone(config, variance=acquisition in _WITH_VARIANCE)
         self.candidate_px = candidate_px
         self.nvf = nvf or NVFConfig()
         self.field: RadianceField | None = None
@@ -135,7 +144,7 @@ class RetrainingSelector(SelectorBase):
         poses = look_at_directions(np.asarray(candidates, np.float64), self.env.radius_m)
         width = views.rgba.shape[2]
         k = np.diag([self.candidate_px / width, self.candidate_px / width, 1.0]) @ views.intrinsics
-        extra = ACQUISITIONS[self.name]
+        extra = self.acquisition
         if extra == "nvf_entropy":
             return self._nvf_scores(poses, k)
         maps = self.field.render_maps(poses, k, self.candidate_px, self.candidate_px, extras=(extra,))[extra]

@@ -109,45 +109,30 @@ class PlannedSelector(SelectorBase):
 
 
 class ReferenceRandomSelector(PlannedSelector):
-    def __init__(self):
-        super().__init__("random-ref")
-
     def plan(self, num_views: int, rng: np.random.Generator) -> np.ndarray:
         return canonical_anchors(REFERENCE_NSIDE)[reference_random(num_views, rng)]
 
 
 class TammesSelector(PlannedSelector):
-    def __init__(self):
-        super().__init__("tammes-ref")
-
     def plan(self, num_views: int, rng: np.random.Generator) -> np.ndarray:
         anchors = canonical_anchors(REFERENCE_NSIDE)
         if num_views > len(anchors):
-            raise ValueError(f"tammes-ref chooses among the {len(anchors)} HEALPix directions, not {num_views}")
+            raise ValueError(f"{self.name} chooses among the {len(anchors)} HEALPix directions, not {num_views}")
         return anchors[tammes_discrete(anchors, num_views)]
 
 
 class TammesContinuousSelector(PlannedSelector):
-    def __init__(self):
-        super().__init__("tammes-ref-continuous")
-
     def plan(self, num_views: int, rng: np.random.Generator) -> np.ndarray:
         return tammes_continuous(num_views)  # the reference's fixed seed 42, not the run's
 
 
 class FibonacciReferenceSelector(PlannedSelector):
-    def __init__(self):
-        super().__init__("fibonacci-ref")
-
     def plan(self, num_views: int, rng: np.random.Generator) -> np.ndarray:
         return fibonacci_reference(num_views)
 
 
 class UniformRotationSelector(PlannedSelector):
     """A Fibonacci lattice of ``num_views`` points under a random rotation drawn from the seed."""
-
-    def __init__(self):
-        super().__init__("uniform-rotation")
 
     def plan(self, num_views: int, rng: np.random.Generator) -> np.ndarray:
         return fibonacci_sphere(num_views) @ random_rotation(rng).T

@@ -112,18 +112,12 @@ class SelectorBase(abc.ABC):
 class RandomSelector(SelectorBase):
     """A uniformly random candidate (candidates are already a seeded random draw: take the first)."""
 
-    def __init__(self):
-        super().__init__("random")
-
     def choose(self, candidates: np.ndarray) -> Choice:
         return Choice(candidates[0])
 
 
 class FarthestSelector(SelectorBase):
     """The candidate farthest (largest minimum angle) from every view so far."""
-
-    def __init__(self):
-        super().__init__("farthest")
 
     def choose(self, candidates: np.ndarray) -> Choice:
         with self.stopwatch("select"):
@@ -147,7 +141,7 @@ def farthest_first_order(directions: np.ndarray, start: int = 0) -> np.ndarray:
 class UniformSelector(SelectorBase):
     """A Fibonacci sphere of ``num_views`` points, rotated onto the first view, visited farthest-first."""
 
-    def __init__(self, name: str = "uniform"):
+    def __init__(self, name: str):
         super().__init__(name)
         self._plan: np.ndarray | None = None
 
@@ -169,14 +163,11 @@ class UniformSelector(SelectorBase):
 class AllEvalSelector(SelectorBase):
     """The evaluation views themselves (train-on-test upper bound)."""
 
-    def __init__(self):
-        super().__init__("all-eval")
-
     def fixed_views(self, env: Environment) -> Views:
         return env.eval_views()
 
     def choose(self, candidates: np.ndarray) -> Choice:
-        raise RuntimeError("all-eval has a fixed set of views; the rollout uses fixed_views()")
+        raise RuntimeError(f"{self.name} has a fixed set of views; the rollout uses fixed_views()")
 
 
 class UMapSource(Protocol):

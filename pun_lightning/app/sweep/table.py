@@ -20,6 +20,7 @@ import numpy as np
 from pun_lightning.app.sweep.config import SweepConfig, variant_of
 from pun_lightning.app.sweep.runner import Cell, Plan, plan
 from pun_lightning.app.sweep.stages import CELL_DONE, MODEL_DONE, read_record
+from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS
 from pun_lightning.avs.statistics import mean_std_over_seeds, paired_difference
 from pun_lightning.plots import new_figure, save_figure
@@ -129,7 +130,7 @@ def write_table(config: SweepConfig) -> Path:
     per_variant = reference_variant is None  # {method: X}: each variant against its own X
     if reference_method is None:  # the reference variant's first PUN method, else its first method
         methods = [key[2] for key in groups if key[1] == json.dumps(reference_variant)]
-        reference_method = next((m for m in methods if m.split(":")[0] == "pun"), methods[0] if methods else None)
+        reference_method = next((m for m in methods if get_method(m).headline), methods[0] if methods else None)
     reference_text = (
         f"{reference_method} of each variant" if per_variant else _label(reference_variant, reference_method)
     )
