@@ -8,7 +8,7 @@ timed by wrapping the field's own functions (wall clock, torch's threads include
 
 - ``hull``: carving the visual hull from the views' masks, and the rays' spans through it;
 - ``sampling``: placing the samples along the rays, inside the hull (``RadianceField._samples``);
-- ``active set``: finding the voxels that training updates (``_ActiveSet``), once per stage;
+- ``active set``: finding the voxels that training updates (``ActiveSet``), once per stage;
 - ``lookup``: the trilinear lookups of density and colour (forward; ``radiance_field.trilinear``);
 - ``composite``: the rest of ``render_rays`` (softplus, transmittance, colour, segment sums);
 - ``backward``: ``loss.backward()`` (every forward op's gradient, the lookups' included);
@@ -93,15 +93,15 @@ def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, 
     chosen = env.observe(fibonacci_sphere(views))
     config = backbone_settings("radiance-field", settings, env.object_scale)
     phases = Phases()
-    active_lookup = rf._ActiveSet.lookup
+    active_lookup = rf.ActiveSet.lookup
 
     def counted_lookup(self, name, points):
         phases.lookups += len(points)
         with phases.phase("lookup"):
             return active_lookup(self, name, points)
 
-    rf._ActiveSet.lookup = counted_lookup
-    active_init = rf._ActiveSet.__init__
+    rf.ActiveSet.lookup = counted_lookup
+    active_init = rf.ActiveSet.__init__
 
     def recorded_init(self, field, voxels):  # each stage's block and active voxels, as shares of its lattice
         active_init(self, field, voxels)
@@ -111,11 +111,11 @@ def profile_fit(bank: Path, views: int, settings: dict) -> tuple[Phases, float, 
             f"active voxels {len(self.index) / lattice:.1%} of it"
         )
 
-    rf._ActiveSet.__init__ = recorded_init
+    rf.ActiveSet.__init__ = recorded_init
     phases.wrap(rf.RadianceField, "_lookup", "lookup")
-    phases.wrap(rf._ActiveSet, "total_variation_grad", "total variation")
-    phases.wrap(rf._ActiveSet, "__init__", "active set")
-    phases.wrap(rf, "_active_voxels", "active set")
+    phases.wrap(rf.ActiveSet, "total_variation_grad", "total variation")
+    phases.wrap(rf.ActiveSet, "__init__", "active set")
+    phases.wrap(rf, "active_voxels", "active set")
     phases.wrap(rf, "carve_hull", "hull")
     phases.wrap(rf.RadianceField, "ray_spans", "hull")
     phases.wrap(rf.RadianceField, "_samples", "sampling")
@@ -156,15 +156,19 @@ def grid_sample_floor(field: rf.RadianceField, lookups: int, steps: int) -> floa
 def floor(field: rf.RadianceField, lookups: int, steps: int) -> float:
     """Seconds of ``lookups`` trilinear lookups of the field's final grid with their backward pass,
     spread over ``steps`` calls as in training: the least a fit's lookups can cost here. The
-    lookups are the field's own (``rf._Trilinear`` on the rows of its block), at random points."""
+    lookups are the field's own (``rf.Trilinear`` on the rows of its block), at random points."""
     size = field.grid.shape[2:]
-    table = rf._table(field.grid.detach().contiguous(memory_format=torch.channels_last_3d)).clone().requires_grad_(True)
+    table = (
+        rf.channels_table(field.grid.detach().contiguous(memory_format=torch.channels_last_3d))
+        .clone()
+        .requires_grad_(True)
+    )
     per_step = max(1, lookups // max(1, steps))
     extent = torch.tensor([size[2] - 1, size[1] - 1, size[0] - 1], dtype=torch.float32)
     points = torch.rand((per_step, 3), generator=torch.Generator().manual_seed(0)) * extent
     start = time.perf_counter()
     for _ in range(steps):
-        rf._Trilinear.apply(table, *rf._corners(points, size)).sum().backward()
+        rf.Trilinear.apply(table, *rf.corners(points, size)).sum().backward()
     return time.perf_counter() - start
 
 
@@ -189,11 +193,14 @@ def main() -> None:
     bare = floor(field, phases.lookups, steps)
     baseline = grid_sample_floor(field, phases.lookups, steps)
     take_rows = rf.take_rows  # the same loop with the corner rows gathered by advanced indexing, as before
-    rf.take_rows = lambda table, index: table[index]
+    gathering = (rf.sampling, rf.field)  # the modules that call it
+    for module in gathering:
+        module.take_rows = lambda table, index: table[index]
     try:
         indexed = floor(field, phases.lookups, steps)
     finally:
-        rf.take_rows = take_rows
+        for module in gathering:
+            module.take_rows = take_rows
     print(
         f"\nfloor: {phases.lookups / 1e6:.1f} M trilinear lookups with their backward pass in {steps} calls: "
         f"{bare:.2f} s, {fit_s / bare:.1f}× less than the fit ({torch.get_num_threads()} threads); the same "

@@ -23,7 +23,7 @@ import torch
 import torch.nn.functional as F
 
 from pun_lightning.avs.environment import BankEnvironment
-from pun_lightning.avs.radiance_field import RadianceFieldBackbone, _training_pixels, _with_spans
+from pun_lightning.avs.radiance_field import RadianceFieldBackbone, training_pixels, with_spans
 from pun_lightning.formats.banks import find_banks
 from pun_lightning.geometry import fibonacci_sphere
 from pun_lightning.metrics import ImageMetrics
@@ -66,7 +66,7 @@ def main() -> None:
     print(f"render 40 evaluation views: {render_s:.2f} s (target ≤ 10 s); PSNR {float(psnr):.2f} dB")
 
     # One step at the final resolution against the bare grid_sample of its samples.
-    pixels = _with_spans(field, _training_pixels(views, field.device))
+    pixels = with_spans(field, training_pixels(views, field.device))
     generator = torch.Generator(device=field.device).manual_seed(0)
     batch = torch.randint(0, len(pixels["rgb"]), (backbone.config.rays_per_step,), generator=generator,
                           device=field.device)  # fmt: skip

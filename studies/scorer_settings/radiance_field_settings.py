@@ -118,8 +118,8 @@ def measure(module, settings: dict, bank: Path, metrics: ImageMetrics) -> dict[s
     for name, views in (("10", uniform[np.arange(10)]), ("20", uniform), ("all-eval", eval_views)):
         lookups = [0]
         # the training lookups: the active rows' (a field with an active set), the grid's with a gradient (the old code)
-        active = hasattr(module, "_ActiveSet")
-        owner, attribute = (module._ActiveSet, "lookup") if active else (module.RadianceField, "_lookup")
+        active = getattr(module, "ActiveSet", None) or getattr(module, "_ActiveSet", None)  # its name before the split
+        owner, attribute = (active, "lookup") if active else (module.RadianceField, "_lookup")
         original = getattr(owner, attribute)
 
         def counted(self, grid, points, original=original, lookups=lookups):

@@ -308,7 +308,7 @@ def _dense_total_variation(grid: torch.Tensor, active: torch.Tensor, resolution:
 
 
 def test_the_closed_form_total_variation_gradient_is_autograds():
-    from pun_lightning.avs.radiance_field import _ActiveSet, _table
+    from pun_lightning.avs.radiance_field import ActiveSet, channels_table
 
     generator = torch.Generator().manual_seed(0)
     grid = torch.randn((1, 4, 7, 5, 6), generator=generator, dtype=torch.float64)
@@ -316,10 +316,10 @@ def test_the_closed_form_total_variation_gradient_is_autograds():
     resolution = 9  # the block is part of a 9³ lattice
     field = RadianceField(TINY, grid, None, None, offset=(1, 2, 0), resolution=resolution)
     for active in (torch.rand(7 * 5 * 6, generator=generator) < 0.6, torch.ones(7 * 5 * 6, dtype=torch.bool)):
-        voxels = _ActiveSet(field, active)
+        voxels = ActiveSet(field, active)
         dense = grid.detach().clone().requires_grad_(True)
         _dense_total_variation(dense, active, resolution).backward()
-        expected = _table(dense.grad.contiguous(memory_format=torch.channels_last_3d))[voxels.index]
+        expected = channels_table(dense.grad.contiguous(memory_format=torch.channels_last_3d))[voxels.index]
         got = voxels.total_variation_grad(voxels.rows["grid"].detach(), resolution)
         torch.testing.assert_close(got, expected, rtol=1e-12, atol=1e-14)
 
@@ -364,9 +364,9 @@ def test_trilinear_is_grid_sample_in_value_and_gradient():
 
 
 def test_a_field_on_the_hulls_block_renders_as_the_whole_lattice():
-    """A field keeps only the block of the lattice around its hull (``_block``): it renders as the
+    """A field keeps only the block of the lattice around its hull (``hull_block``): it renders as the
     whole lattice does, the voxels beyond the block being ones that no sample reads."""
-    from pun_lightning.avs.radiance_field import _block, _reblock
+    from pun_lightning.avs.radiance_field import hull_block, reblock
 
     generator = torch.Generator().manual_seed(0)
     size = TINY.resolution
@@ -375,9 +375,9 @@ def test_a_field_on_the_hulls_block_renders_as_the_whole_lattice():
     )
     hull = torch.zeros((size, size, size), dtype=torch.bool)
     hull[4:10, 5:12, 3:9] = True  # [z, y, x]
-    offset, shape = _block(hull, TINY.half_side, size, torch.device("cpu"))
+    offset, shape = hull_block(hull, TINY.half_side, size, torch.device("cpu"))
     assert shape != [size] * 3  # a block, not the lattice
-    block = RadianceField(TINY, _reblock(lattice, (0, 0, 0), offset, shape), hull, None, offset=offset, resolution=size)
+    block = RadianceField(TINY, reblock(lattice, (0, 0, 0), offset, shape), hull, None, offset=offset, resolution=size)
     whole = RadianceField(TINY, lattice, hull, None)
     directions = torch.nn.functional.normalize(torch.randn((512, 3), generator=generator), dim=-1)
     origins = -2.7 * directions + 0.3 * torch.randn((512, 3), generator=generator)
@@ -418,12 +418,12 @@ def test_ray_spans_march_each_ray_its_own_length_and_find_what_marching_every_st
 
 
 def test_samples_are_packed_as_the_mask_of_every_step_packs_them():
-    """``_samples`` builds each ray's samples from its own count (``_prefix_lengths``), not from a mask
+    """``_samples`` builds each ray's samples from its own count (``prefix_lengths``), not from a mask
     over the longest span's steps: the same rays, distances and points to the bit, spans of zero, of
     whole steps and of every length included, with jitter and without."""
     import math
 
-    from pun_lightning.avs.radiance_field import _prefix_lengths
+    from pun_lightning.avs.radiance_field import prefix_lengths
 
     generator = torch.Generator().manual_seed(2)
     field = RadianceField(TINY, torch.zeros((1, 4, 8, 8, 8)), None, None)
@@ -448,22 +448,22 @@ def test_samples_are_packed_as_the_mask_of_every_step_packs_them():
         want_t = every[inside]
         assert torch.equal(ray, want_ray) and torch.equal(t, want_t)
         assert torch.equal(points, origins[want_ray] + want_t[:, None] * directions[want_ray])
-        assert torch.equal(_prefix_lengths(near, far, jitter[:, 0], step, count), inside.sum(dim=1))
+        assert torch.equal(prefix_lengths(near, far, jitter[:, 0], step, count), inside.sum(dim=1))
 
 
 @pytest.mark.blender
 def test_training_updates_every_voxel_that_a_sample_reaches(tiny_banks):
-    """Adam steps only the active voxels (``_active_voxels``): every trilinear corner of every sample
+    """Adam steps only the active voxels (``active_voxels``): every trilinear corner of every sample
     inside the hull must be one of them."""
-    from pun_lightning.avs.radiance_field import _active_voxels, _corners, _training_pixels
+    from pun_lightning.avs.radiance_field import active_voxels, corners, training_pixels
 
     env = _env(tiny_banks)
     views = env.observe(fibonacci_sphere(8))
     field = RadianceFieldBackbone(TINY).fit(views)
-    pixels = _training_pixels(views, torch.device("cpu"))
+    pixels = training_pixels(views, torch.device("cpu"))
     _, _, points, _ = field._samples(pixels["origins"], pixels["directions"], torch.Generator().manual_seed(1))
-    index, _ = _corners(field._voxel_units(points), field.grid.shape[2:])
-    active = _active_voxels(field)
+    index, _ = corners(field._voxel_units(points), field.grid.shape[2:])
+    active = active_voxels(field)
     assert active[index].all() and not active.all()
 
 
