@@ -59,7 +59,8 @@ class BankConfig:
         eval_samples: Cycles samples of the 40 evaluation views only (None: the data config's). They are
             the ground truth every reconstruction is scored against, so their sampling noise caps the
             score of a perfect one: at the quickstart's 4 samples a 4-sample render is only 31.2 dB
-            (26.7–37.2 over six validation objects) from a 256-sample render of the same pose (docs/avs.md).
+            (26.7–37.2 over six validation objects) from a 256-sample render of the same pose
+            (studies/backbones/README.md).
             The candidate views keep the data config's samples: they are what UPNet sees.
         resolution_px: render the bank at this resolution instead of the data config's (the paper
             scores its reconstructions at 512 px; UPNet still sees each view resized to its input, by

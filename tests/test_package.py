@@ -107,3 +107,34 @@ def test_readme_commands_are_the_ci_commands():
         assert match, f".ci/run must define {name}='...'"
         assert f"\n{match.group(1)}\n" in readme, f"README.md must show .ci/run's {name} verbatim: {match.group(1)}"
     assert "python -m pun_lightning fit --config configs/quickstart.yaml" in readme
+
+
+def test_the_front_door_is_a_quickstart():
+    """README.md: at most 150 lines, its first three commands (set-up, main job, tests) in its first 40,
+    no date and no commit hash (provenance belongs to the result's study)."""
+    readme = (REPO / "README.md").read_text()
+    lines = readme.splitlines()
+    assert len(lines) <= 150, f"README.md has {len(lines)} lines"
+    commands = [number for number, line in enumerate(lines, 1) if line.startswith(("python", "python3.11"))]
+    assert len(commands) >= 3 and commands[2] <= 40, f"the README's first commands are on lines {commands[:3]}"
+    assert not re.search(r"\b20\d\d-\d\d-\d\d\b", readme), "README.md names a date"
+    hashes = [word for word in re.findall(r"\b[0-9a-f]{7,40}\b", readme) if re.search(r"[a-f]", word)]
+    assert not hashes, f"README.md names commits {hashes}"
+
+
+def test_guides_are_short_and_every_study_says_how_to_reproduce_it():
+    """Every guide in docs/ is at most 400 lines; every study the README or a guide links has a README
+    with a command that reproduces it; no module of the three packages is longer than 600 lines."""
+    for guide in sorted((REPO / "docs").glob("*.md")):
+        assert len(guide.read_text().splitlines()) <= 400, f"{guide.name} is longer than 400 lines"
+    texts = [(REPO / "README.md").read_text(), *(guide.read_text() for guide in (REPO / "docs").glob("*.md"))]
+    quoted = {name for text in texts for name in re.findall(r"studies/([a-z_]+)/", text)}
+    assert quoted, "no guide links a study"
+    for name in sorted(quoted):
+        study = REPO / "studies" / name / "README.md"
+        assert study.is_file(), f"a guide quotes studies/{name}/ but it has no README.md"
+        assert re.search(r"```bash\n(python|OMP_NUM_THREADS)", study.read_text()), f"{study} gives no command"
+    for package in ("pun_lightning", "callbacks", "data_gen"):
+        for module in sorted((REPO / package).rglob("*.py")):
+            length = len(module.read_text().splitlines())
+            assert length <= 600, f"{module.relative_to(REPO)} has {length} lines"

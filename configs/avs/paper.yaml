@@ -5,7 +5,7 @@
 # The banks come from configs/data/paper.yaml (a local ShapeNetCore v2 folder). The built-in backbone is the
 # radiance field on CUDA at 128³; the paper's own (instant-NGP through nerfstudio, in its own environment)
 # is `--backbone nerfstudio --nerfstudio '{ns_train: /path/to/ns-train, ns_eval: /path/to/ns-eval}'`
-# (docs/avs.md, "Scored with nerfstudio"). Not yet run by this project: no GPU was lent to it so far.
+# (docs/avs.md, "Scoring with nerfstudio"). Not yet run by this project: no GPU was lent to it so far.
 # Keys not set here are evaluate's defaults (`python -m pun_lightning evaluate --print_config`).
 out_dir: runs/avs/paper
 ckpt: runs/upnet_paper/**/checkpoints/last.ckpt  # newest match

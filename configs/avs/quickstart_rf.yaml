@@ -4,7 +4,7 @@
 #   python -m pun_lightning fit --config configs/quickstart.yaml        # first (the model)
 #   python -m pun_lightning evaluate --config configs/avs/quickstart_rf.yaml
 # The NeRF-retraining baselines (wd, activenerf), slower, run on fewer objects:
-#   configs/avs/quickstart_rf_baselines.yaml. Results: runs/avs/quickstart_rf, docs/avs.md.
+#   configs/avs/quickstart_rf_baselines.yaml. Results: runs/avs/quickstart_rf; studies/backbones/README.md.
 # Keys not set here are evaluate's defaults (`python -m pun_lightning evaluate --print_config`).
 out_dir: runs/avs/quickstart_rf
 ckpt: runs/quickstart/**/checkpoints/last.ckpt  # newest match
@@ -13,5 +13,5 @@ bank_config: configs/bank/quickstart.yaml
 methods: [pun, random, uniform, all-eval]
 seeds: [0]
 score_at: [5, 10, 20]
-max_objects: 4  # 25 min alone on 2 cores (measured); docs/avs.md reports --max_objects 6
+max_objects: 4  # 25 min alone on 2 cores (measured); studies/backbones/README.md reports --max_objects 6
 backbone: radiance-field

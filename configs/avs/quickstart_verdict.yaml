@@ -8,13 +8,13 @@
 # resumes where it stopped (resume: the finished cells are in runs/avs/quickstart_verdict/<suite>/cells/),
 # so run the same command again after a kill. `--max_objects N` runs the first N objects of each suite
 # (one category at a time), and `--methods '[pun, uniform]' --seeds '[0]'` a few of the methods (their
-# per-method keys below still apply): smaller runs that the full one continues (docs/avs.md gives the
+# per-method keys below still apply): smaller runs that the full one continues (studies/verdict/README.md gives the
 # order used). The report: runs/avs/quickstart_verdict/protocol.md (`--scored_only true` writes it from the
-# finished cells and prices the rest), and `python benchmarks/verdict.py`
-# for the tables and figures (docs/avs.md, "The verdict").
+# finished cells and prices the rest), and `python studies/verdict/report.py`
+# for the tables and figures (studies/verdict/README.md).
 out_dir: runs/avs/quickstart_verdict
 # The verdict's model, kept with the result: the weights of the quickstart fit (configs/quickstart.yaml,
-# 15 epochs) that every PUN cell read, exported from its last.ckpt (docs/avs.md, "The verdict's model").
+# 15 epochs) that every PUN cell read, exported from its last.ckpt (studies/verdict/README.md, "The verdict's model").
 # Your own fit instead: --ckpt 'runs/quickstart/**/checkpoints/last.ckpt' with another --out_dir (resume
 # refuses the PUN cells of other weights, naming checkpoint_sha256).
 ckpt: studies/verdict/upnet.ckpt
@@ -43,7 +43,7 @@ score_at: [5, 10, 20]
 score_at_per_method: {uniform-rotation: [20]}
 resume: true
 backbone: radiance-field
-# The scorer's settings chosen on the validation objects (docs/avs.md, "The scorer's settings") when the
+# The scorer's settings chosen on the validation objects (studies/scorer_settings/README.md) when the
 # verdict began. Kept: every cell records them and resume refuses a cell scored otherwise, so the protocol's
 # later choice (quickstart_protocol.yaml: coarse_fraction 0.6, 0.76-0.78× the time) would restart 1,278 cells.
 radiance_field: {resolution: 96, hull_resolution: 96, sh_degree: 1, sh_step: 0.05}

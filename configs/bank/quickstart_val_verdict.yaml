@@ -1,6 +1,6 @@
 # View banks of the quickstart's validation objects at the verdict's settings (configs/bank/quickstart_test.yaml
 # with split val): where the verdict's questions are measured before they are asked of the test and held-out
-# objects (benchmarks/spread_control.py: does the spread of 5 views set their score?):
+# objects (studies/spread_control/spread_control.py: does the spread of 5 views set their score?):
 #   python -m data_gen bank --config configs/bank/quickstart_val_verdict.yaml
 out_dir: data/banks/quickstart-val-verdict
 data_config: configs/data/quickstart.yaml

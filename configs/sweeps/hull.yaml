@@ -1,4 +1,4 @@
-# The radiance field's visual hull on thin parts (docs/avs.md, "The upper bound"): the mask level
+# The radiance field's visual hull on thin parts (studies/backbones/README.md): the mask level
 # that carves a voxel (hull_alpha 0.5, the default; 0.25; 0.1) and no hull at all, for uniform's
 # views and for the 40 evaluation views (all-eval), on 2 validation objects whose evaluation views
 # have 64-sample ground truth, as the protocol's test banks do (smooth partial alpha on thin parts;

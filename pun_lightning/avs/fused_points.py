@@ -2,7 +2,7 @@
 
 One point per covered pixel (the un-projection of the NUM labels' synthesis), rendered with the same
 z-buffered disc splatting (``pun_lightning.geometry.splatting``) and carved by the views' silhouettes.
-Fast and deterministic; it saturates with many views (docs/avs.md compares it with the radiance field).
+Fast and deterministic; it saturates with many views (studies/backbones/README.md compares it with the radiance field).
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ The paper's backbone is instant-NGP trained from scratch on the chosen views (PR
 nerfstudio has it (``instant-ngp-bounded``, or ``splatfacto`` for 3DGS), but it pins old packages
 (timm 0.6.7 among them), so it lives in an environment of its own, found through the commands
 configured here (``ns_train``, ``ns_eval``: names on ``PATH`` or paths). Set-up and use:
-docs/avs.md, "Scored with nerfstudio".
+docs/avs.md, "Scoring with nerfstudio".
 
 For each view set, ``NerfstudioBackbone.fit``:
 
@@ -92,7 +92,7 @@ class NerfstudioConfig:
         if found is None:
             raise FileNotFoundError(
                 f"nerfstudio.{key}: {command!r} is not an executable on PATH or a path; install nerfstudio in its "
-                "own environment and point this key at its command (docs/avs.md, 'Scored with nerfstudio')"
+                "own environment and point this key at its command (docs/avs.md, 'Scoring with nerfstudio')"
             )
         return found
 

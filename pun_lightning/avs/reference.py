@@ -31,7 +31,7 @@ of views scored, as the reference would run them with that budget.
 views rotated onto the shared first view, for each ``k`` scored (``uniform`` scores the prefixes of its
 ``num_views`` plan). ``uniform-rotation`` is the lattice under a random rotation drawn from the seed:
 seeds 0-7 are 8 uniform-like sets, whose best and mean bound what any selection can gain at this
-scale (docs/avs.md).
+scale (studies/verdict/README.md).
 """
 
 from __future__ import annotations

@@ -93,7 +93,7 @@ def export_weights(path: str | Path, out: str | Path) -> Path:
     its size, without the optimizer's moments, the schedulers', loops' and callbacks' states and the
     logger's run. ``select``, ``evaluate``, ``test`` and ``next-view`` read it as they read the whole
     checkpoint, and predict the same to the bit; ``fit --ckpt_path`` cannot resume training from it.
-    It is how a result's model is kept with the result (docs/avs.md, "The verdict's model"). Written
+    It is how a result's model is kept with the result (studies/verdict/README.md, "The verdict's model"). Written
     through a temporary file and a rename: never half a file."""
     checkpoint = read_checkpoint(path)
     out = Path(out)

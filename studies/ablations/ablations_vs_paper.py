@@ -1,6 +1,7 @@
 """Each ablation's paired difference from its default, next to the paper's (Tab. S3, PROTOCOL §4).
 
-    python benchmarks/ablations_vs_paper.py --sweeps runs/sweeps --out docs/images/ablations_vs_paper.png
+    python studies/ablations/ablations_vs_paper.py --sweeps runs/sweeps --out \\
+        studies/ablations/figures/ablations_vs_paper.png
 
 Reads ``<sweeps>/<name>/table.csv`` of the threshold, policy, metric and anchors sweeps (those that
 have finished) and draws one panel per ablation: this project's Δ PSNR at 20 views with its 95 %
@@ -65,7 +66,7 @@ def _ours(path: Path) -> dict[str, tuple[float, float | None, float | None]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweeps", default="runs/sweeps")
-    parser.add_argument("--out", default="docs/images/ablations_vs_paper.png")
+    parser.add_argument("--out", default="studies/ablations/figures/ablations_vs_paper.png")
     options = parser.parse_args()
     panels = [(name, rows) for name, rows in PAPER.items() if (Path(options.sweeps) / name / "table.csv").is_file()]
     if not panels:

@@ -1,8 +1,8 @@
 """How far the ``small`` filter reaches: at each PUN step, the smallest τ at which the filter would
 drop the candidate that the product aggregation picks, and the share of candidates each τ drops.
 
-    python benchmarks/filter_reach.py --ckpt 'runs/quickstart/**/checkpoints/last.ckpt' \\
-        --banks data/banks/quickstart-val --max_objects 4 --out docs/images/filter_reach.png
+    python studies/ablations/filter_reach.py --ckpt 'runs/quickstart/**/checkpoints/last.ckpt' \\
+        --banks data/banks/quickstart-val --max_objects 4 --out studies/ablations/figures/filter_reach.png
 
 The ``small`` filter drops a candidate whose min-max normalised uncertainty is ≤ τ in any past map
 (``pun_lightning.avs.policy.keep_mask``). The pick's *margin* is the lowest normalised uncertainty it
@@ -57,7 +57,7 @@ def main() -> None:
     parser.add_argument("--banks", default="data/banks/quickstart-val")
     parser.add_argument("--max_objects", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="docs/images/filter_reach.png")
+    parser.add_argument("--out", default="studies/ablations/figures/filter_reach.png")
     options = parser.parse_args()
     checkpoint = max(glob.glob(options.ckpt, recursive=True))
     source = load_model_umaps(checkpoint)

@@ -1,6 +1,7 @@
 """How spread out each sweep cell's chosen views are, against the PSNR they reach.
 
-    python benchmarks/sweep_spread.py --config configs/sweeps/anchors.yaml --out docs/images/anchors_spread.png
+    python studies/ablations/sweep_spread.py --config configs/sweeps/anchors.yaml --out \\
+        studies/ablations/figures/anchors_spread.png
 
 For every finished cell of a sweep and every object it scored, the chosen views' mean angle to their
 nearest other chosen view (larger: more spread out) and the PSNR at the cell's final view count.

@@ -1,13 +1,13 @@
 """How much of a reconstruction's score the ground truth's own sampling noise takes: the ceiling at each sample count.
 
-    python benchmarks/ground_truth_noise.py [--objects 6] [--scores runs/avs/quickstart_rf/scores.csv]
+    python studies/backbones/ground_truth_noise.py [--objects 6] [--scores runs/avs/quickstart_rf/scores.csv]
 
 For the first validation objects of the quickstart data config, the 40 evaluation views are rendered
 with Cycles at 4, 16 and 64 samples (seed 0, as banks are) and at 256 samples (the reference). The
 mean per-view PSNR of an n-sample render against the 256-sample one is what a perfect, noise-free
 reconstruction would score against an n-sample ground truth: its ceiling. With ``--scores`` (an
 evaluate run's scores.csv) the upper bound measured there (``all-eval``: the backbone trained on the
-40 views) is printed and drawn beside it, object by object. Writes docs/images/ground_truth_noise.png.
+40 views) is printed and drawn beside it, object by object. Writes studies/backbones/figures/ground_truth_noise.png.
 """
 
 from __future__ import annotations

@@ -2,9 +2,9 @@
 
 Reads the cells of ``configs/sweeps/upper_bound.yaml`` and ``configs/sweeps/backbones.yaml`` (run them
 first: ``python -m pun_lightning sweep run --config ...``), prints each cell's PSNR per object and
-its seconds per object, and writes docs/images/upper_bound.png.
+its seconds per object, and writes studies/backbones/figures/upper_bound.png.
 
-    python benchmarks/upper_bound.py
+    python studies/backbones/upper_bound.py
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def main() -> None:
     right.legend(fontsize=6)
     right.set_title("uniform views per backbone", fontsize=9)
     figure.tight_layout()
-    print("written:", save_figure(figure, "docs/images/upper_bound.png"))
+    print("written:", save_figure(figure, "studies/backbones/figures/upper_bound.png"))
 
 
 if __name__ == "__main__":

@@ -2,10 +2,10 @@
 field trained on those views (all-eval) and of one trained on a selection log's views, with the
 visual hull and without it, and how much of the mesh's projection each evaluation mask covers.
 
-    python benchmarks/hull_diagnosis.py --bank data/banks/quickstart-test/airplane__proc-0003 \\
+    python studies/quickstart_protocol/hull_diagnosis.py --bank data/banks/quickstart-test/airplane__proc-0003 \\
         --log runs/avs/quickstart_protocol/num-inst/logs/airplane__proc-0003__pun__s0.json
 
-Prints the mean PSNR of each fit and writes docs/images/hull_diagnosis.png.
+Prints the mean PSNR of each fit and writes studies/quickstart_protocol/figures/hull_diagnosis.png.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def main() -> None:
     parser.add_argument("--bank", required=True)
     parser.add_argument("--log", required=True, help="a selection log of the same object (its views are fitted)")
     parser.add_argument("--resolution", type=int, default=96)
-    parser.add_argument("--out", default="docs/images/hull_diagnosis.png")
+    parser.add_argument("--out", default="studies/quickstart_protocol/figures/hull_diagnosis.png")
     options = parser.parse_args()
     env = BankEnvironment(options.bank)
     views = env.eval_views()

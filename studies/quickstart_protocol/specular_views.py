@@ -7,12 +7,12 @@ with degree-1 spherical harmonics to the views with the own materials; each is s
 very views. A view whose score is low with the own materials and normal once matte shows what a
 field with view-independent colour cannot fit, whatever views it is trained on.
 
-    python benchmarks/specular_views.py --banks data/banks/quickstart-test/airplane__proc-0003
-    python benchmarks/specular_views.py --banks data/banks/quickstart-val --out /tmp/specular_val.png
+    python studies/quickstart_protocol/specular_views.py --banks data/banks/quickstart-test/airplane__proc-0003
+    python studies/quickstart_protocol/specular_views.py --banks data/banks/quickstart-val --out /tmp/specular_val.png
 
 Prints, per bank, the mean and worst-view PSNR of each fit, and across views the Pearson r between
 what the matte materials gain at a view and how far its own render is from the matte one; draws
-docs/images/specular_views.png (the first bank's worst view, and the per-view PSNR of each fit).
+studies/quickstart_protocol/figures/specular_views.png (the first bank's worst view, and the per-view PSNR of each fit).
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--banks", nargs="+", required=True, help="banks, or folders of banks")
     parser.add_argument("--resolution", type=int, default=64)
-    parser.add_argument("--out", default="docs/images/specular_views.png")
+    parser.add_argument("--out", default="studies/quickstart_protocol/figures/specular_views.png")
     options = parser.parse_args()
     grid = {"resolution": options.resolution, "hull_resolution": options.resolution}
     first = None

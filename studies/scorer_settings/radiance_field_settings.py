@@ -1,6 +1,7 @@
 """The radiance-field scorer's settings, side by side: seconds per fit and the PSNR headroom they give.
 
-    python benchmarks/radiance_field_settings.py [--banks data/banks/quickstart-val64] [--settings old new ...]
+    python studies/scorer_settings/radiance_field_settings.py [--banks data/banks/quickstart-val64] \\
+        [--settings old new ...]
 
 For every named setting (``SETTINGS``) and every validation bank (ground truth at 64 samples,
 ``configs/bank/quickstart_val64.yaml``), in one process, one after the other:

@@ -1,12 +1,12 @@
 """Does the spread of a few views set their score? A controlled test on the validation objects.
 
     python -m data_gen bank --config configs/bank/quickstart_val_verdict.yaml
-    python benchmarks/spread_control.py [--banks data/banks/quickstart-val-verdict] [--views 5]
+    python studies/spread_control/spread_control.py [--banks data/banks/quickstart-val-verdict] [--views 5]
         [--separations 0 40 60 80] [--antipodal 80] [--seeds 0 1] [--rows runs/spread_control/rows.jsonl]
-        [--out docs/images/spread_control.png]
+        [--out studies/spread_control/figures/spread_control.png]
 
 The verdict found that at 5 views the methods score in the reverse order of their spread
-(``benchmarks/view_spread.py``): ``random``'s clustered views beat the lattice's, with a field whose
+(``studies/verdict/view_spread.py``): ``random``'s clustered views beat the lattice's, with a field whose
 surface is closer to the mesh. Between methods much else differs too. Here the spread is the one thing
 that changes: per object and seed, every set starts from the same first view (the one every step-by-step
 method starts from, ``rollout.candidate_set``'s first candidate) and draws its other views, step by step,

@@ -1,8 +1,8 @@
 """Where each method put its views: the chosen directions of selection logs on a longitude / latitude
 map, per object, and how spread out each method's first k views are.
 
-    python benchmarks/selection_maps.py --logs runs/avs/quickstart_protocol/num-inst/logs \\
-        --methods pun uniform --first 10 --out docs/images/protocol_selections.png
+    python studies/verdict/selection_maps.py --logs runs/avs/quickstart_protocol/num-inst/logs \\
+        --methods pun uniform --first 10 --out studies/quickstart_protocol/figures/protocol_selections.png
 
 Prints, per object and method, the mean angle from each of the first ``k`` views to its nearest other
 one (larger: more spread out) and the share of them in the upper hemisphere.
@@ -26,7 +26,7 @@ def main() -> None:
     parser.add_argument("--methods", nargs="+", default=["pun", "uniform"])
     parser.add_argument("--first", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="docs/images/protocol_selections.png")
+    parser.add_argument("--out", default="studies/quickstart_protocol/figures/protocol_selections.png")
     parser.add_argument("--max_objects", type=int, default=None, help="the first N objects only")
     options = parser.parse_args()
     logs = Path(options.logs)

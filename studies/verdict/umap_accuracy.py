@@ -1,7 +1,7 @@
 """Does PUN win where its UMaps are right? UPNet's accuracy per object, against the verdict's PUN − uniform.
 
-    python benchmarks/umap_accuracy.py [--ckpt docs/results/quickstart_verdict/upnet.ckpt]
-        [--run runs/avs/quickstart_verdict] [--out docs/images/verdict_umaps.png]
+    python studies/verdict/umap_accuracy.py [--ckpt studies/verdict/upnet.ckpt]
+        [--run runs/avs/quickstart_verdict] [--out studies/verdict/figures/verdict_umaps.png]
 
 For every object of the model's dataset's ``test`` and ``heldout`` splits (NUM-inst and NUM-cat), the
 model predicts the UMap of each of the object's rendered views, and the prediction is compared with
@@ -71,7 +71,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--ckpt",
-        default="docs/results/quickstart_verdict/upnet.ckpt",
+        default="studies/verdict/upnet.ckpt",
         help="the verdict's model (a glob: the newest match)",
     )
     parser.add_argument("--run", type=Path, default=Path("runs/avs/quickstart_verdict"))

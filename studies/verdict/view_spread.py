@@ -1,7 +1,7 @@
 """How spread out a method's first k views are, and what that does to the field's score at k views.
 
-    python benchmarks/view_spread.py --run docs/results/quickstart_verdict \\
-        [--methods random pun uniform farthest] [--views 5 10 20] [--out docs/images/verdict_spread.png]
+    python studies/verdict/view_spread.py --run studies/verdict/results \\
+        [--methods random pun uniform farthest] [--views 5 10 20] [--out studies/verdict/figures/verdict_spread.png]
 
 Reads each suite's selection logs (``<run>/<suite>/logs/``) and the cells scored from them
 (``<run>/<suite>/cells/``, the same file name). For the first k views of each log it measures
@@ -115,7 +115,7 @@ def seed_to_seed_r(rows: list[dict], method: str, k: int) -> tuple[float, int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--run", default="docs/results/quickstart_verdict")
+    parser.add_argument("--run", default="studies/verdict/results")
     parser.add_argument("--methods", nargs="+", default=["random", "pun", "uniform", "farthest"])
     parser.add_argument("--views", nargs="+", type=int, default=[5, 10, 20])
     parser.add_argument("--out", default=None, help="a figure: PSNR minus the object-seed's mean against nn")

@@ -270,3 +270,30 @@ def test_select_evaluate_and_the_callback_choose_and_score_alike_for_every_metho
             assert selected.scores[k][column] == pytest.approx(by_method[method][column]), (method, column)
         for column in ("psnr", "vis"):  # what the callback logs
             assert metrics[f"avs/{method}/{column}@{k}"] == pytest.approx(by_method[method][column]), (method, column)
+
+
+def test_no_module_compares_a_method_or_backbone_name_outside_the_registries():
+    """What a caller needs to know of a method or backbone is a trait of its registry entry: outside
+    ``avs/methods.py`` and ``avs/backbones.py`` no comparison names one (``spec == "uniform"``)."""
+    import ast
+    from pathlib import Path
+
+    from pun_lightning.avs.backbones import backbone_names
+    from pun_lightning.avs.methods import method_names
+
+    repo = Path(__file__).resolve().parents[2]
+    names = set(method_names()) | set(backbone_names())
+    registries = {repo / "pun_lightning/avs/methods.py", repo / "pun_lightning/avs/backbones.py"}
+    found = []
+    for package in ("pun_lightning", "callbacks", "data_gen"):
+        for path in sorted((repo / package).rglob("*.py")):
+            if path in registries:
+                continue
+            for node in ast.walk(ast.parse(path.read_text())):
+                if not isinstance(node, ast.Compare):
+                    continue
+                for part in (node.left, *node.comparators):
+                    constants = part.elts if isinstance(part, (ast.Tuple, ast.List, ast.Set)) else [part]
+                    found += [f"{path.relative_to(repo)}:{node.lineno}: {c.value!r}" for c in constants
+                              if isinstance(c, ast.Constant) and c.value in names]  # fmt: skip
+    assert not found, "names compared outside the registries:\n" + "\n".join(found)

@@ -1,7 +1,7 @@
 """A radiance field trained from scratch on the chosen views: explicit voxel grids in pure PyTorch.
 
 The reconstruction backbone that can tell view sets apart (the fused points reproject the chosen
-views with their true depth and saturate, docs/avs.md). It is a DVGO / Plenoxels-style field with no
+views with their true depth and saturate, studies/backbones/README.md). It is a DVGO / Plenoxels-style field with no
 compiled extension, so the same code runs on the CPU and on CUDA:
 
 - **Field.** One grid of ``1 + 3·(sh_degree + 1)²`` channels over the scene box: density (softplus of

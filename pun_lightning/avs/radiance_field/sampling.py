@@ -55,7 +55,8 @@ def take_rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     """``table[index]``: the rows (dim 0) of ``table`` at an integer ``index`` of any shape, by one
     ``index_select``. The same values as advanced indexing, which on the CPU copies them element by
     element: a fit's lookups with their backward pass take 1.2× as long with it, and a 20-view fit
-    1.3× (``benchmarks/radiance_field_profile.py``, ``benchmarks/radiance_field_ab.py``; docs/avs.md)."""
+    1.3× (``benchmarks/radiance_field_profile.py``, ``benchmarks/radiance_field_ab.py``;
+    studies/scorer_settings/README.md)."""
     return table.index_select(0, index.reshape(-1)).view(*index.shape, *table.shape[1:])
 
 
