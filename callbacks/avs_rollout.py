@@ -31,7 +31,7 @@ from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.utilities import rank_zero_only
 from typing_extensions import override
 
-from pun_lightning.app.sources import make_oracle
+from pun_lightning.app.parts import make_oracle
 from pun_lightning.avs.backbones import backbone_settings
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import SelectorParts, first_with, get_method

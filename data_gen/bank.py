@@ -74,7 +74,7 @@ class BankConfig:
         pool_radii: render the same dense directions again at each of these camera distances, as the
             bank's view pools (``pool-r<R>.npz``; ``pun_lightning.formats.banks``): the radius a method
             observes at when it is not the bank's (the reference's baselines at 2,
-            ``pun_lightning.avs.reference``). Rendered once per bank and shared by every method and
+            ``pun_lightning.avs.plans``). Rendered once per bank and shared by every method and
             seed; adding a radius to a config whose banks exist renders only the new pools.
     """
 

@@ -204,7 +204,7 @@ def test_a_checkpoint_of_another_metric_nside_or_image_size_is_refused(key, save
 
 def test_exported_weights_load_as_the_same_model_a_third_of_the_size(crafted, tiny_dataset, tmp_path):
     """``export``: the model alone (what a result keeps with it); the same UMaps to the bit, no optimizer state."""
-    from pun_lightning.app.sources import load_model_umaps
+    from pun_lightning.app.parts import load_model_umaps
     from pun_lightning.app.train import main as train
     from pun_lightning.formats.checkpoints import WEIGHTS_KEYS, main
 

@@ -62,7 +62,7 @@ def test_data_gen_help_loads_neither_torch_nor_healpy_nor_blender():
 def test_the_selection_commands_help_loads_neither_lightning_nor_timm_nor_wandb():
     """``select``, ``evaluate`` and ``next-view`` never train: their ``--help`` (which lists the method
     registry, so it needs torch) loads no Lightning, timm, W&B or torchmetrics; a model loads them when
-    one is read (``pun_lightning.app.sources``)."""
+    one is read (``pun_lightning.app.parts``)."""
     argvs = [["select", "--help"], ["evaluate", "--help"], ["next-view", "--help"]]
     output, heavy = help_in_a_fresh_interpreter("pun_lightning", argvs, ("lightning", "timm", "wandb", "torchmetrics"))
     assert "--methods" in output and "--captures" in output

@@ -6,7 +6,7 @@ import torch
 
 from data_gen.config import config_from_dict
 from data_gen.generate import ObjectProcessor
-from pun_lightning.app.environments import BlenderEnvironment
+from pun_lightning.app.blender_environment import BlenderEnvironment
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.selectors import ModelUMaps
 from pun_lightning.formats import shards

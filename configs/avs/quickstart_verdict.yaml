@@ -2,7 +2,7 @@
 # object of the test split (NUM-inst, 14) and of the held-out categories (NUM-cat, 16), seeds 0-2, scores
 # at 5, 10 and 20 views, PUN with both candidate samplers, its oracle, this project's baselines and the
 # reference code's own baselines at its radius 2 and at the evaluation views' 2.732 (docs/PROTOCOL.md,
-# pun_lightning/avs/reference.py). With the kept model below (no fit needed):
+# pun_lightning/avs/plans.py). With the kept model below (no fit needed):
 #   python -m pun_lightning evaluate --config configs/avs/quickstart_verdict.yaml
 # It takes some 70 CPU-hours (a cell, three fits, 1-10 min at one thread; about 45 cells an object); it
 # resumes where it stopped (resume: the finished cells are in runs/avs/quickstart_verdict/<suite>/cells/),

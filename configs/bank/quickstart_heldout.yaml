@@ -9,4 +9,4 @@ max_objects: null
 num_views: 512
 seed: 0
 eval_samples: 64  # the 40 ground-truth views at 64 samples: at 4 their noise alone caps a perfect reconstruction at ~31 dB
-pool_radii: [2.0]  # the reference baselines observe at radius 2 (pun_lightning.avs.reference): rendered once, shared
+pool_radii: [2.0]  # the reference baselines observe at radius 2 (pun_lightning.avs.plans): rendered once, shared

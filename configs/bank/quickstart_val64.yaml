@@ -9,4 +9,4 @@ max_objects: 2
 num_views: 512
 seed: 0
 eval_samples: 64
-pool_radii: [2.0]  # the reference baselines observe at radius 2 (pun_lightning.avs.reference): rendered once, shared
+pool_radii: [2.0]  # the reference baselines observe at radius 2 (pun_lightning.avs.plans): rendered once, shared

@@ -22,9 +22,9 @@ from pathlib import Path
 from jsonargparse import ActionConfigFile, ArgumentParser
 
 from data_gen.settings import RenderSettings
-from pun_lightning.app.environments import open_environment
+from pun_lightning.app.blender_environment import open_environment
 from pun_lightning.app.evaluate import EvaluateConfig, SelectionSettings, evaluate
-from pun_lightning.app.sources import dataset_config, mesh_object_scale, selection_parts
+from pun_lightning.app.parts import dataset_config, mesh_object_scale, selection_parts
 from pun_lightning.avs.backbones import backbone_names, get_backbone, make_backbone
 from pun_lightning.avs.export import export_files, export_nerf_dataset
 from pun_lightning.avs.methods import describe_methods, parse_method

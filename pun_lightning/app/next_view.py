@@ -11,7 +11,7 @@
 Poses use the OpenGL / nerfstudio camera axes (+X right, +Y up, looking along −Z) in your world
 frame; ``centre``, ``radius`` and ``up`` (or a full ``rotation``) map that frame onto the model's
 (``pun_lightning.geometry.frames``). Images are reframed to the training camera
-(``pun_lightning.avs.next_view.capture_views``). docs/own_captures.md has a worked example.
+(``pun_lightning.avs.capture_session.capture_views``). docs/own_captures.md has a worked example.
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from pun_lightning.app.sources import load_model_umaps, resolve_checkpoint
+from pun_lightning.app.parts import load_model_umaps, resolve_checkpoint
+from pun_lightning.avs.capture_session import CaptureEnvironment, CaptureSession, capture_views
 from pun_lightning.avs.methods import NEEDS_TEXT, get_method, list_methods, make_selector, method_names
-from pun_lightning.avs.next_view import CaptureEnvironment, CaptureSession, capture_views
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS
 from pun_lightning.geometry import DEFAULT_FOV_DEG, check_intrinsics, intrinsics, look_at_directions, read_transforms
 from pun_lightning.geometry.frames import LOOK_AT_TOLERANCE_DEG, PoseError, WorldFrame

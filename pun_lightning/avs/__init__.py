@@ -5,11 +5,11 @@
 - ``policy``: the PUN next-best-view step (interpolation, redundancy filters, aggregations), torch.
 - ``selectors``: the selectors behind one interface (PUN and its oracle, random, uniform, farthest,
   the fixed sets).
-- ``reference``: the reference code's baselines as its code runs them, and the budget-told lattice.
-- ``nerf_selectors``: the baselines that retrain a radiance field after every view (WD, ActiveNeRF, NVF).
+- ``plans``: the reference code's baselines as its code runs them, and the budget-told lattice.
+- ``retraining``: the baselines that retrain a radiance field after every view (WD, ActiveNeRF, NVF).
 - ``environment``: where observations come from (the ``Environment`` protocol, ``BankEnvironment``).
 - ``rollout``: one selection run and its replayable JSON log; ``select_and_score``.
-- ``next_view``: one selector driven step by step from outside (``CaptureSession``, your own captures).
+- ``capture_session``: one selector driven step by step from outside (``CaptureSession``, your own captures).
 - ``scoring``: the ``Scorer``: coverage (Vis, Vis. A.), image and mesh metrics of a backbone's renders.
 - ``fused_points``: the fused-point backbone (the chosen views' RGB-D splatted).
 - ``radiance_field``: the radiance field trained from scratch on the chosen views (a package by role).

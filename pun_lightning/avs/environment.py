@@ -6,7 +6,7 @@ Implementations of one protocol (``Environment``; defaults in ``EnvironmentBase`
   ``python -m data_gen bank``). Candidates are drawn from the bank's dense directions and a request
   returns the nearest bank view, so a selection made from bank candidates is exact. Needs no bpy:
   this is what the training-time rollout callback uses.
-- ``BlenderEnvironment`` (``pun_lightning.app.environments``, where selection meets ``data_gen``):
+- ``BlenderEnvironment`` (``pun_lightning.app.blender_environment``, where selection meets ``data_gen``):
   renders on demand at exactly the requested poses; candidates are fresh directions from a sampler
   (area-uniform by default). The default for evaluation of a mesh file.
 
@@ -135,7 +135,7 @@ class EnvironmentBase(abc.ABC):
 
 class MethodEnvironment:
     """``env`` as one method sees it: observed from its own camera distance (``radius_m``: the
-    reference's baselines observe at 2, ``pun_lightning.avs.reference``) and with its own candidate
+    reference's baselines observe at 2, ``pun_lightning.avs.plans``) and with its own candidate
     sampler (``sampler``: ``pun-polar`` draws the reference's polar-uniform candidates), either None
     for the environment's. The evaluation views, the mesh and everything else are those of ``env``."""
 

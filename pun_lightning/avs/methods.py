@@ -45,14 +45,14 @@ A method's traits (``Method``):
 ``farthest``           the candidate with the largest minimum angle to the views so far
 ``all-eval``           the 40 evaluation views themselves (the upper bound; not a selection)
 ``wd``                 weight-distribution entropy of a radiance field retrained after every view
-``activenerf``         ActiveNeRF's variance reduction, same retraining (``nerf_selectors``)
+``activenerf``         ActiveNeRF's variance reduction, same retraining (``retraining``)
 ``nvf``                NVF's entropy with the field's visibility from the views, same retraining
 ``uniform-budget``     ``uniform`` told the budget: a lattice of exactly ``k`` views for each ``k`` scored
 ``uniform-rotation``   a Fibonacci lattice under a random rotation from the seed (the headroom check)
 ``random-ref``         the reference's random: draws with replacement from the 48 HEALPix directions, radius 2
 ``tammes-ref``         the reference's discrete Tammes: farthest-point over the 48 from index 0, radius 2
 ``tammes-ref-continuous`` the reference's Coulomb-repulsion Tammes set (seed 42), radius 2
-``fibonacci-ref``      the reference's Fibonacci set, point 0 at +Z, radius 2 (``pun_lightning.avs.reference``)
+``fibonacci-ref``      the reference's Fibonacci set, point 0 at +Z, radius 2 (``pun_lightning.avs.plans``)
 =====================  ========================================================================
 """
 
@@ -64,10 +64,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, Literal
 
 from pun_lightning.avs.backbones import backbone_settings
-from pun_lightning.avs.nerf_selectors import Acquisition, RetrainingSelector
-from pun_lightning.avs.policy import PolicyConfig
-from pun_lightning.avs.radiance_field import RadianceFieldConfig
-from pun_lightning.avs.reference import (
+from pun_lightning.avs.plans import (
     REFERENCE_RADIUS_M,
     FibonacciReferenceSelector,
     ReferenceRandomSelector,
@@ -75,6 +72,9 @@ from pun_lightning.avs.reference import (
     TammesSelector,
     UniformRotationSelector,
 )
+from pun_lightning.avs.policy import PolicyConfig
+from pun_lightning.avs.radiance_field import RadianceFieldConfig
+from pun_lightning.avs.retraining import Acquisition, RetrainingSelector
 from pun_lightning.avs.selectors import (
     AllEvalSelector,
     FarthestSelector,

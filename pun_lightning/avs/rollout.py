@@ -147,7 +147,7 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
     selector.reset(env, num_views)
     steps: list[dict[str, Any]] = []
     fixed = selector.fixed_views(env)
-    plan = getattr(selector, "plan", None)  # a planned selector (``avs.reference``): its whole set at once
+    plan = getattr(selector, "plan", None)  # a planned selector (``avs.plans``): its whole set at once
     if fixed is not None:
         observed = fixed
         selector.observe(observed)

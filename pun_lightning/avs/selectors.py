@@ -232,7 +232,7 @@ class PUNSelector(SelectorBase):
 class ModelUMaps:
     """UPNet predictions: the model, and the image transform it was trained with.
 
-    ``pun_lightning.app.sources.load_model_umaps`` makes one from a ``fit`` checkpoint.
+    ``pun_lightning.app.parts.load_model_umaps`` makes one from a ``fit`` checkpoint.
 
     Args:
         model: a ``pun_lightning.training.UPNet`` (any module with ``hparams.metric`` and

@@ -20,7 +20,7 @@ file              content
                   ``R`` (three decimals, ``pool-r2.000.npz``): ``c2w``, ``rgba``, ``image``, ``depth``
                   as above. Made by the bank config's ``pool_radii``, read by a method that observes
                   at another radius than the bank's (the reference's baselines at radius 2,
-                  ``pun_lightning.avs.reference``); the evaluation views stay at ``radius_m``.
+                  ``pun_lightning.avs.plans``); the evaluation views stay at ``radius_m``.
 ================  ==============================================================================
 
 Colour is in the space the model was trained on (the data config's ``render.color_space``, sRGB by

@@ -20,7 +20,7 @@ import glob
 import numpy as np
 import torch
 
-from pun_lightning.app.sources import load_model_umaps
+from pun_lightning.app.parts import load_model_umaps
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.policy import PolicyConfig, interpolate, normalised_uncertainty
 from pun_lightning.avs.rollout import rollout

@@ -33,7 +33,7 @@ from pun_lightning.app.reports import (
     verdict_md,
 )
 from pun_lightning.avs.methods import get_method, method_names, observation_radius, without_radius
-from pun_lightning.avs.reference import REFERENCE_RADIUS_M
+from pun_lightning.avs.plans import REFERENCE_RADIUS_M
 from pun_lightning.avs.statistics import object_difference, per_object
 from pun_lightning.formats.banks import find_banks, load_bank, load_pool
 from pun_lightning.plots import new_figure, save_figure

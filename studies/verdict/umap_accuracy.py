@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from verdict import read_rows
 
-from pun_lightning.app.sources import load_model_umaps, resolve_checkpoint
+from pun_lightning.app.parts import load_model_umaps, resolve_checkpoint
 from pun_lightning.avs.statistics import per_object
 from pun_lightning.formats.shards import object_of_sample_key
 from pun_lightning.plots import new_figure, save_figure

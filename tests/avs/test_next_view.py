@@ -10,9 +10,9 @@ import pytest
 import torch
 from PIL import Image
 
+from pun_lightning.avs.capture_session import capture_views
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import make_selector
-from pun_lightning.avs.next_view import capture_views
 from pun_lightning.avs.rollout import rollout
 from pun_lightning.formats.banks import find_banks
 from pun_lightning.geometry import intrinsics, look_at_directions, minimal_rotation, normalize
@@ -44,7 +44,7 @@ def _user_frame() -> WorldFrame:
 @pytest.mark.slow  # trains a tiny UPNet first
 def test_the_api_chooses_the_views_select_chooses_in_a_moved_scaled_rotated_frame(checkpoint, tiny_banks, tmp_path):
     from pun_lightning import NextBestView
-    from pun_lightning.app.sources import load_model_umaps
+    from pun_lightning.app.parts import load_model_umaps
 
     env = BankEnvironment(find_banks(tiny_banks)[0])
     selector = make_selector("pun", load_model_umaps(checkpoint))
@@ -176,8 +176,8 @@ def test_the_own_captures_loop_with_blender_as_the_camera_matches_select(checkpo
     from data_gen.objects.procedural import make_object
     from data_gen.settings import RenderSettings
     from pun_lightning import NextBestView
-    from pun_lightning.app.environments import BlenderEnvironment
-    from pun_lightning.app.sources import load_model_umaps
+    from pun_lightning.app.blender_environment import BlenderEnvironment
+    from pun_lightning.app.parts import load_model_umaps
 
     vertices, faces, _ = make_object("car", 1).merged()  # a held-out category
     mesh = write_ply(tmp_path / "car" / "c1.ply", vertices, faces)

@@ -1,5 +1,5 @@
 """The radiance-field backbone and the baselines that retrain it (pun_lightning.avs.radiance_field,
-pun_lightning.avs.nerf_selectors), on the real view banks of tests/avs/conftest.py at small size."""
+pun_lightning.avs.retraining), on the real view banks of tests/avs/conftest.py at small size."""
 
 from __future__ import annotations
 
@@ -115,7 +115,7 @@ def test_a_warm_start_continues_the_previous_field_per_added_view(tiny_banks):
 @pytest.mark.parametrize("method", ["wd", "activenerf", "nvf"])
 def test_the_retraining_baselines_choose_views_and_time_their_retraining(tiny_banks, method):
     from pun_lightning.avs.methods import make_selector
-    from pun_lightning.avs.nerf_selectors import NVFConfig, nvf_entropy_floor
+    from pun_lightning.avs.retraining import NVFConfig, nvf_entropy_floor
     from pun_lightning.avs.rollout import rollout
 
     env = _env(tiny_banks)
@@ -133,7 +133,7 @@ def test_the_retraining_baselines_choose_views_and_time_their_retraining(tiny_ba
 
 
 def test_nvf_entropy_on_a_two_sample_ray_worked_by_hand():
-    from pun_lightning.avs.nerf_selectors import NVFConfig, nvf_ray_entropy
+    from pun_lightning.avs.retraining import NVFConfig, nvf_ray_entropy
 
     config = NVFConfig(d0=0.0)  # no distance scaling: the bound itself
     alpha, visibility = torch.tensor([0.5, 0.5]), torch.tensor([1.0, 0.0])
@@ -166,7 +166,7 @@ def test_nvf_entropy_on_a_two_sample_ray_worked_by_hand():
 
 
 def test_nvf_visibility_is_one_in_front_of_a_wall_and_zero_behind_it_and_out_of_sight():
-    from pun_lightning.avs.nerf_selectors import visibility_grid
+    from pun_lightning.avs.retraining import visibility_grid
     from pun_lightning.geometry import intrinsics, look_at_directions
 
     config = dataclasses.replace(SMALL, resolution=16)

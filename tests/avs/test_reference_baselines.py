@@ -1,4 +1,4 @@
-"""The reference code's baselines as its code runs them (``pun_lightning.avs.reference``): their draws
+"""The reference code's baselines as its code runs them (``pun_lightning.avs.plans``): their draws
 against hand-worked cases, their radius, the bank's view pool at radius 2, and a select-and-score on a
 bank and on a mesh file at both radii."""
 
@@ -13,7 +13,7 @@ import pytest
 
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import get_method, observation_radius, parse_method
-from pun_lightning.avs.reference import (
+from pun_lightning.avs.plans import (
     fibonacci_reference,
     reference_random,
     tammes_continuous,

@@ -13,7 +13,7 @@ import pytest
 from callbacks import AVSRollout
 from pun_lightning.app import avs_cli
 from pun_lightning.app.evaluate import EvaluateConfig, evaluate
-from pun_lightning.app.sources import load_model_umaps
+from pun_lightning.app.parts import load_model_umaps
 from pun_lightning.avs.backbones import BackboneEntry, backbone_names, register_backbone, unregister_backbone
 from pun_lightning.avs.methods import (
     Method,

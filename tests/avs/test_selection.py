@@ -9,7 +9,7 @@ import pytest
 import torch
 import yaml
 
-from pun_lightning.app.sources import load_model_umaps, make_oracle
+from pun_lightning.app.parts import load_model_umaps, make_oracle
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.avs.methods import SelectorParts, make_selector, parse_method
 from pun_lightning.avs.policy import PolicyConfig
@@ -329,7 +329,7 @@ def test_nvf_selects_on_a_mesh_file(tmp_path):
     from data_gen.objects.mesh import write_ply
     from data_gen.objects.procedural import make_object
     from pun_lightning.app.avs_cli import main
-    from pun_lightning.avs.nerf_selectors import NVFConfig, nvf_entropy_floor
+    from pun_lightning.avs.retraining import NVFConfig, nvf_entropy_floor
 
     vertices, faces, _ = make_object("bottle", 0).merged()
     mesh = write_ply(tmp_path / "bottle" / "b0.ply", vertices, faces)

@@ -9,7 +9,7 @@ from pathlib import Path
 from data_gen.bank import bank_config_from_yaml, make_banks
 from data_gen.objects.sources import ObjectLoadError
 from data_gen.settings import RenderSettings
-from pun_lightning.app.environments import BlenderEnvironment
+from pun_lightning.app.blender_environment import BlenderEnvironment
 from pun_lightning.app.evaluate.config import EvaluateConfig
 from pun_lightning.avs.environment import BankEnvironment
 from pun_lightning.formats.banks import BankError, across_categories, find_banks, find_incomplete_banks

@@ -33,8 +33,8 @@ from typing import Any
 from pun_lightning.app.evaluate.cells import CELLS, cell_record, read_cell, scored_objects
 from pun_lightning.app.evaluate.config import EvaluateConfig
 from pun_lightning.app.evaluate.objects import environments
+from pun_lightning.app.parts import mesh_object_scale, selection_parts, training_objects
 from pun_lightning.app.reports import write_protocol, write_reports
-from pun_lightning.app.sources import mesh_object_scale, selection_parts, training_objects
 from pun_lightning.avs.backbones import get_backbone, make_backbone
 from pun_lightning.avs.nerfstudio import NerfstudioError
 from pun_lightning.avs.radiance_field import RadianceFieldError

@@ -20,7 +20,7 @@ compiled extension, so the same code runs on the CPU and on CUDA:
   first ``coarse_fraction`` of the steps, then the grid is upsampled to ``resolution``).
 - **Warm start.** ``fit(views, init=previous)`` continues ``previous`` (its grid and step count) for
   ``iterations_per_view`` steps per added view: the paper's incremental protocol, used by the
-  retraining baselines (``pun_lightning.avs.nerf_selectors``).
+  retraining baselines (``pun_lightning.avs.retraining``).
 - **Outputs.** ``render`` gives RGB on white (the ``Reconstruction`` protocol); ``render_maps`` also
   opacity, expected depth along −Z and, on request, each ray's weight entropy (WD) and rendered
   variance (ActiveNeRF); ``render_rays`` also the packed samples themselves, and ``transmittance``

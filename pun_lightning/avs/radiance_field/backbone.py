@@ -29,7 +29,7 @@ class RadianceFieldBackbone:
 
     ``fit(views)`` trains from scratch for ``iterations`` steps; ``fit(views, init=field)`` continues
     ``field`` for ``iterations_per_view`` steps per view added since it was trained. ``variance``
-    trains ActiveNeRF's variance channel with its loss (``nerf_selectors``).
+    trains ActiveNeRF's variance channel with its loss (``retraining``).
     """
 
     name = "radiance-field"
