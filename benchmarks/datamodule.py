@@ -32,7 +32,7 @@ from timm.data import create_transform, resolve_data_config
 
 from pun_lightning.formats.shards import IMAGE_KEY, umap_key
 from pun_lightning.training import NUMDataModule
-from pun_lightning.training.datamodule import _Decoder
+from pun_lightning.training.datamodule import SampleDecoder
 
 SIZES = {
     "64 px (quickstart: ViT-Ti, no resize)": {"backbone": "vit_tiny_patch16_224", "image_size": 64},
@@ -40,7 +40,7 @@ SIZES = {
 }
 
 
-class _PILDecoder(_Decoder):
+class _PILDecoder(SampleDecoder):
     """The earlier per-sample stage: decode, then timm's PIL transform, in the worker."""
 
     def __init__(self, target_key: str, transform):

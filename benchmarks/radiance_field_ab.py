@@ -15,8 +15,11 @@ verdict cell does), the medians and their ratio. Interleaving puts the machine's
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -25,7 +28,6 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from radiance_field_profile import import_fused_adam
-from radiance_field_settings import module_at
 
 from pun_lightning.avs import radiance_field as rf
 from pun_lightning.avs.backbones import backbone_settings
@@ -34,6 +36,21 @@ from pun_lightning.formats.banks import find_banks
 from pun_lightning.geometry import fibonacci_sphere
 
 VERDICT = Path("configs/avs/quickstart_verdict.yaml")  # its radiance_field: the scorer settings compared
+
+
+def module_at(commit: str):
+    """The radiance-field module at ``commit``, imported under another name (a commit before the
+    module became the ``radiance_field/`` package: its one file is what this reads)."""
+    source = subprocess.run(
+        ["git", "show", f"{commit}:pun_lightning/avs/radiance_field.py"], check=True, capture_output=True, text=True
+    ).stdout
+    path = Path(tempfile.mkdtemp()) / f"radiance_field_{commit}.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location(f"radiance_field_{commit}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
 
 
 def main() -> None:

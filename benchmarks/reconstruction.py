@@ -83,7 +83,7 @@ def main() -> None:
         loss.backward()
         optimizer.step()
 
-    samples = len(field._samples(origins, directions, generator, spans)[1])
+    samples = len(field.samples(origins, directions, generator, spans)[1])
     points = (torch.rand((1, samples, 1, 1, 3), device=field.device) * 2 - 1) * 0.5
 
     def bare():

@@ -82,7 +82,7 @@ def main() -> None:
             seconds[check] = time.perf_counter() - start
         total_mb = sum(Path(url).stat().st_size for url in urls) / 1e6
         count, decode = _decode_all(urls)
-        _, counted = _decode_all(urls, data._counted(urls, repeat=False))
+        _, counted = _decode_all(urls, data.counted_shards(urls, repeat=False))
         print(f"{root}: {len(urls)} shards, {total_mb:,.0f} MB, {count} samples")
         print(f"decoding once (PNG + npy, 1 process): {decode:.2f} s")
         for check in ("size", "full"):

@@ -12,7 +12,7 @@ from pun_lightning.avs.selectors import ModelUMaps
 from pun_lightning.formats import shards
 from pun_lightning.formats.banks import save_bank
 from pun_lightning.training import NUMDataModule, UPNet
-from pun_lightning.training.datamodule import _Decoder
+from pun_lightning.training.datamodule import SampleDecoder
 from pun_lightning.views import Views, composite_on_white, to_uint8
 
 pytestmark = pytest.mark.blender
@@ -34,7 +34,7 @@ def test_training_and_selection_feed_upnet_identical_tensors_for_the_same_render
     # workers) and its on_after_batch_transfer (the transform, on the device)
     processor = ObjectProcessor(config)
     samples = list(processor.samples(ref))
-    decoder = _Decoder(shards.umap_key("psnr", 1))
+    decoder = SampleDecoder(shards.umap_key("psnr", 1))
     pixels = torch.stack([decoder(sample)["image"] for sample in samples])
     assert pixels.dtype == torch.uint8 and pixels.shape == (3, 3, SIZE, SIZE)
     training = data.on_after_batch_transfer({"image": pixels}, 0)["image"]

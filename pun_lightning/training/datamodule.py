@@ -85,7 +85,7 @@ def _decode(sample: dict[str, bytes], target_key: str) -> dict[str, Any]:
     }
 
 
-class _Decoder:
+class SampleDecoder:
     """Picklable decoding stage (loader workers are separate processes)."""
 
     def __init__(self, target_key: str):
@@ -154,7 +154,7 @@ def _every_shard(urls):
     yield from urls
 
 
-class _CountedShards:
+class CountedShards:
     """A pipeline stage that compares the samples read from each shard with the manifest's count.
 
     Placed right after the shard reader, where a shard's samples arrive one run after another. When
@@ -331,13 +331,13 @@ class NUMDataModule(pl.LightningDataModule):
         self._verified.add(key)
         return str(path)
 
-    def _counted(self, urls: list[str], repeat: bool) -> _CountedShards:
-        """The stage that holds each shard read to the manifest's sample count (``_CountedShards``)."""
+    def counted_shards(self, urls: list[str], repeat: bool) -> CountedShards:
+        """The stage that holds each shard read to the manifest's sample count (``CountedShards``)."""
         shards = self.manifest["shards"]
         expected = {str(self.root / name): entry["samples"] for name, entry in shards.items()}
         objects = {str(self.root / name): frozenset(object_key(*obj.split("/", 1)) for obj in entry["objects"])
                    for name, entry in shards.items() if "objects" in entry}  # fmt: skip
-        return _CountedShards(expected, urls, repeat, worker_split=True, where=self.root / MANIFEST_FILE,
+        return CountedShards(expected, urls, repeat, worker_split=True, where=self.root / MANIFEST_FILE,
                               objects=objects)  # fmt: skip
 
     def split_size(self, split: str) -> int:
@@ -368,10 +368,10 @@ class NUMDataModule(pl.LightningDataModule):
         mean, std = tuple(config["mean"]), tuple(config["std"])
         return InputTransform(resize, height, mean, std, interpolation=config["interpolation"])
 
-    def sample_decoder(self) -> _Decoder:
+    def sample_decoder(self) -> SampleDecoder:
         """The loaders' per-sample stage, run in the workers: a shard sample → image pixels, target, pose,
         key and category (``benchmarks/datamodule.py`` swaps in the earlier per-sample PIL transform)."""
-        return _Decoder(umap_key(self.hparams.metric, self.hparams.nside))
+        return SampleDecoder(umap_key(self.hparams.metric, self.hparams.nside))
 
     def on_after_batch_transfer(self, batch: Any, dataloader_idx: int) -> Any:
         """The batch's uint8 ``image`` pixels → the ViT's input, on the device they were moved to
@@ -451,7 +451,7 @@ class NUMDataModule(pl.LightningDataModule):
             shardshuffle=len(urls),
             seed=self.hparams.seed,
             empty_check=False,
-        ).compose(self._counted(urls, repeat=True))
+        ).compose(self.counted_shards(urls, repeat=True))
         kept = self._kept()
         if kept is not None:  # train_objects_per_category: the kept objects' samples only
             dataset = dataset.select(kept)
@@ -489,7 +489,7 @@ class NUMDataModule(pl.LightningDataModule):
                 shardshuffle=False,
                 empty_check=False,
             )
-            .compose(self._counted(urls, repeat=False))
+            .compose(self.counted_shards(urls, repeat=False))
             .map(self.sample_decoder())
             .batched(self.hparams.batch_size, partial=True)
         )

@@ -26,17 +26,15 @@ only. The table and the choice are in docs/avs.md.
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the measurements it reuses
+from radiance_field_ab import module_at
 from radiance_field_profile import floor
 
 from pun_lightning.avs import radiance_field as rf
@@ -77,20 +75,6 @@ SETTINGS: dict[str, dict] = {
     "112³": {"resolution": 112, "hull_resolution": 112},
     "128³": {"resolution": 128, "hull_resolution": 128},
 }
-
-
-def module_at(commit: str):
-    """The radiance-field module at ``commit``, imported under another name."""
-    source = subprocess.run(
-        ["git", "show", f"{commit}:pun_lightning/avs/radiance_field.py"], check=True, capture_output=True, text=True
-    ).stdout
-    path = Path(tempfile.mkdtemp()) / f"radiance_field_{commit}.py"
-    path.write_text(source)
-    spec = importlib.util.spec_from_file_location(f"radiance_field_{commit}", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
 
 
 def setting_and_commit(name: str) -> tuple[str, str]:
@@ -146,7 +130,8 @@ def measure(module, settings: dict, bank: Path, metrics: ImageMetrics) -> dict[s
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--banks", type=Path, default=Path("data/banks/quickstart-val64"))
-    parser.add_argument("--settings", nargs="*", default=list(SETTINGS), help=f"of {list(SETTINGS)}")
+    names = str(list(SETTINGS)).replace("%", "%%")  # argparse formats a help string with %
+    parser.add_argument("--settings", nargs="*", default=list(SETTINGS), help=f"of {names}")
     options = parser.parse_args()
     banks = find_banks(options.banks)
     if not banks:

@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "verdict"))  # the verdict's spread measure
 from view_spread import spread
 
 from pun_lightning.app.evaluate import EvaluateConfig, scorer_for

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from verdict import read_rows
+from report import read_rows
 
 from pun_lightning.app.parts import load_model_umaps, resolve_checkpoint
 from pun_lightning.avs.statistics import per_object

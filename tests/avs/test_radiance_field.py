@@ -436,7 +436,7 @@ def test_samples_are_packed_as_the_mask_of_every_step_packs_them():
     far[500:1000] = near[500:1000] + torch.randint(1, 30, (500,), generator=generator) * step  # whole steps
     for jitter_from in (torch.Generator().manual_seed(3), None):
         state = None if jitter_from is None else jitter_from.get_state()
-        ray, t, points, _ = field._samples(origins, directions, jitter_from, (near, far))
+        ray, t, points, _ = field.samples(origins, directions, jitter_from, (near, far))
         if state is not None:  # the mask of every step, with the same jitter, as written before
             jitter = torch.rand((4000, 1), generator=torch.Generator().set_state(state))
         else:
@@ -461,7 +461,7 @@ def test_training_updates_every_voxel_that_a_sample_reaches(tiny_banks):
     views = env.observe(fibonacci_sphere(8))
     field = RadianceFieldBackbone(TINY).fit(views)
     pixels = training_pixels(views, torch.device("cpu"))
-    _, _, points, _ = field._samples(pixels["origins"], pixels["directions"], torch.Generator().manual_seed(1))
+    _, _, points, _ = field.samples(pixels["origins"], pixels["directions"], torch.Generator().manual_seed(1))
     index, _ = corners(field._voxel_units(points), field.grid.shape[2:])
     active = active_voxels(field)
     assert active[index].all() and not active.all()

@@ -114,7 +114,7 @@ class RadianceField:
         return near, torch.maximum(far, near)
 
     @torch.no_grad()
-    def _samples(self, origins: torch.Tensor, directions: torch.Tensor, generator: torch.Generator | None,
+    def samples(self, origins: torch.Tensor, directions: torch.Tensor, generator: torch.Generator | None,
                  spans: tuple[torch.Tensor, torch.Tensor] | None = None):  # fmt: skip
         """The samples of a batch of rays inside their spans (``ray_spans``) and the hull, packed ray by ray.
 
@@ -180,7 +180,7 @@ class RadianceField:
         transmittance before a sample is exp(−Σ of the optical depths before it on its ray), from one
         float64 cumulative sum over the batch minus each ray's start."""
         rays = len(origins)
-        ray, t, points, step = self._samples(origins, directions, generator, spans)
+        ray, t, points, step = self.samples(origins, directions, generator, spans)
         values = self._values(points, "grid")  # (M, C)
         depth = self._optical_depth(values[:, 0], step)
         before = exclusive_segment_cumsum(depth, ray, rays)
@@ -215,7 +215,7 @@ class RadianceField:
         directions = offset / distance.clamp_min(1e-9)[:, None]
         near, far = self.ray_spans(origins, directions)
         far = torch.minimum(far, distance)
-        ray, _, points, step = self._samples(origins, directions, None, (near, torch.maximum(far, near)))
+        ray, _, points, step = self.samples(origins, directions, None, (near, torch.maximum(far, near)))
         depth = self._optical_depth(self._values(points, "grid")[:, 0], step)
         return torch.exp(-torch.zeros(len(origins), device=self.device).index_add(0, ray, depth))
 
