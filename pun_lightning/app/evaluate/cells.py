@@ -4,6 +4,10 @@ settings it was scored with (``resume`` refuses a cell of other settings) and wh
 from __future__ import annotations
 
 import functools
+import json
+import os
+import socket
+import time
 from pathlib import Path
 from typing import Any
 
@@ -75,3 +79,56 @@ def cell_record(method: str, settings: dict[str, Any], run, name: str, seed: int
         "scores": {str(k): v for k, v in run.scores.items()},
         "timing": {**timing, "object": name, "seed": seed},
     }
+
+
+def claim(cell: Path, timeout_min: float | None = None) -> bool:
+    """Claim ``cell`` for this process: create ``<cell>.claim`` exclusively (an atomic create, on one
+    machine and on a shared file system), naming the host, the process and the time. False when
+    another task holds it. A claim is taken over when it is stale: its process is gone (the same host),
+    or it is older than ``timeout_min`` minutes (another host, whose processes this one cannot see:
+    a killed array task's claim waits that long). An unreadable claim is a writer caught mid-write:
+    held."""
+    path = claim_path(cell)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mine = {"host": socket.gethostname(), "pid": os.getpid(), "started": time.time()}
+    for _ in range(2):
+        try:
+            with open(path, "x") as handle:
+                json.dump(mine, handle)
+            return True
+        except FileExistsError:
+            if not _stale(path, timeout_min):
+                return False
+            path.unlink(missing_ok=True)  # a killed task's claim: take it over (once)
+    return False
+
+
+def release(cell: Path) -> None:
+    """Remove this process's claim of ``cell`` (a claim of another process is left alone)."""
+    path = claim_path(cell)
+    try:
+        holder = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return
+    if holder.get("pid") == os.getpid() and holder.get("host") == socket.gethostname():
+        path.unlink(missing_ok=True)
+
+
+def claim_path(cell: Path) -> Path:
+    return cell.with_name(cell.name + ".claim")
+
+
+def _stale(path: Path, timeout_min: float | None) -> bool:
+    try:
+        holder = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    if holder.get("host") == socket.gethostname():
+        try:
+            os.kill(int(holder["pid"]), 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:
+            return False
+        return False
+    return timeout_min is not None and time.time() - float(holder.get("started", 0)) > 60 * timeout_min

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 from typing import Any, ClassVar
 
+from pun_lightning.app.sweep.executors import executor_problem
 from pun_lightning.avs.backbones import backbone_names, get_backbone, make_backbone
 from pun_lightning.avs.methods import get_method, method_names, parse_method
 from pun_lightning.avs.nerfstudio import NerfstudioConfig
@@ -106,6 +107,15 @@ class EvaluateConfig(SelectionSettings):
         scored_only: with ``resume``, score nothing: the reports (and ``protocol.md``) are written from
             the cells already scored, and the cells not scored yet are counted in them (``pending`` in
             ``summary.json``), so a run that takes several sittings reports what finished.
+        executor: where the cells run, one task each, as the sweeps' do
+            (``pun_lightning.app.sweep.executors``): ``{name: local}`` in this process (the default),
+            ``{name: local, workers: N}`` on N worker processes of this machine, ``{name: slurm,
+            parameters: {...}}`` as a Slurm job array through submitit (``cluster: debug`` runs it in
+            this process); ``threads``: torch threads per process that scores (a fit is the same to the
+            bit at the same thread count).
+        claim_timeout_min: a cell being scored is claimed (``cells/<name>.claim``), so no other task or
+            run starts it; a claim of a process gone from this machine is taken over at once, one of
+            another machine after this many minutes (null: never).
     """
 
     out_dir: str = "runs/avs"
@@ -131,6 +141,8 @@ class EvaluateConfig(SelectionSettings):
     score_at_per_method: dict[str, list[int]] = dataclasses.field(default_factory=dict)
     resume: bool = False
     scored_only: bool = False
+    executor: dict[str, Any] = dataclasses.field(default_factory=lambda: {"name": "local"})
+    claim_timeout_min: float | None = 720.0
 
     #: Fields held as mappings of a settings class's fields (what differs from its defaults).
     MAPPINGS: ClassVar[dict[str, type]] = {"policy": PolicyConfig}
@@ -141,6 +153,9 @@ class EvaluateConfig(SelectionSettings):
         from_mapping(PolicyConfig, self.policy, "policy")  # unknown keys and bad values fail here
         for spec in self.methods:
             parse_method(spec)
+        problem = executor_problem(self.executor)
+        if problem is not None:
+            raise ValueError(f"evaluate: {problem}")
         if self.scored_only and not self.resume:
             raise ValueError("scored_only: true reports the cells that resume keeps; set resume: true too")
         # A per-method key may name any method: one not in ``methods`` is unused, so a run of a few of a

@@ -8,10 +8,8 @@ from pathlib import Path
 
 from data_gen.bank import bank_config_from_yaml, make_banks
 from data_gen.objects.sources import ObjectLoadError
-from data_gen.settings import RenderSettings
-from pun_lightning.app.blender_environment import BlenderEnvironment
 from pun_lightning.app.evaluate.config import EvaluateConfig
-from pun_lightning.avs.environment import BankEnvironment
+from pun_lightning.app.evaluate.tasks import open_object
 from pun_lightning.formats.banks import BankError, across_categories, find_banks, find_incomplete_banks
 
 
@@ -35,8 +33,9 @@ def prepare_banks(config: EvaluateConfig, failures: list[dict[str, str]], progre
 
 def environments(config: EvaluateConfig, failures: list[dict[str, str]], object_scale: float,
                   progress: bool = True):  # fmt: skip
-    """The objects' environments (mesh files scaled to ``object_scale``); one that cannot be opened (a
-    broken bank or mesh) is appended to ``failures`` with the reason, and the run goes on with the next."""
+    """Each object's path and environment, opened in turn (mesh files scaled to ``object_scale``); one that
+    cannot be opened (a broken bank or mesh) is appended to ``failures`` with the reason, and the run goes
+    on with the next."""
     if config.banks is not None:
         root = Path(config.banks)
         prepare_banks(config, failures, progress)
@@ -50,16 +49,12 @@ def environments(config: EvaluateConfig, failures: list[dict[str, str]], object_
         targets = [Path(path) for path in config.objects[: config.max_objects]]
     for path in targets:
         try:
-            if config.banks is not None:
-                env = BankEnvironment(path, config.sampler)
-            else:
-                env = BlenderEnvironment(path, RenderSettings(**config.render), sampler=config.sampler,
-                                         object_scale=object_scale)  # fmt: skip
+            env = open_object(config, path, object_scale)
         except (BankError, ObjectLoadError, FileNotFoundError) as error:
             print(f"{path}: skipped ({error})", flush=True)
             failures.append({"object": str(path), "reason": str(error)})
             continue
         try:
-            yield env
+            yield path, env
         finally:
             env.close()

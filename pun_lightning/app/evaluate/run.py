@@ -25,24 +25,21 @@ numbers (``pun_lightning/resources/paper/table1.json``).
 
 from __future__ import annotations
 
+import json
 import time
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from pun_lightning.app.evaluate.cells import CELLS, cell_record, read_cell, scored_objects
+from pun_lightning.app.evaluate.cells import CELLS, claim_path, read_cell, scored_objects
 from pun_lightning.app.evaluate.config import EvaluateConfig
 from pun_lightning.app.evaluate.objects import environments
-from pun_lightning.app.parts import mesh_object_scale, selection_parts, training_objects
+from pun_lightning.app.evaluate.tasks import CLAIMED, FAILED, close_objects, parts_for, score_cell
+from pun_lightning.app.parts import mesh_object_scale, training_objects
 from pun_lightning.app.reports import write_protocol, write_reports
-from pun_lightning.avs.backbones import get_backbone, make_backbone
-from pun_lightning.avs.nerfstudio import NerfstudioError
-from pun_lightning.avs.radiance_field import RadianceFieldError
-from pun_lightning.avs.rollout import SelectionLog, log_name, select_and_score
-from pun_lightning.avs.scoring import Scorer
-from pun_lightning.formats.records import write_json_atomic
+from pun_lightning.app.sweep.executors import run_wave
+from pun_lightning.avs.rollout import log_name
 from pun_lightning.formats.shards import file_sha256
-from pun_lightning.metrics import ImageMetrics
 
 
 def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
@@ -65,85 +62,135 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "pending": [{**cell, "suite": name} for name, result in results.items()
                             for cell in result["pending"]]}  # fmt: skip
     out = Path(config.out_dir)
-    parts = selection_parts([] if config.logs is not None else config.methods, config.ckpt, policy=config.policy,
-                            radiance_field=config.radiance_field, oracle_nside=config.oracle_nside,
-                            lpips_weights=config.lpips_weights, fuse_cpu=config.fuse_cpu)  # fmt: skip
+    parts = parts_for(config, fresh=True)  # the model, loaded once: this process scores with it too
     trained_on = training_objects(parts.model) if parts.model is not None else None
     if parts.model is not None and trained_on is None:
         print(f"evaluate: the dataset {parts.model.data_hparams.get('root')} that {parts.checkpoint} was fitted on "
               "is not here, so nothing checks that the evaluated objects were not its training objects",
               flush=True)  # fmt: skip
     (out / "logs").mkdir(parents=True, exist_ok=True)  # after the checkpoint is read: a refused one writes nothing
-    checkpoint_sha256 = file_sha256(parts.checkpoint) if parts.checkpoint else None
-    image_metrics = ImageMetrics(config.lpips_weights, config.lpips_alex_weights)
+    failures: list[dict[str, str]] = []
+    cells = plan(config, parts, trained_on, failures, progress)
+    todo = [cell for cell in cells if cell["record"] is None and not config.scored_only]
+    for cell in todo:
+        cell["todo"] = True
+    if progress and cells:
+        print(f"evaluate: {len(cells)} cells, {len(cells) - len(todo)} already scored, {len(todo)} to score "
+              f"({_where(config.executor)})", flush=True)  # fmt: skip
+    Progress(cells, todo, config, progress).run()
+    broken = [cell for cell in todo if cell.get("error") is not None]
+    if broken:  # bad input or a bug, not a failed fit: the run stops, keeping every cell that finished
+        close_objects()
+        cell = broken[0]
+        more = f" (and {len(broken) - 1} more cells)" if len(broken) > 1 else ""
+        raise ValueError(f"{cell['object']} seed {cell['seed']} {cell['method']}: {cell['error']}{more}")
     rows: list[dict[str, Any]] = []
     timing: dict[str, list[dict[str, float]]] = defaultdict(list)
-    failures: list[dict[str, str]] = []
-    pending: list[dict[str, Any]] = []  # the cells scored_only left unscored
-    started = time.perf_counter()
+    pending: list[dict[str, Any]] = []  # the cells scored_only left unscored, or that another run holds
+    for cell in cells:
+        key = {"object": cell["object"], "method": cell["method"], "seed": cell["seed"]}
+        record = cell["record"] or (read_cell(Path(cell["cell"]), cell["settings"]) if cell.get("todo") else None)
+        if record is None:
+            if cell.get("failed") is not None:
+                failures.append({**key, "reason": cell["failed"]})
+            else:
+                pending.append(key)
+            continue
+        for k, values in record["scores"].items():
+            rows.append({**key, "views": int(k), **values})
+        timing[cell["method"]].append(record["timing"])
+    close_objects()
+    return write_reports(out, rows, timing, config.methods, config.all_seeds(), config.backbone, failures, pending)
+
+
+def plan(config: EvaluateConfig, parts, trained_on, failures: list[dict[str, str]],
+         progress: bool = True) -> list[dict[str, Any]]:  # fmt: skip
+    """Every cell of the run, in the order of the reports (objects, then seeds, then methods), each a
+    task for ``tasks.score_cell`` with its settings and its record when ``resume`` keeps one. The banks
+    a bank config names are rendered first (once, here); an object that cannot be opened is appended
+    to ``failures`` and left out; a training object of the model stops the run before anything runs."""
+    out = Path(config.out_dir)
+    checkpoint_sha256 = file_sha256(parts.checkpoint) if parts.checkpoint else None
+    scale = mesh_object_scale(parts.data_hparams, config.object_scale)
     if config.scored_only and not (config.banks is not None and Path(config.banks).is_dir()):
         # the report of cells scored elsewhere: their records name the objects, nothing is opened
-        objects = ((name, None) for name in scored_objects(out, config.max_objects))
+        objects = [(name, None, None) for name in scored_objects(out, config.max_objects)]
     else:
-        scale = mesh_object_scale(parts.data_hparams, config.object_scale)
-        objects = ((env.name, env) for env in environments(config, failures, scale, progress))
-    for position, (name, env) in enumerate(objects):
+        objects = [(env.name, path, env.object_scale) for path, env in environments(config, failures, scale, progress)]
+    cells = []
+    for position, (name, path, object_scale) in enumerate(objects):
         if trained_on is not None and name in trained_on[0]:
             raise ValueError(
                 f"{name} is a training object of {parts.checkpoint} (the train split of {trained_on[1]}): "
                 "a score on it measures memory, not selection; evaluate on val, test or held-out objects "
                 "(the bank config's split)"
             )
-        scorer = env_parts = None  # made for the first cell scored here (none with scored_only)
         for seed in config.all_seeds():
             for spec in config.methods:
                 if position >= config.max_objects_per_method.get(spec, position + 1):
                     continue
                 if seed not in config.method_seeds(spec):
                     continue
-                path = out / "logs" / log_name(name, spec, seed)
-                cell = out / CELLS / path.name
+                log = out / "logs" / log_name(name, spec, seed)
+                cell = out / CELLS / log.name
                 settings = config.cell_settings(spec, checkpoint_sha256)
                 record = read_cell(cell, settings) if config.resume else None
-                if record is None and config.scored_only:
-                    pending.append({"object": name, "method": spec, "seed": seed})
-                    continue
-                if record is None:
-                    if scorer is None:
-                        scorer = scorer_for(config, env, image_metrics)
-                        env_parts = parts.at_scale(env.object_scale)  # the scale sizes the retrained field's box
-                    try:
-                        logged = SelectionLog.load(Path(config.logs) / path.name) if config.logs is not None else None
-                        run = select_and_score(env, scorer, spec, env_parts, config.num_views, seed,
-                                               config.num_candidates, settings["score_at"], log=logged)  # fmt: skip
-                        if logged is None:
-                            run.log.save(path)
-                    except (RadianceFieldError, NerfstudioError) as error:  # this cell has no score; the others go on
-                        print(f"{name} seed {seed} {spec}: failed ({error})", flush=True)
-                        failures.append({"object": name, "method": spec, "seed": seed, "reason": str(error)})
-                        continue
-                    record = cell_record(spec, settings, run, name, seed)
-                    write_json_atomic(cell, record, indent=1)
-                scores = {int(k): values for k, values in record["scores"].items()}
-                for k, values in scores.items():
-                    rows.append({"object": name, "method": spec, "seed": seed, "views": k, **values})
-                timing[spec].append(record["timing"])
-                if progress:
-                    at = scores[max(scores)]
-                    print(
-                        f"{name} seed {seed} {spec:>24}: {max(scores)} views  PSNR {at['psnr']:.2f}  "
-                        f"Vis {at['vis']:.3f}  select {record['timing']['total_s']:.2f}s  score "
-                        f"{record['timing']['score_s']:.2f}s [{time.perf_counter() - started:.0f}s]",
-                        flush=True,
-                    )
-    return write_reports(out, rows, timing, config.methods, config.all_seeds(), config.backbone, failures, pending)
+                cells.append({"config": config, "object": name, "path": None if path is None else str(path),
+                              "object_scale": scale if object_scale is None else object_scale, "method": spec,
+                              "seed": seed, "settings": settings, "cell": str(cell), "log": str(log),
+                              "record": record, "name": log.stem})  # fmt: skip
+    return cells
 
 
-def scorer_for(config: EvaluateConfig, env, image_metrics: ImageMetrics) -> Scorer:
-    """The scorer of one object: its evaluation views and mesh, the config's backbone at its scale."""
-    # the backbone's settings are the config key its entry names (radiance_field, nerfstudio), if any
-    settings = getattr(config, get_backbone(config.backbone).key, None)
-    backbone = make_backbone(config.backbone, settings, env.object_scale)
-    return Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
-                  surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
-                  coverage_px=config.coverage_px)  # fmt: skip
+class Progress:
+    """Runs the cells to score through the config's executor and says how far it is: each finished
+    cell's scores, and the totals across workers (done, running, failed, left, an estimate of the rest)."""
+
+    def __init__(self, cells: list[dict[str, Any]], todo: list[dict[str, Any]], config: EvaluateConfig,
+                 progress: bool) -> None:  # fmt: skip
+        self.cells, self.todo, self.config, self.progress = cells, todo, config, progress
+        self.done = self.failed = self.elsewhere = 0
+        self.started = time.perf_counter()
+
+    def run(self) -> None:
+        tasks = [{key: value for key, value in cell.items() if key not in ("record", "todo")} for cell in self.todo]
+        run_wave(self.config.executor, score_cell, tasks, Path(self.config.out_dir), "evaluate", self.finished)
+
+    def finished(self, index: int, result: str | None, error: str | None) -> None:
+        cell = self.todo[index]
+        cell["error"] = error
+        if isinstance(result, tuple | list) and result[0] == FAILED:
+            cell["failed"] = result[1]
+        if error is not None or cell.get("failed") is not None:
+            self.failed += 1
+            print(f"{cell['object']} seed {cell['seed']} {cell['method']}: failed ({cell.get('failed') or error})",
+                  flush=True)  # fmt: skip
+        elif result == CLAIMED:
+            self.elsewhere += 1
+            print(f"{cell['object']} seed {cell['seed']} {cell['method']}: claimed by another task "
+                  f"({claim_path(Path(cell['cell']))}); left to it", flush=True)  # fmt: skip
+        else:
+            self.done += 1
+        if not self.progress or error is not None or cell.get("failed") is not None or result == CLAIMED:
+            return
+        record = json.loads(Path(cell["cell"]).read_text())
+        scores = {int(k): values for k, values in record["scores"].items()}
+        at, elapsed = scores[max(scores)], time.perf_counter() - self.started
+        ended = self.done + self.failed + self.elsewhere
+        left = len(self.todo) - ended
+        workers = self.config.executor.get("workers", 1) if self.config.executor["name"] == "local" else 1
+        eta = f", about {elapsed / ended * left / 60:.0f} min left" if left else ""
+        print(
+            f"{cell['object']} seed {cell['seed']} {cell['method']:>24}: {max(scores)} views  PSNR {at['psnr']:.2f}  "
+            f"Vis {at['vis']:.3f}  select {record['timing']['total_s']:.2f}s  score "
+            f"{record['timing']['score_s']:.2f}s [{elapsed:.0f}s; cells {self.done} done, "
+            f"{min(workers, left)} running, {self.failed} failed, {left} left{eta}]",
+            flush=True,
+        )
+
+
+def _where(executor: dict[str, Any]) -> str:
+    if executor["name"] == "slurm":
+        return "as a Slurm array through submitit" + (f" ({executor['cluster']})" if executor.get("cluster") else "")
+    workers = executor.get("workers", 1)
+    return "in this process" if workers == 1 else f"on {workers} local worker processes"

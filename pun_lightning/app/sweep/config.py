@@ -30,13 +30,13 @@ from typing import Any
 
 import yaml
 
+from pun_lightning.app.sweep.executors import executor_problem
 from pun_lightning.settings import SettingsError, check_key_path, check_keys, unknown_keys
 
 #: The config a key's first part routes it to.
 STAGES = ("generate", "fit", "evaluate")
 #: Keys that name a repetition, not a variant: the table averages over them.
 DEFAULT_SEED_KEYS = ("fit.seed_everything",)
-EXECUTORS = ("local", "slurm")
 
 
 class SweepError(ValueError):
@@ -126,18 +126,9 @@ class SweepConfig:
             if key in seen:
                 raise SweepError(f"sweep: {key} is both fixed and swept")
             self._check_key(key)
-        name = self.executor.get("name") if isinstance(self.executor, dict) else None
-        if name not in EXECUTORS:
-            raise SweepError(f"sweep: executor.name: {name!r} is not one of {list(EXECUTORS)}")
-        unknown = sorted(set(self.executor) - {"name", "workers", "parameters", "cluster"})
-        if unknown:
-            raise SweepError(
-                f"sweep: executor: unknown key(s) {unknown}; expected name, workers (local), "
-                "parameters and cluster (slurm)"
-            )
-        workers = self.executor.get("workers", 1)
-        if not isinstance(workers, int) or workers < 1:
-            raise SweepError(f"sweep: executor.workers: {workers!r}; expected a positive number of parallel cells")
+        problem = executor_problem(self.executor)
+        if problem is not None:
+            raise SweepError(f"sweep: {problem}")
         if self.reference is not None:
             self.reference_variant()  # must name exactly one variant
 
