@@ -22,7 +22,7 @@ from typing import Any
 
 from data_gen.settings import RenderSettings
 from pun_lightning.app.blender_environment import BlenderEnvironment
-from pun_lightning.app.evaluate.cells import cell_record, claim, release
+from pun_lightning.app.evaluate.cells import cell_record, claim, read_cell, release
 from pun_lightning.app.evaluate.config import EvaluateConfig
 from pun_lightning.app.parts import selection_parts
 from pun_lightning.avs.backbones import get_backbone, make_backbone
@@ -40,14 +40,17 @@ SCORED, CLAIMED, FAILED = "scored", "claimed", "failed"
 
 def score_cell(task: dict[str, Any]) -> str | tuple[str, str]:
     """Score one cell and write its record (``cells.cell_record``) and selection log: ``SCORED``;
-    ``CLAIMED`` when another task is scoring it; ``(FAILED, reason)`` when its fit fails
-    (``RadianceFieldError``, ``NerfstudioError``: the cell has no score, the others go on). Anything
-    else raises (bad input, a bug): the run reports it after the cells that can finish."""
+    ``CLAIMED`` when another task is scoring it or has scored it since the run was planned;
+    ``(FAILED, reason)`` when its fit fails (``RadianceFieldError``, ``NerfstudioError``: the cell has
+    no score, the others go on). Anything else raises (bad input, a bug): the run reports it after the
+    cells that can finish."""
     config: EvaluateConfig = task["config"]
     cell = Path(task["cell"])
     if not claim(cell, config.claim_timeout_min):
         return CLAIMED
     try:
+        if config.resume and read_cell(cell, task["settings"]) is not None:
+            return CLAIMED  # another run finished it after this one planned: it is not scored again
         env, scorer = _object(config, task["path"], task["object_scale"])
         parts = parts_for(config).at_scale(env.object_scale)  # the scale sizes the retrained field's box
         logged = SelectionLog.load(Path(config.logs) / Path(task["log"]).name) if config.logs is not None else None
