@@ -38,6 +38,7 @@ from pun_lightning.app.evaluate.tasks import CLAIMED, FAILED, close_objects, par
 from pun_lightning.app.parts import mesh_object_scale, training_objects
 from pun_lightning.app.reports import write_protocol, write_reports
 from pun_lightning.app.sweep.executors import run_wave
+from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.rollout import log_name
 from pun_lightning.formats.shards import file_sha256
 
@@ -153,6 +154,10 @@ class Progress:
         self.started = time.perf_counter()
 
     def run(self) -> None:
+        # the cells that retrain a field after every view take the longest: started first, they do not
+        # leave one worker busy at the end (the order of the reports is the plan's, not this one)
+        order = sorted(range(len(self.todo)), key=lambda i: get_method(self.todo[i]["method"]).needs != "backbone")
+        self.todo = [self.todo[i] for i in order]
         tasks = [{key: value for key, value in cell.items() if key not in ("record", "todo")} for cell in self.todo]
         run_wave(self.config.executor, score_cell, tasks, Path(self.config.out_dir), "evaluate", self.finished)
 
