@@ -529,3 +529,27 @@ def test_per_map_correlation_without_the_input_anchor():
     with_input.update(prediction, target)
     without.update(prediction, target)
     assert float(with_input.compute()) > 0.9 and float(without.compute()) == pytest.approx(-1.0)
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_every_epoch_reads_its_own_order_and_a_seed_repeats_it(tiny_dataset, workers, monkeypatch):
+    """The training order changes with the epoch (two epochs' first batches differ), a new loader of
+    the same seed repeats it epoch for epoch, another seed (data.seed, or seed_everything when
+    data.seed is unset) gives another; every epoch still reads every training sample's share."""
+
+    def epochs(data: NUMDataModule, count: int = 3) -> list[list[str]]:
+        loader = data.train_dataloader()
+        return [[key for batch in loader for key in batch["key"]] for _ in range(count)]
+
+    make = lambda **keys: NUMDataModule(str(tiny_dataset), image_size=32, batch_size=3, num_workers=workers,  # noqa: E731
+                                        shuffle_buffer=8, **keys)  # fmt: skip
+    first = epochs(make(seed=0))
+    assert first[0] != first[1] and first[1] != first[2]  # each epoch its own order
+    assert epochs(make(seed=0)) == first  # the same seed: the same orders, epoch for epoch
+    assert epochs(make(seed=1))[0] != first[0]
+    monkeypatch.setenv("PL_GLOBAL_SEED", "0")  # what seed_everything(0) sets
+    assert epochs(make())[0] == first[0]
+    monkeypatch.setenv("PL_GLOBAL_SEED", "5")
+    assert epochs(make())[0] != first[0]
+    samples = json.loads((tiny_dataset / "manifest.json").read_text())["splits"]["train"]["samples"]
+    assert all(len(epoch) == 3 * math.ceil(samples / 3) for epoch in first)

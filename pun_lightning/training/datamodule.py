@@ -10,8 +10,9 @@ std = 0.5; or an explicit ``image_size`` for small CPU models) runs batched on t
 stage: fit, validate, test and predict.
 
 Distributed: for training each rank reads a disjoint set of shards (``split_by_node``) and each
-loader worker a disjoint part of those (``split_by_worker``); the streams repeat with a seeded
-shard order and a shuffle buffer, and ``with_epoch`` fixes the number of batches per rank, so every
+loader worker a disjoint part of those (``split_by_worker``); the streams repeat, in an order drawn
+afresh for every epoch (``pun_lightning.training.order``), and ``with_epoch`` fixes the number of
+batches per rank, so every
 rank runs the same number of steps even when shard sizes differ. Evaluation splits are read once, in
 order, in full by every rank (see ``_eval_loader``). Every loader has a length, its number of batches
 from the manifest's sample counts (``eval_batches`` for the evaluation splits), so Lightning's progress
@@ -23,6 +24,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any, Literal
 
@@ -47,6 +49,7 @@ from pun_lightning.formats.shards import (
 )
 from pun_lightning.geometry import num_anchors
 from pun_lightning.metrics import check_metric
+from pun_lightning.training.order import EpochLoader, EpochOrder, EpochShards, EpochShuffle
 from pun_lightning.views import InputTransform, channels_first, image_pixels, upnet_image
 
 EVAL_SPLITS = ("val", "test", "heldout")
@@ -228,7 +231,8 @@ class NUMDataModule(pl.LightningDataModule):
         batch_size: per rank.
         num_workers: loader processes per rank.
         shuffle_buffer: samples in the training shuffle buffer.
-        seed: seeds shard order and shuffling (together with the epoch).
+        seed: seeds the training order (shards and shuffle buffer), drawn afresh for every epoch, rank
+            and worker (``pun_lightning.training.order``); None: the fit's ``seed_everything``.
         predict_source: what ``predict`` reads: a split name (``test``, ``heldout``, ...) or a folder of
             images (PNG/JPEG; any size, RGB composited on white).
         check: how a shard is checked against the manifest the first time this process reads it:
@@ -252,7 +256,7 @@ class NUMDataModule(pl.LightningDataModule):
         batch_size: int = 32,
         num_workers: int = 2,
         shuffle_buffer: int = 1000,
-        seed: int = 0,
+        seed: int | None = None,
         predict_source: str = "test",
         check: Literal["full", "size"] = "full",
         train_objects_per_category: int | None = None,
@@ -443,27 +447,34 @@ class NUMDataModule(pl.LightningDataModule):
             raise DatasetError(
                 f"{self.root}: {len(urls)} train shards for {world} ranks; regenerate with smaller objects_per_shard"
             )
-        dataset = wds.WebDataset(
-            urls,
-            nodesplitter=wds.split_by_node,
-            workersplitter=wds.split_by_worker,
-            repeat=True,
-            shardshuffle=len(urls),
-            seed=self.hparams.seed,
-            empty_check=False,
-        ).compose(self.counted_shards(urls, repeat=True))
+        order = EpochOrder(self.train_seed())  # a new order every epoch (pun_lightning.training.order)
+        dataset = wds.DataPipeline(
+            wds.SimpleShardList(urls),
+            wds.split_by_node,
+            wds.split_by_worker,
+            EpochShards(order),
+            wds.tarfile_to_samples(),
+            self.counted_shards(urls, repeat=True),
+        )
         kept = self._kept()
         if kept is not None:  # train_objects_per_category: the kept objects' samples only
-            dataset = dataset.select(kept)
-        dataset = (
-            dataset.shuffle(self.hparams.shuffle_buffer, seed=self.hparams.seed)
-            .map(self.sample_decoder())
-            .batched(batch_size, partial=False)
-        )
+            dataset = dataset.compose(wds.select(kept))
+        dataset = dataset.compose(EpochShuffle(order, self.hparams.shuffle_buffer), wds.map(self.sample_decoder()),
+                                  wds.batched(batch_size, partial=False))  # fmt: skip
         batches_per_rank = max(1, math.ceil(self.train_size() / (batch_size * world)))
         # the length lets Lightning's progress bar show n/N and the time left; with_epoch makes it true
-        loader = wds.WebLoader(dataset, batch_size=None, num_workers=self.hparams.num_workers)
+        loader = EpochLoader(dataset, order, self._current_epoch, batch_size=None, num_workers=self.hparams.num_workers)
         return loader.with_epoch(batches_per_rank).with_length(batches_per_rank, silent=True)
+
+    def train_seed(self) -> int:
+        """The seed of the training order: ``data.seed``, else the fit's ``seed_everything`` (Lightning's
+        ``PL_GLOBAL_SEED``), else 0; each epoch draws its own order from it."""
+        if self.hparams.seed is not None:
+            return int(self.hparams.seed)
+        return int(os.environ.get("PL_GLOBAL_SEED", 0))
+
+    def _current_epoch(self) -> int | None:
+        return self.trainer.current_epoch if self.trainer is not None else None
 
     def eval_batches(self, split: str) -> int:
         """The number of batches the ``split``'s loader gives: each worker batches its own shards
