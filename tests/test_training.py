@@ -553,3 +553,17 @@ def test_every_epoch_reads_its_own_order_and_a_seed_repeats_it(tiny_dataset, wor
     assert epochs(make())[0] != first[0]
     samples = json.loads((tiny_dataset / "manifest.json").read_text())["splits"]["train"]["samples"]
     assert all(len(epoch) == 3 * math.ceil(samples / 3) for epoch in first)
+
+
+def test_a_seeded_fit_repeats_itself_and_another_seed_does_not(tiny_dataset, tmp_path):
+    """Two fits of one seed_everything (and data.seed unset: the order follows it) end with the same
+    weights to the bit, over two epochs of their own orders; a fit of another seed ends elsewhere."""
+
+    def weights(seed: int, folder: str) -> dict[str, torch.Tensor]:
+        cli = main(["fit", "--config", TINY, "--data.root", str(tiny_dataset), "--trainer.max_epochs=2",
+                    f"--seed_everything={seed}", "--trainer.default_root_dir", str(tmp_path / folder)])  # fmt: skip
+        return {name: value.detach().clone() for name, value in cli.model.state_dict().items()}
+
+    first, again, other = weights(0, "a"), weights(0, "b"), weights(1, "c")
+    assert all(torch.equal(first[name], again[name]) for name in first)
+    assert any(not torch.equal(first[name], other[name]) for name in first if first[name].is_floating_point())
