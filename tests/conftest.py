@@ -96,6 +96,22 @@ def pytest_collection_modifyitems(config, items):
         ) from error
 
 
+def pytest_collection_finish(session):
+    """``-m gpu`` on a machine without a CUDA device ends here, in one line that says so, before a
+    fixture renders anything (the tier's tests need the device; they would each fail)."""
+    selected = [item for item in session.items if item.get_closest_marker("gpu")]
+    if not selected:
+        return
+    import torch
+
+    if not torch.cuda.is_available():
+        many = len(selected) != 1
+        tests = f"{len(selected)} test{'s' * many} marked 'gpu' need{'' if many else 's'}"
+        pytest.exit(f"{tests} a CUDA device, and torch {torch.__version__} (built "
+                    f"for CUDA {torch.version.cuda}) sees none here: run them on a machine with one "
+                    "(nvidia-smi shows its driver)", returncode=1)  # fmt: skip
+
+
 @pytest.fixture
 def make_tiny_dataset():
     """``write_tiny_dataset`` itself, for tests that write a dataset of their own."""

@@ -468,6 +468,7 @@ def test_training_updates_every_voxel_that_a_sample_reaches(tiny_banks):
 
 
 @pytest.mark.gpu
+@pytest.mark.blender  # its banks are rendered
 def test_the_same_fit_runs_on_cuda_one_switch_away(tiny_banks):
     """``device: cuda`` is the whole change: the same code fits one object there, about as well."""
     assert torch.cuda.is_available(), "this test is marked gpu: run it with -m gpu on a machine with a CUDA device"
