@@ -47,8 +47,8 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     """Run the benchmark; returns ``{"table": ..., "rows": ..., "timing": ...}`` and writes the files.
 
     With ``suites``: ``{"suites": {name: result}, "rows": ..., "failures": ...}``, and protocol.md.
-    The recipe: resolve the parts (``selection_parts``), then per object a scorer and per seed and
-    method one ``select_and_score``, then the reports."""
+    The recipe: resolve the parts (``tasks.parts_for``), plan the cells (``plan``), score the unfinished
+    ones on the config's executor (``Progress``, one ``tasks.score_cell`` each), then the reports."""
     if config.suites is not None:
         results = {}
         for name in config.suites:
