@@ -71,6 +71,10 @@ class BankConfig:
         radius_m: put the cameras at this distance instead of the data config's: 1.8213 (2.732 / 1.5)
             is the paper's NUM-cam-dist variant. Candidates and evaluation views move together; the
             object, its scale and the field of view stay. None: the data config's.
+        device: render on this Cycles device (``CPU``, ``GPU``) instead of the data config's; a GPU that
+            Cycles cannot find stops the run naming it. Cycles samples differently in the last bits on
+            a GPU; the bank records the device it used, and a bank rendered on either is reused by the
+            other (where a bank is rendered is a matter of time, not of the protocol: ``_check_reusable``).
         pool_radii: render the same dense directions again at each of these camera distances, as the
             bank's view pools (``pool-r<R>.npz``; ``pun_lightning.formats.banks``): the radius a method
             observes at when it is not the bank's (the reference's baselines at 2,
@@ -88,6 +92,7 @@ class BankConfig:
     eval_samples: int | None = None
     lighting: str | None = None
     radius_m: float | None = None
+    device: str | None = None
     pool_radii: list[float] = dataclasses.field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -97,6 +102,8 @@ class BankConfig:
         if self.lighting is not None and self.lighting not in LIGHTING_PRESETS:
             raise ValueError(f"lighting: unknown preset {self.lighting!r}; known: {', '.join(LIGHTING_PRESETS)} "
                              "(or null for the data config's)")  # fmt: skip
+        if self.device not in (None, "CPU", "GPU"):
+            raise ValueError(f"device must be 'CPU', 'GPU' or null (the data config's), got {self.device!r}")
         if self.radius_m is not None and not self.radius_m > 0:
             raise ValueError(f"radius_m must be a positive distance or null, got {self.radius_m}")
         if self.eval_samples is not None and self.eval_samples < 1:
@@ -116,6 +123,12 @@ def read_data_config(path: str | Path):
     return dataset_config_from_dict(yaml.safe_load(path.read_text()))
 
 
+def _without_device(settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` without the render device: where a bank was rendered is not what it holds."""
+    render = {key: value for key, value in (settings.get("render") or {}).items() if key != "device"}
+    return {**settings, "render": render} if "render" in settings else settings
+
+
 def _check_reusable(path: Path, expected: dict[str, Any], overwrite: bool) -> bool:
     """Whether the complete bank at ``path`` was made with ``expected`` settings (then it is kept).
 
@@ -126,7 +139,8 @@ def _check_reusable(path: Path, expected: dict[str, Any], overwrite: bool) -> bo
         meta = json.loads((path / BANK_JSON).read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as error:
         raise BankError(f"{path / BANK_JSON}: not valid JSON ({error}); remove the folder to render it again") from None
-    differing = sorted(key for key, value in expected.items() if json.loads(json.dumps(meta.get(key))) != value)
+    differing = sorted(key for key, value in _without_device(expected).items()
+                       if _without_device(json.loads(json.dumps(meta))).get(key) != value)  # fmt: skip
     if not differing:
         return True
     if not overwrite:
@@ -150,6 +164,8 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
         data = dataclasses.replace(data, render=dataclasses.replace(data.render, lighting=config.lighting))
     if config.radius_m is not None:
         data = dataclasses.replace(data, radius_m=config.radius_m)
+    if config.device is not None:
+        data = dataclasses.replace(data, render=dataclasses.replace(data.render, device=config.device))
     refs = [ref for chunk in plan_chunks(data) if chunk.split == config.split for ref in chunk.refs]
     if not refs:
         raise ValueError(f"{config.data_config}: split {config.split!r} has no objects")

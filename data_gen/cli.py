@@ -29,6 +29,7 @@ from jsonargparse import ActionConfigFile, ArgumentParser
 
 from data_gen.bank import BankConfig
 from data_gen.config import GenerateConfig, config_from_dict
+from data_gen.settings import RenderDeviceError
 from data_gen.splits import SplitConfig
 
 
@@ -90,9 +91,11 @@ def _dataset_config(namespace) -> GenerateConfig:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status. A full disk is one line naming the file."""
+    """Entry point; returns the exit status. A full disk, or a render device that is not there, is one line."""
     try:
         return _main(args)
+    except RenderDeviceError as error:
+        raise SystemExit(f"data_gen: {error}") from None
     except OSError as error:
         if error.errno != errno.ENOSPC:
             raise

@@ -42,7 +42,7 @@ from data_gen.objects.mesh import Material, ObjectMesh, normalization, write_ply
 from data_gen.objects.procedural import make_object
 from data_gen.objects.sources import ObjectLoadError, ObjectRef
 from data_gen.objects.validate import missing_obj_textures, non_finite_vertex_count
-from data_gen.settings import RenderSettings
+from data_gen.settings import RenderDeviceError, RenderSettings
 from pun_lightning.geometry import intrinsics, look_at
 from pun_lightning.views import Views
 
@@ -173,7 +173,9 @@ class BlenderRenderer:
                     device.use = device.type == backend
                 self.scene.cycles.device = "GPU"
                 return
-        raise RuntimeError("render device 'GPU' was asked for, but Cycles finds no GPU; use device: CPU")
+        raise RenderDeviceError("render device GPU was asked for, but Cycles finds no GPU (tried OPTIX, CUDA, "
+                                "HIP, METAL and ONEAPI); render on the CPU (--render.device CPU; a bank "
+                                "config's --device CPU)")  # fmt: skip
 
     # -- objects ----------------------------------------------------------------------------------
 

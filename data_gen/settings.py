@@ -14,6 +14,10 @@ LIGHTING_PRESETS: dict[str, str] = {
 }
 
 
+class RenderDeviceError(ValueError):
+    """A render device was asked for that Cycles cannot find (never a silent fall back to the CPU)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class RenderSettings:
     """Renderer settings; every field is a config key.

@@ -47,6 +47,8 @@ CONFIG_KINDS = {"base", "debug", "data", "avs", "bank", "sweeps"}  # folders of 
 def test_every_shipped_training_config_instantiates(configs, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # whatever it would write stays here
     args = [item for path in configs for item in ("--config", str(path))]  # run=False: no subcommand
+    if not torch.cuda.is_available() and "accelerator: gpu" in "".join(Path(path).read_text() for path in configs):
+        args += ["--trainer.accelerator=cpu"]  # a GPU config stops here without one (tests/test_offline.py)
     cli = main([*args, "--model.pretrained=false"], run=False)  # timm's weights cannot be downloaded here
     assert isinstance(cli.model, UPNet) and isinstance(cli.datamodule, NUMDataModule)
     assert cli.model.hparams.metric == cli.datamodule.hparams.metric

@@ -9,3 +9,4 @@ num_views: 1024
 seed: 0
 eval_samples: 256  # a nearly noise-free ground truth for the 40 evaluation views
 resolution_px: 512
+device: GPU  # Cycles on the GPU (a CPU machine: --device CPU, hours an object)

@@ -10,3 +10,4 @@ seed: 0
 eval_samples: 256
 resolution_px: 512
 radius_m: 1.8213
+device: GPU  # Cycles on the GPU (a CPU machine: --device CPU, hours an object)

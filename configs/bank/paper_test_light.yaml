@@ -10,3 +10,4 @@ seed: 0
 eval_samples: 256
 resolution_px: 512
 lighting: num_light
+device: GPU  # Cycles on the GPU (a CPU machine: --device CPU, hours an object)

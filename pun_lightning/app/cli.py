@@ -73,10 +73,11 @@ def _dispatch(args: Sequence[str] | None, argv: list[str]) -> int:
         print(f"{PROG}: unknown command {first!r}\n\n{usage()}", file=sys.stderr)
         return 2
     from pun_lightning.app.train import main as train_main
+    from pun_lightning.devices import DeviceError
     from pun_lightning.formats.checkpoints import CheckpointError
 
     try:
         train_main(args)  # None: LightningCLI reads sys.argv itself
-    except CheckpointError as error:  # a refused checkpoint: its message, no traceback
+    except (CheckpointError, DeviceError) as error:  # a refused checkpoint or device: its message, no traceback
         raise SystemExit(f"{first}: {error}") from None
     return 0

@@ -6,7 +6,8 @@
   for ``pun_lightning.avs.selectors.ModelUMaps``.
 - ``make_oracle`` gives ``OracleUMaps`` the NUM labels' function (``data_gen.labels``) with the model's
   dataset's synthesizer, so ``pun-oracle`` scores views exactly as the dataset does.
-- ``selection_parts``: the model and the oracle the methods need (``SelectorParts``), by one rule:
+- ``selection_parts``: the model and the oracle the methods need (``SelectorParts``), by one rule
+  (UPNet runs on ``radiance_field.device``, the selection's one device key):
   the oracle maps the checkpoint's metric at the checkpoint's anchors (``oracle_nside`` overrides),
   with its dataset's synthesizer; without a checkpoint, the policy's metric (else PSNR) at nside 2
   and the default synthesizer.
@@ -29,6 +30,7 @@ from data_gen.synthesize import Synthesizer
 from pun_lightning.avs.methods import SelectorParts, get_method
 from pun_lightning.avs.radiance_field import RadianceFieldConfig
 from pun_lightning.avs.selectors import ModelUMaps, OracleUMaps
+from pun_lightning.devices import require_device
 from pun_lightning.formats.checkpoints import read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE
 from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, nside_for_num_anchors
@@ -42,15 +44,17 @@ def _init_args(cls, hparams) -> dict[str, Any]:
 
 
 def load_model_umaps(path: str | Path, device: str = "cpu", fuse_cpu: bool = False) -> ModelUMaps:
-    """UPNet predictions from a ``fit`` checkpoint (read once); the transform comes from its data settings."""
+    """UPNet predictions from a ``fit`` checkpoint (read once), on ``device`` (refused in one line when
+    this machine has none: ``require_device``); the transform comes from its data settings. The model is
+    rebuilt without its pretrained weights (``UPNet.from_checkpoint``): nothing is downloaded."""
     from pun_lightning.training import NUMDataModule, UPNet  # Lightning: only when a model is loaded
 
+    device = require_device(device, "radiance_field.device (UPNet runs there too)")
     checkpoint = read_checkpoint(path)
     data_hparams = checkpoint.get("datamodule_hyper_parameters")
     if data_hparams is None:
         raise ValueError(f"{path}: no data module settings in the checkpoint (was it written by `fit`?)")
-    model = UPNet(**_init_args(UPNet, checkpoint["hyper_parameters"]))
-    model.load_state_dict(checkpoint["state_dict"])
+    model = UPNet.from_checkpoint(checkpoint)
     transform = NUMDataModule(**_init_args(NUMDataModule, data_hparams)).input_transform()
     return ModelUMaps(model.to(device).eval(), transform, dict(data_hparams), fuse_cpu)
 
@@ -122,7 +126,8 @@ def selection_parts(methods: Sequence[str], ckpt: str | None = None, *, policy: 
     if "model" in needs and checkpoint is None:
         model_methods = [spec for spec in methods if get_method(spec).needs == "model"]
         raise ValueError(f"methods {model_methods} need a UPNet checkpoint: set ckpt (--ckpt)")
-    model = load_model_umaps(checkpoint, fuse_cpu=fuse_cpu) if "model" in needs else None
+    device = radiance_field.device if radiance_field is not None else "cpu"
+    model = load_model_umaps(checkpoint, device, fuse_cpu) if "model" in needs else None
     if model is not None:
         metric, anchors, data_hparams = model.metric, model.num_anchors, model.data_hparams
     elif checkpoint is not None:

@@ -17,13 +17,15 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
+import torch
 import yaml
 from lightning.pytorch.cli import LightningCLI
 
 from data_gen.config import config_from_dict
 from pun_lightning.app.resume import resolve_last
+from pun_lightning.devices import require_accelerator
 from pun_lightning.formats.checkpoints import CheckpointError, read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE, DatasetError
 from pun_lightning.geometry import num_anchors
@@ -89,17 +91,23 @@ class PUNCLI(LightningCLI):
         parser.link_arguments("data.metric", "model.metric")
         parser.link_arguments("data.nside", "model.num_anchors", compute_fn=num_anchors)
         parser.link_arguments("data.image_size", "model.image_size")
+        parser.add_argument("--float32_matmul_precision", type=Literal["highest", "high", "medium"] | None,
+                            default=None, help="torch.set_float32_matmul_precision before the fit: 'high' "
+                            "runs float32 matmuls as TF32 on an Ampere or later GPU (null: torch's "
+                            "default, 'highest', full FP32)")  # fmt: skip
 
     def parse_arguments(self, parser, args) -> None:
         """Parse, then read a ``--ckpt_path`` file without running code and check it against the config,
         before Lightning reads its hyperparameters; ``fit --ckpt_path last`` continues the latest run of
         this root (``pun_lightning.app.resume``). Loading is weights-only: ``--weights_only false`` is
-        refused (``pun_lightning.formats.checkpoints``)."""
+        refused (``pun_lightning.formats.checkpoints``). A GPU the trainer asks for is there, or the run
+        stops in one line (``pun_lightning.devices``)."""
         super().parse_arguments(parser, args)
         subcommand = self.config.get("subcommand")
+        config = self.config[subcommand] if subcommand else self.config
+        require_accelerator(config.trainer.get("accelerator"))  # before the seed's log line: one line only
         if subcommand is None:
             return
-        config = self.config[subcommand]
         if config.get("weights_only") is False:
             raise CheckpointError("--weights_only false: refused; checkpoints are loaded as tensors "
                                   "and plain data only, so that no file can run code")  # fmt: skip
@@ -113,6 +121,19 @@ class PUNCLI(LightningCLI):
             checkpoint = read_checkpoint(config.ckpt_path, "--ckpt_path")
         if checkpoint is not None:
             check_checkpoint(config, config.ckpt_path, checkpoint)
+
+    def before_instantiate_classes(self) -> None:
+        """Before anything is built: the matmul precision is set, and a model whose weights come from a
+        ``--ckpt_path`` is built without its pretrained ones (no download, no pretrained file needed:
+        ``UPNet.PRETRAINING_KEYS``). (A GPU the trainer asks for was checked when the arguments were
+        parsed: ``pun_lightning.devices.require_accelerator``.)"""
+        subcommand = self.config.get("subcommand")
+        config = self.config[subcommand] if subcommand else self.config
+        if config.get("float32_matmul_precision") is not None:
+            torch.set_float32_matmul_precision(config.float32_matmul_precision)
+        if config.get("ckpt_path") is not None:
+            for key in UPNet.PRETRAINING_KEYS:
+                config.model[key] = False if key == "pretrained" else None
 
 
 def main(args: Sequence[str] | None = None, run: bool = True) -> PUNCLI:

@@ -8,8 +8,9 @@ checkpoint; predictions are always returned in raw metric units.
 
 from __future__ import annotations
 
+import inspect
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -90,8 +91,10 @@ class UPNet(pl.LightningModule):
         num_anchors: UMap length (12, 48 or 108); checked against the data at fit time.
         metric: the target metric (only for logs and direction; the loss is the same).
         pretrained: load timm's pretrained weights (needs the network or a filled timm cache).
-        pretrained_path: a local weights file for the backbone (the offline way to pretrain); the head
-            is always new.
+        pretrained_path: a local weights file for the backbone, in place of timm's download (the
+            offline way to pretrain: nothing is downloaded whatever ``pretrained`` says); the head is
+            always new. A model reloaded from a checkpoint is built with neither (``from_checkpoint``):
+            its state dict holds every weight.
         backbone_kwargs: extra ``timm.create_model`` arguments (e.g. ``patch_size`` for small CPU models).
         image_size: the input side in pixels, for a backbone that takes one (a ViT's ``img_size``); the
             CLI links it to ``data.image_size``. None: the backbone's own (224 for the paper's ViT-S/16).
@@ -119,7 +122,8 @@ class UPNet(pl.LightningModule):
         super().__init__()
         self.save_hyperparameters()
         check_metric(metric)
-        self.net = _create_backbone(backbone, pretrained, num_anchors, dict(backbone_kwargs or {}), image_size)
+        download = pretrained and pretrained_path is None
+        self.net = _create_backbone(backbone, download, num_anchors, dict(backbone_kwargs or {}), image_size)
         if pretrained_path is not None:
             self._load_backbone(Path(pretrained_path))
         self.register_buffer("target_mean", torch.zeros(num_anchors))
@@ -130,6 +134,23 @@ class UPNet(pl.LightningModule):
             {f"split_{stage}": _split_metrics() for stage in ("train", "val", "test", "heldout")}
         )
         self.loss = nn.MSELoss()
+
+    #: The hyperparameters that fetch weights (timm's download, a local file): a model rebuilt from a
+    #: checkpoint is made without them, since its state dict holds every weight (``from_checkpoint``).
+    PRETRAINING_KEYS = ("pretrained", "pretrained_path")
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: Mapping[str, Any]) -> UPNet:
+        """The model of a ``fit`` checkpoint (the dict ``read_checkpoint`` gives), on the CPU. It never
+        downloads and never reads the file it was pretrained from: it is built with ``pretrained`` off
+        and no ``pretrained_path``, then takes the checkpoint's weights; its ``hparams`` are the
+        checkpoint's."""
+        accepted = inspect.signature(cls).parameters
+        saved = {key: value for key, value in dict(checkpoint["hyper_parameters"]).items() if key in accepted}
+        model = cls(**{**saved, "pretrained": False, "pretrained_path": None})
+        model.load_state_dict(checkpoint["state_dict"])
+        model.hparams.update({key: saved[key] for key in cls.PRETRAINING_KEYS if key in saved})
+        return model
 
     def _load_backbone(self, path: Path) -> None:
         state = load_torch_file(path, "model.pretrained_path:")

@@ -272,7 +272,7 @@ def test_gpu_request_without_a_gpu_is_an_error():
         warnings.simplefilter("ignore")
         try:
             instance = render.BlenderRenderer(render.RenderSettings(resolution_px=16, samples=1, device="GPU"))
-        except RuntimeError as error:
+        except render.RenderDeviceError as error:
             assert "finds no GPU" in str(error)
         else:  # a machine with a GPU: it must render
             with instance:

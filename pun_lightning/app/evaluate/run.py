@@ -40,6 +40,7 @@ from pun_lightning.app.reports import write_protocol, write_reports
 from pun_lightning.app.sweep.executors import run_wave
 from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.rollout import log_name
+from pun_lightning.devices import require_device
 from pun_lightning.formats.shards import file_sha256
 
 
@@ -63,6 +64,8 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "pending": [{**cell, "suite": name} for name, result in results.items()
                             for cell in result["pending"]]}  # fmt: skip
     out = Path(config.out_dir)
+    if config.executor["name"] == "local":  # a Slurm array's device is its nodes', checked where it runs
+        require_device(config.radiance_field.device, "radiance_field.device")
     parts = parts_for(config, fresh=True)  # the model, loaded once: this process scores with it too
     trained_on = training_objects(parts.model) if parts.model is not None else None
     if parts.model is not None and trained_on is None:

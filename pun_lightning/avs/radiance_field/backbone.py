@@ -20,6 +20,7 @@ from pun_lightning.avs.radiance_field.hull import (
     voxel_centres,
 )
 from pun_lightning.avs.radiance_field.sampling import channels_last
+from pun_lightning.devices import require_device
 from pun_lightning.geometry import camera_rays_torch
 from pun_lightning.views import Views
 
@@ -41,7 +42,7 @@ class RadianceFieldBackbone:
         self.variance = variance
 
     def fit(self, views: Views, init: RadianceField | None = None) -> RadianceField:
-        config, device = self.config, torch.device(self.config.device)
+        config, device = self.config, require_device(self.config.device, "radiance_field.device")
         # Only colour, alpha and poses reach the field: the depth is dropped here, not merely unused.
         views = Views(views.c2w, views.rgba, np.full(views.depth.shape, np.inf, np.float32), views.intrinsics,
                       views.image)  # fmt: skip
