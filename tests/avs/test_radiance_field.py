@@ -481,3 +481,19 @@ def test_the_same_fit_runs_on_cuda_one_switch_away(tiny_banks):
         images = field.render(eval_views.c2w, eval_views.intrinsics, *eval_views.rgba.shape[1:3])
         scores[device] = float(-10 * np.log10(np.mean((images - eval_views.on_white) ** 2)))
     assert abs(scores["cuda"] - scores["cpu"]) < 1.0, scores
+
+
+@pytest.mark.gpu
+@pytest.mark.blender  # its banks are rendered
+def test_a_retraining_baseline_runs_on_cuda(tiny_banks):
+    """WD on ``device: cuda``: its fields are fitted there, and it chooses distinct views, seeded."""
+    from pun_lightning.avs.methods import make_selector
+    from pun_lightning.avs.rollout import rollout
+
+    env = _env(tiny_banks)
+    config = dataclasses.replace(TINY, iterations_per_view=10, device="cuda")
+    logs = [rollout(env, make_selector("wd", radiance_field=config), 4, 0, 16)[0] for _ in range(2)]
+    assert [step["field_steps"] for step in logs[0].steps[1:]] == [30, 40, 50]
+    assert all(np.isfinite(step["score"]) and step["score"] > 0 for step in logs[0].steps[1:])
+    assert len({tuple(np.round(c2w[:3, 3], 6)) for c2w in logs[0].c2w}) == 4
+    np.testing.assert_array_equal(logs[0].c2w, logs[1].c2w)
