@@ -18,6 +18,9 @@ out_dir: runs/avs/quickstart_verdict
 # Your own fit instead: --ckpt 'runs/quickstart/**/checkpoints/last.ckpt' with another --out_dir (resume
 # refuses the PUN cells of other weights, naming checkpoint_sha256).
 ckpt: studies/verdict/upnet.ckpt
+# The rule these cells were scored under: a bank view already chosen could be offered and chosen again
+# (pun-oracle held 17.8 distinct views of 20 on average). evaluate's default (true) offers it no more.
+distinct_views: false
 suites:
   num-inst: {banks: data/banks/quickstart-test, bank_config: configs/bank/quickstart_test.yaml}
   num-cat: {banks: data/banks/quickstart-heldout, bank_config: configs/bank/quickstart_heldout.yaml}

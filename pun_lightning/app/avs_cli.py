@@ -128,7 +128,8 @@ def select_command(options: SelectConfig) -> ScoredSelection:
             backbone = make_backbone(options.backbone, settings, env.object_scale)
             scorer = Scorer(env.eval_views(), *env.mesh(), backbone=backbone)
         run = select_and_score(env, scorer, options.method, parts, options.num_views, options.seed,
-                               options.num_candidates, [options.num_views], progress=not is_bank(target))  # fmt: skip
+                               options.num_candidates, [options.num_views], progress=not is_bank(target),
+                               distinct=options.distinct_views)  # fmt: skip
         log, views = run.log, run.views
         folder = Path(options.export) if options.export else Path("runs/select")
         path = log.save(options.log or folder / log_name(env.name, options.method, options.seed))

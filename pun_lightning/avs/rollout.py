@@ -129,12 +129,31 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+#: A candidate within this angle of a view the selection holds is not offered (``unheld``): a bank's
+#: candidates are its own view directions, so a view already chosen was offered, and taken, again.
+HELD_DEG = 0.01
+
+
+def unheld(candidates: np.ndarray, held: Views) -> np.ndarray:
+    """The (N, 3) candidates that would not observe a view of ``held`` again: those farther than
+    ``HELD_DEG`` from the direction of every held view (its camera centre's, seen from the origin)."""
+    centres = np.asarray(held.c2w, np.float64)[:, :3, 3]
+    directions = centres / np.linalg.norm(centres, axis=1, keepdims=True)
+    candidates = np.asarray(candidates, np.float64)
+    unit = candidates / np.linalg.norm(candidates, axis=1, keepdims=True)
+    return candidates[(unit @ directions.T).max(axis=1) < np.cos(np.radians(HELD_DEG))]
+
+
 def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, seed: int = 0,
-            num_candidates: int = NUM_CANDIDATES, progress: bool = False) -> tuple[SelectionLog, Views]:  # fmt: skip
+            num_candidates: int = NUM_CANDIDATES, progress: bool = False,
+            distinct: bool = True) -> tuple[SelectionLog, Views]:  # fmt: skip
     """Select ``num_views`` views of ``env`` with ``selector``; returns the log and the observed views.
 
     ``num_views`` is at most ``env.max_views()`` (a bank's distinct views) and ``num_candidates`` at
-    least 1; ``progress`` shows a bar over the steps.
+    least 1; ``progress`` shows a bar over the steps. ``distinct``: a step's candidates that would
+    observe a view the selection already holds are dropped before the selector sees them
+    (``unheld``), so no method chooses a view twice; False is the earlier rule, under which the
+    first verdict's cells were scored (studies/verdict).
     """
     if not 1 <= num_views <= env.max_views():
         raise ValueError(f"{env.name}: num_views must be in 1..{env.max_views()} (this environment's distinct "
@@ -169,6 +188,11 @@ def rollout(env: Environment, selector: Selector, num_views: int = NUM_VIEWS, se
             steps_left = tqdm(steps_left, desc=f"{env.name} {selector.name}", unit="view", initial=1, total=num_views)
         for step in steps_left:
             candidates = candidate_set(env, seed, step, num_candidates)
+            if distinct:
+                candidates = unheld(candidates, Views.concatenate(parts))
+                if not len(candidates):
+                    raise ValueError(f"{env.name}: step {step}: every one of the {num_candidates} candidates is a "
+                                     "view the selection holds; use more candidates (num_candidates)")  # fmt: skip
             select_before, inference_before = selector.select_s, selector.inference_s
             choice = selector.choose(candidates)
             spent = (selector.select_s - select_before, selector.inference_s - inference_before)
@@ -242,6 +266,7 @@ def select_and_score(
     score_at: Sequence[int] = (NUM_VIEWS,),
     log: SelectionLog | None = None,
     progress: bool = False,
+    distinct: bool = True,
 ) -> ScoredSelection:
     """Select with method ``spec`` (built from ``parts``) and score the prefixes of ``score_at`` (none
     without a ``scorer``); with ``log``, its views are observed again (``replay``) instead of
@@ -251,7 +276,7 @@ def select_and_score(
     ``sampler``) sees the environment through ``MethodEnvironment``. A
     ``budgeted`` method is selected again for each smaller number of views scored, and each set is
     scored whole; the log returned is its ``num_views`` one (the smaller ones are planned again on
-    replay: they depend on nothing but the seed)."""
+    replay: they depend on nothing but the seed). ``distinct``: no view is chosen twice (``rollout``)."""
     radius, sampler = observation_radius(spec), get_method(spec).sampler
     if radius is not None and abs(radius - env.radius_m) < 1e-3:
         radius = None
@@ -259,7 +284,7 @@ def select_and_score(
         env = MethodEnvironment(env, radius, sampler)
     if log is None:
         selector = selector_from_parts(spec, parts)
-        log, views = rollout(env, selector, num_views, seed, num_candidates, progress=progress)
+        log, views = rollout(env, selector, num_views, seed, num_candidates, progress=progress, distinct=distinct)
         log.checkpoint = parts.checkpoint if get_method(spec).needs == "model" else None
     else:
         views = replay(log, env)
@@ -271,7 +296,9 @@ def select_and_score(
         scores = {}
         for k in prefixes:
             chosen = (
-                views if k == len(views) else rollout(env, selector_from_parts(spec, parts), k, seed, num_candidates)[1]
+                views
+                if k == len(views)
+                else rollout(env, selector_from_parts(spec, parts), k, seed, num_candidates, distinct=distinct)[1]
             )
             scores[k] = scorer.score(chosen, [k])[k]
     else:

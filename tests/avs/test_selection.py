@@ -620,3 +620,32 @@ def test_a_bank_json_that_is_not_json_is_named(tiny_banks, tiny_data_config, tmp
     config = BankConfig(str(banks), str(tiny_data_config), "test", max_objects=2, num_views=96)
     with pytest.raises(BankError, match=rf"{broken}: not valid JSON"):
         make_banks(config, progress=False)
+
+
+@pytest.mark.blender
+def test_no_method_chooses_a_view_it_already_holds(tiny_banks):
+    """A selector that always wants the view nearest the north pole: the bank offers it at every step
+    (its candidates are its own views), so under the earlier rule it takes it again and again; under
+    the rule (``distinct``, the default) every view it holds is new, and the logs say so."""
+    from pun_lightning.avs.rollout import unheld
+    from pun_lightning.avs.selectors import Choice, SelectorBase
+
+    class NorthFirst(SelectorBase):
+        def choose(self, candidates):
+            return Choice(candidates[np.argmax(candidates[:, 2])])
+
+        def observe(self, views):
+            pass
+
+    env = BankEnvironment(find_banks(tiny_banks)[0])
+
+    def distinct_views(views) -> int:
+        return len({tuple(np.round(c2w[:3, 3], 5)) for c2w in views.c2w})
+
+    _, again = rollout(env, NorthFirst("north"), 6, 0, len(env.bank.views), distinct=False)
+    assert distinct_views(again) < 6  # the earlier rule: the same bank view, chosen more than once
+    log, views = rollout(env, NorthFirst("north"), 6, 0, len(env.bank.views))
+    assert distinct_views(views) == 6
+    heights = [step["c2w"][2][3] for step in log.steps]
+    assert heights[1:] == sorted(heights[1:], reverse=True)  # each the highest of the views not yet held
+    assert len(unheld(env.bank.views.directions, views)) == len(env.bank.views) - 6

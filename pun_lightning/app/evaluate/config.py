@@ -44,6 +44,11 @@ class SelectionSettings:
             of the retraining baselines ``wd`` and ``activenerf``; its box follows each object's scale
             unless ``radiance_field.object_scale`` is set.
         fuse_cpu: run UPNet through oneDNN-fused TorchScript (``ModelUMaps``; about 20 % faster on a CPU).
+        distinct_views: no method chooses a view it already holds: a step's candidates that would
+            observe one are dropped before the method sees them (``rollout.unheld``). False is the
+            earlier rule, under which a bank's view could be chosen again (``pun-oracle`` held 17.8
+            distinct views of 20 on average); the first verdict's cells were scored so
+            (configs/avs/quickstart_verdict.yaml sets it).
     """
 
     ckpt: str | None = None
@@ -55,6 +60,7 @@ class SelectionSettings:
     backbone: str = "fused-points"
     radiance_field: RadianceFieldConfig = dataclasses.field(default_factory=RadianceFieldConfig)
     fuse_cpu: bool = False
+    distinct_views: bool = True
 
     def __post_init__(self) -> None:
         # nested settings given as mappings (a YAML file, a sweep, Python) become their dataclasses here
@@ -233,6 +239,8 @@ class EvaluateConfig(SelectionSettings):
             "radiance_field_revision": FIELD_REVISION,
             "checkpoint_sha256": checkpoint_sha256 if model else None,
             "score_at": self.score_at_per_method.get(spec, self.score_at),
+            # recorded only when on: the cells scored before the rule (which lack the key) are its "off"
+            **({"distinct_views": True} if self.distinct_views else {}),
         }
 
     def suite(self, name: str) -> EvaluateConfig:

@@ -56,7 +56,8 @@ def score_cell(task: dict[str, Any]) -> str | tuple[str, str]:
         logged = SelectionLog.load(Path(config.logs) / Path(task["log"]).name) if config.logs is not None else None
         try:
             run = select_and_score(env, scorer, task["method"], parts, config.num_views, task["seed"],
-                                   config.num_candidates, task["settings"]["score_at"], log=logged)  # fmt: skip
+                                   config.num_candidates, task["settings"]["score_at"], log=logged,
+                                   distinct=config.distinct_views)  # fmt: skip
         except (RadianceFieldError, NerfstudioError) as error:
             return FAILED, str(error)
         if logged is None:
