@@ -153,7 +153,13 @@ def _main(args: Sequence[str] | None = None) -> int:
         from data_gen.import_num import import_num
 
         splits = SplitConfig(heldout_categories=tuple(options.heldout_categories), seed=options.split_seed)
-        manifest = import_num(options.src, options.out, splits, options.objects_per_shard, options.overwrite)
+        from data_gen.shards import FolderInUseError
+
+        try:
+            manifest = import_num(options.src, options.out, splits, options.objects_per_shard, options.overwrite)
+        except (FolderInUseError, ValueError, FileNotFoundError) as error:  # bad input: one line
+            print(f"import-num: {str(error).removeprefix('import-num: ')}", file=sys.stderr)
+            return 2
         print(f"{options.out}: imported {sum(s['samples'] for s in manifest['splits'].values())} samples, "
               f"{len(manifest['failures'])} problems")  # fmt: skip
         return 0 if not manifest["failures"] else 1

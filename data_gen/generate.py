@@ -228,7 +228,8 @@ def generate(
     reporting success.
 
     The folder must be empty or hold this config's data (``data_gen.shards.claim_folder``; with
-    ``overwrite`` its dataset files are removed first). The config is recorded in ``generation.json``
+    ``overwrite`` its dataset files are removed once this run holds the folder, never while another
+    run writes it: ``hold_folder``). The config is recorded in ``generation.json``
     once the first object is done, so a run that fails to start (a missing GPU, a synthesizer that
     does not import, an empty object source) leaves the folder as it was.
 
@@ -246,7 +247,7 @@ def generate(
     chunks = plan_chunks(config)
     if not chunks:
         raise ValueError("the object source lists no objects")
-    with hold_folder(out_dir, record, shard_index, num_shards):
+    with hold_folder(out_dir, record, shard_index, num_shards, overwrite):
         return _generate(config, out_dir, record, chunks, workers, shard_index, num_shards, progress)
 
 

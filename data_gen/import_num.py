@@ -22,7 +22,7 @@ import numpy as np
 from PIL import Image
 
 from data_gen.objects.sources import SHAPENET_SYNSETS
-from data_gen.shards import ShardWriter, claim_folder, record_folder, write_manifest
+from data_gen.shards import ShardWriter, claim_folder, hold_folder, record_folder, write_manifest
 from data_gen.splits import SplitConfig, assign_splits, unit_hash
 from pun_lightning.formats import shards
 from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, canonical_anchors, intrinsics, look_at_directions
@@ -123,10 +123,13 @@ def import_num(
     """Convert an official NUM folder; returns the manifest (its ``failures`` list what was skipped).
 
     ``out`` must be empty or hold this same import (``data_gen.shards.claim_folder``); ``overwrite``
-    removes what is there first.
+    removes the dataset files there (shards, sidecars, records: nothing else) once this run holds the
+    folder, and never while another run writes it (``data_gen.shards.hold_folder``).
     """
     src, out = Path(src), Path(out)
     splits = splits or SplitConfig()
+    if not (isinstance(objects_per_shard, int) and objects_per_shard >= 1):
+        raise ValueError(f"import-num: --objects_per_shard must be a positive object count, got {objects_per_shard}")
     if not src.is_dir():
         raise FileNotFoundError(f"import-num: --src {src} is not a folder")
     instances = sorted(p for p in src.glob("*/*") if p.is_dir() and (p / "uncertainties").is_dir())
@@ -135,7 +138,13 @@ def import_num(
     settings = {"src": str(src), "splits": json.loads(json.dumps(splits.__dict__, default=list)),
                 "objects_per_shard": objects_per_shard}  # fmt: skip
     record = claim_folder(out, "import-num", settings, overwrite)
-    out.mkdir(parents=True, exist_ok=True)
+    with hold_folder(out, record, overwrite=overwrite):
+        return _import(src, out, splits, objects_per_shard, instances, settings, record)
+
+
+def _import(src: Path, out: Path, splits: SplitConfig, objects_per_shard: int, instances: list[Path],
+            settings: dict[str, Any], record: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
+    """``import_num`` once the folder is held."""
     record_folder(out, record)
     poses = look_at_directions(canonical_anchors(2), DEFAULT_RADIUS_M)
     by_split: dict[str, list[tuple[str, Path]]] = {split: [] for split in shards.SPLITS}

@@ -20,6 +20,7 @@ import contextlib
 import fcntl
 import json
 import platform
+import re
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -162,9 +163,28 @@ class FolderInUseError(ValueError):
     """An output folder holds another producer's or another config's data (the message says what)."""
 
 
+#: The names a dataset's producers write (``pun_lightning.formats.shards``): shards ``<split>-<chunk>.tar``,
+#: their sidecars ``.json``, the records, and the temporary files of each. Nothing else is the dataset's.
+_DATASET_NAME = re.compile(
+    rf"((?:{'|'.join(shards.SPLITS)})-\d{{6}}\.(?:tar|json)"
+    rf"|{re.escape(shards.GENERATION_FILE)}|{re.escape(shards.MANIFEST_FILE)})(?:\.tmp)?"
+)
+
+
 def _dataset_files(out_dir: Path) -> list[Path]:
-    """What a dataset folder's producers write: shards, sidecars, temporary files, the records."""
-    return sorted(path for pattern in ("*.tar", "*.tar.tmp", "*.json", "*.json.tmp") for path in out_dir.glob(pattern))
+    """What a dataset folder's producers write (``_DATASET_NAME``): shards, sidecars, the records and their
+    temporary files; plain files only (a link of that name is not the dataset's)."""
+    return sorted(path for path in out_dir.iterdir()
+                  if _DATASET_NAME.fullmatch(path.name) and path.is_file() and not path.is_symlink())  # fmt: skip
+
+
+def clear_folder(out_dir: Path) -> list[Path]:
+    """Remove the dataset files of ``out_dir`` (``_dataset_files``: nothing else); returns what was removed.
+    Called only by a run that holds the folder with nobody else writing (``hold_folder(overwrite=True)``)."""
+    removed = _dataset_files(out_dir) if out_dir.is_dir() else []
+    for file in removed:
+        file.unlink()
+    return removed
 
 
 def differing_keys(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
@@ -177,7 +197,8 @@ def claim_folder(out_dir: Path, producer: str, config: dict[str, Any], overwrite
 
     The record (``generation.json``: schema version, producer, config) is written by ``record_folder``
     once the inputs have been validated, so a run that fails to start leaves the folder as it was.
-    With ``overwrite``, the dataset files already there are removed first (the only way to replace data).
+    With ``overwrite`` nothing is checked and nothing removed here: the dataset files are removed by
+    ``clear_folder`` once the run holds the folder (``hold_folder``), never while another run writes it.
 
     Raises:
         FolderInUseError: the folder holds data of another producer, another config, or of no known
@@ -187,8 +208,6 @@ def claim_folder(out_dir: Path, producer: str, config: dict[str, Any], overwrite
     path = out_dir / shards.GENERATION_FILE
     existing = _dataset_files(out_dir) if out_dir.is_dir() else []
     if overwrite:
-        for file in existing:
-            file.unlink()
         return record
     if path.is_file():
         recorded = json.loads(path.read_text())
@@ -214,7 +233,8 @@ _CLAIM_FILE, _ACTIVE_LOCK, _START_LOCK = ".generate-claim", ".generate-active.lo
 
 
 @contextlib.contextmanager
-def hold_folder(out_dir: Path, record: dict[str, Any], part: int = 0, parts: int = 1) -> Iterator[None]:
+def hold_folder(out_dir: Path, record: dict[str, Any], part: int = 0, parts: int = 1,
+                overwrite: bool = False) -> Iterator[None]:  # fmt: skip
     """Hold ``out_dir`` for one ``generate`` run (part ``part`` of ``parts``) while it writes.
 
     Parts of one job array write one folder at once, so the hold is shared by the runs of one config:
@@ -223,7 +243,16 @@ def hold_folder(out_dir: Path, record: dict[str, Any], part: int = 0, parts: int
     and a shard of the wrong config stayed. Advisory ``flock`` locks, let go when the process ends
     (a killed run holds nothing): ``.generate-active.lock`` (shared by every running part),
     ``.generate-part-<i>-of-<n>.lock`` (one run per part) and ``.generate-claim`` (the running config).
+
+    ``overwrite``: the folder's dataset files are removed (``clear_folder``) once this run holds it
+    alone; while another run writes it, the run is refused and nothing is removed (the second of two
+    ``--overwrite`` runs deleted the first's finished shards, then was refused; the first died). With
+    several parts, overwriting is refused: each part would remove the others' shards.
     """
+    if overwrite and parts > 1:
+        raise FolderInUseError(f"{out_dir}: --overwrite with {parts} parts: each part would remove the shards the "
+                               "others wrote; clear the folder once (one run with --overwrite and --num-shards 1, "
+                               "stopped after it starts, or remove the dataset files), then run the parts")  # fmt: skip
     out_dir.mkdir(parents=True, exist_ok=True)
     part_lock = out_dir / f".generate-part-{part}-of-{parts}.lock"
     with open(out_dir / _START_LOCK, "a+") as start, open(out_dir / _ACTIVE_LOCK, "a+") as active, \
@@ -232,8 +261,13 @@ def hold_folder(out_dir: Path, record: dict[str, Any], part: int = 0, parts: int
         try:
             try:
                 fcntl.flock(active, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                if overwrite:  # nobody is writing, and nobody can start until the start lock is let go
+                    clear_folder(out_dir)
                 (out_dir / _CLAIM_FILE).write_text(json.dumps(record))  # nobody is writing: the folder is ours
             except BlockingIOError:  # other runs are writing: they must be parts of this config
+                if overwrite:
+                    raise FolderInUseError(f"{out_dir}: another generate run is writing this folder; --overwrite "
+                                           "would remove what it wrote: wait for it to end") from None  # fmt: skip
                 claimed = json.loads((out_dir / _CLAIM_FILE).read_text() or "{}")
                 if claimed != record:
                     differing = differing_keys(claimed.get("config", {}), record["config"])

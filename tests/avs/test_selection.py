@@ -649,3 +649,49 @@ def test_no_method_chooses_a_view_it_already_holds(tiny_banks):
     heights = [step["c2w"][2][3] for step in log.steps]
     assert heights[1:] == sorted(heights[1:], reverse=True)  # each the highest of the views not yet held
     assert len(unheld(env.bank.views.directions, views)) == len(env.bank.views) - 6
+
+
+def test_an_export_never_removes_or_writes_through_what_it_did_not_write(tiny_banks, tmp_path):
+    """A user's own nerfstudio folder (a transforms.json and the images it lists) was taken for an
+    earlier export and deleted, exit 0; an images/ symbolic link was written through."""
+    from pun_lightning.app.avs_cli import main
+    from pun_lightning.avs.export import EXPORT_MARK
+
+    bank = str(find_banks(tiny_banks)[0])
+    base = ["select", "--object", bank, "--method", "random", "--num-candidates", "16", "--score", "false",
+            "--num-views", "3", "--export"]  # fmt: skip
+    theirs = tmp_path / "my-capture"
+    (theirs / "images").mkdir(parents=True)
+    (theirs / "images" / "frame_0001.png").write_bytes(b"my photo")
+    frames = [{"file_path": "images/frame_0001.png", "transform_matrix": np.eye(4).tolist()}]
+    (theirs / "transforms.json").write_text(json.dumps({"camera_angle_x": 0.5, "frames": frames}))
+    before = {path: path.read_bytes() for path in theirs.rglob("*") if path.is_file()}
+    with pytest.raises(
+        SystemExit,
+        match=rf"--export .*my-capture: transforms\.json is not an export of "
+        rf"pun-lightning \(it has no '{EXPORT_MARK}' key\); nothing was removed",
+    ):
+        main([*base, str(theirs)])
+    assert {path: path.read_bytes() for path in theirs.rglob("*") if path.is_file()} == before
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "0000.png").write_bytes(b"not yours")
+    linked = tmp_path / "linked"
+    linked.mkdir()
+    (linked / "images").symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(SystemExit, match=r"--export .*linked: images is a symbolic link \(to .*elsewhere\)"):
+        main([*base, str(linked)])
+    assert (elsewhere / "0000.png").read_bytes() == b"not yours" and len(list(elsewhere.iterdir())) == 1
+
+    ours = tmp_path / "ours"
+    assert main([*base, str(ours)]) == 0
+    transforms = json.loads((ours / "transforms.json").read_text())
+    assert transforms[EXPORT_MARK] == 1
+    victim = tmp_path / "victim.png"
+    victim.write_bytes(b"keep me")
+    transforms["frames"].append({"file_path": "../victim.png", "transform_matrix": np.eye(4).tolist()})
+    (ours / "transforms.json").write_text(json.dumps(transforms))  # an export edited to list a file outside
+    assert main([*base, str(ours)]) == 0  # replaced whole, the file outside left alone
+    assert victim.read_bytes() == b"keep me"
+    assert sorted(path.name for path in (ours / "images").iterdir()) == ["0000.png", "0001.png", "0002.png"]

@@ -120,3 +120,78 @@ def test_a_folder_is_held_by_one_config_at_a_time_and_each_part_by_one_run(tmp_p
     with hold_folder(out, other):  # once the first run has ended, the folder is free
         pass
     assert claim_folder(out, "generate", first["config"]) == first  # the lock files are not dataset files
+
+
+def test_overwrite_removes_only_the_datasets_files_and_never_while_another_run_writes(tmp_path):
+    """`--overwrite` deleted the finished shards of a run still writing the folder (then was refused, and
+    the first run died); `import-num --overwrite` deleted any JSON or tar file in the folder."""
+    from data_gen.shards import hold_folder
+
+    out = tmp_path / "data"
+    record = claim_folder(out, "generate", generation_record(config_from_dict({**TINY, "out_dir": str(out)})))
+    out.mkdir()
+    dataset = ["train-000000.tar", "train-000000.json", "val-000001.tar.tmp", "generation.json", "manifest.json"]
+    theirs = ["notes.json", "backup.tar", "train-1.tar", "README.md"]
+    for name in dataset + theirs:
+        (out / name).write_text(name)
+    with hold_folder(out, record):  # a first run, writing
+        with pytest.raises(FolderInUseError, match=r"another generate run is writing this folder; --overwrite "
+                                                   r"would remove what it wrote"):  # fmt: skip
+            with hold_folder(out, record, overwrite=True):
+                pass
+        assert sorted(path.name for path in out.iterdir() if not path.name.startswith(".")) == sorted(dataset + theirs)
+    with pytest.raises(FolderInUseError, match=r"--overwrite with 2 parts: each part would remove"):
+        with hold_folder(out, record, part=0, parts=2, overwrite=True):
+            pass
+    with hold_folder(out, record, overwrite=True):  # alone: the dataset's files go, nothing else
+        assert sorted(path.name for path in out.iterdir() if not path.name.startswith(".")) == sorted(theirs)
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_a_second_generate_overwrite_is_refused_without_touching_the_running_one(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    out = tmp_path / "data"
+    config = tmp_path / "data.yaml"
+    config.write_text(yaml.safe_dump({**TINY, "objects": {"categories": ["mug"], "instances_per_category": 40},
+                                      "objects_per_shard": 1, "out_dir": str(out)}))  # fmt: skip
+    command = [sys.executable, "-m", "data_gen", "generate", "--config", str(config), "--workers", "1",
+               "--progress", "false"]  # fmt: skip
+    first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while not list(out.glob("*-000000.tar")) and time.monotonic() < deadline and first.poll() is None:
+        time.sleep(0.2)
+    finished = sorted(path.name for path in out.glob("*.tar"))
+    assert finished and first.poll() is None, "the first run should be writing its second shard by now"
+    second = subprocess.run([*command, "--overwrite", "true"], capture_output=True, text=True, timeout=240)
+    assert second.returncode == 2, second.stderr
+    assert "--overwrite would remove what it wrote" in second.stderr.strip().splitlines()[-1]
+    assert set(finished) <= {path.name for path in out.glob("*.tar")}  # nothing the first wrote was removed
+    _, stderr = first.communicate(timeout=600)
+    assert first.returncode == 0, stderr[-2000:]
+    verify(out)
+
+
+def test_import_num_overwrite_keeps_the_users_files_and_a_bad_shard_size_is_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "official"
+    import_num(FIXTURE, out)
+    (out / "notes.json").write_text("{}")
+    (out / "backup.tar").write_bytes(b"mine")
+    import_num(FIXTURE, out, objects_per_shard=4, overwrite=True)
+    assert (out / "notes.json").read_text() == "{}" and (out / "backup.tar").read_bytes() == b"mine"
+    verify(out)
+    command = [sys.executable, "-m", "data_gen", "import-num", "--src", str(FIXTURE), "--out", str(tmp_path / "empty"),
+               "--objects_per_shard", "-1"]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 2 and result.stderr.strip() == (
+        "import-num: --objects_per_shard must be a positive object count, got -1"
+    )
+    assert not (tmp_path / "empty").exists()
