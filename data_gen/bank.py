@@ -40,6 +40,7 @@ from pun_lightning.formats.records import write_json_atomic
 from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
 from pun_lightning.settings import unknown_keys
+from pun_lightning.views import Views
 
 INDEX_FILE = "banks.json"
 
@@ -62,6 +63,11 @@ class BankConfig:
             (26.7–37.2 over six validation objects) from a 256-sample render of the same pose
             (studies/backbones/README.md).
             The candidate views keep the data config's samples: they are what UPNet sees.
+        field_samples: Cycles samples of the candidates' RGBA, the images a reconstruction trains on
+            (None: the data config's). UPNet's input (the bank's ``image``) stays the render at the data
+            config's samples, the input it was trained on: each candidate is rendered twice. At 4
+            samples the training images cap a perfect reconstruction at 30.8 dB; at 32, 43.6
+            (studies/instrument/README.md). View pools are rendered the same way.
         resolution_px: render the bank at this resolution instead of the data config's (the paper
             scores its reconstructions at 512 px; UPNet still sees each view resized to its input, by
             its own transform). None: the resolution the model was trained on.
@@ -90,6 +96,7 @@ class BankConfig:
     seed: int = 0
     resolution_px: int | None = None
     eval_samples: int | None = None
+    field_samples: int | None = None
     lighting: str | None = None
     radius_m: float | None = None
     device: str | None = None
@@ -106,6 +113,8 @@ class BankConfig:
             raise ValueError(f"device must be 'CPU', 'GPU' or null (the data config's), got {self.device!r}")
         if self.radius_m is not None and not self.radius_m > 0:
             raise ValueError(f"radius_m must be a positive distance or null, got {self.radius_m}")
+        if self.field_samples is not None and self.field_samples < 1:
+            raise ValueError(f"field_samples must be a positive sample count or null, got {self.field_samples}")
         if self.eval_samples is not None and self.eval_samples < 1:
             raise ValueError(f"eval_samples must be a positive sample count or null, got {self.eval_samples}")
         if self.resolution_px is not None and self.resolution_px < 1:
@@ -200,6 +209,8 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
             }  # fmt: skip
             if config.eval_samples is not None:  # recorded only when set: older banks stay reusable
                 settings["eval_samples"] = config.eval_samples
+            if config.field_samples is not None:
+                settings["field_samples"] = config.field_samples
             if is_bank(path) and _check_reusable(path, json.loads(json.dumps(settings)), overwrite):
                 missing = [radius for radius in config.pool_radii if not (path / pool_file(radius)).is_file()]
                 if missing:
@@ -209,7 +220,7 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
                     except ObjectLoadError as error:
                         failures.append({"object": ref.name, "reason": str(error)})
                         continue
-                    _render_pools(renderer, path, dense_directions, missing, config.seed)
+                    _render_pools(renderer, path, dense_directions, missing, config.seed, config.field_samples)
                 banks.append(path.name)
                 continue
             if path.exists():
@@ -229,13 +240,13 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
             except ObjectLoadError as error:
                 failures.append({"object": ref.name, "reason": str(error)})
                 continue
-            views = renderer.render(dense, seed=config.seed)
+            views = _render_candidates(renderer, dense, config.seed, config.field_samples)
             eval_views = renderer.render(eval_poses, seed=config.seed, samples=config.eval_samples)
             vertices, faces = renderer.mesh_arrays()
             meta = {**settings, "data_config": str(config.data_config),
                     "render_s": round(time.perf_counter() - clock, 3)}  # fmt: skip
             save_bank(path, meta, views, eval_views, vertices, faces)
-            _render_pools(renderer, path, dense_directions, config.pool_radii, config.seed)
+            _render_pools(renderer, path, dense_directions, config.pool_radii, config.seed, config.field_samples)
             banks.append(path.name)
     finally:
         if renderer is not None:
@@ -245,10 +256,22 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
     return index
 
 
-def _render_pools(renderer, path: Path, directions, radii: list[float], seed: int) -> None:
+def _render_candidates(renderer, poses, seed: int, field_samples: int | None):
+    """The candidates' ``Views`` at ``poses``: one render, or with ``field_samples`` the RGBA and depth of a
+    render at that many samples beside UPNet's ``image`` of the render at the data config's samples."""
+    views = renderer.render(poses, seed=seed)
+    if field_samples is None or field_samples == renderer.settings.samples:
+        return views
+    clean = renderer.render(poses, seed=seed, samples=field_samples)
+    return Views(views.c2w, clean.rgba, clean.depth, views.intrinsics, views.image)
+
+
+def _render_pools(renderer, path: Path, directions, radii: list[float], seed: int,
+                  field_samples: int | None = None) -> None:  # fmt: skip
     """Render the loaded object's view pools at ``radii`` into the bank at ``path``."""
     for radius in radii:
-        save_pool(path, radius, renderer.render(look_at_directions(directions, radius), seed=seed))
+        save_pool(path, radius, _render_candidates(renderer, look_at_directions(directions, radius), seed,
+                                                   field_samples))  # fmt: skip
 
 
 def bank_config_from_yaml(path: str | Path, **overrides: Any) -> BankConfig:

@@ -695,3 +695,21 @@ def test_an_export_never_removes_or_writes_through_what_it_did_not_write(tiny_ba
     assert main([*base, str(ours)]) == 0  # replaced whole, the file outside left alone
     assert victim.read_bytes() == b"keep me"
     assert sorted(path.name for path in (ours / "images").iterdir()) == ["0000.png", "0001.png", "0002.png"]
+
+
+@pytest.mark.blender
+def test_a_bank_trains_the_field_on_cleaner_renders_and_keeps_upnets_input(tiny_data_config, tmp_path):
+    """``field_samples``: the candidates' RGBA at more samples; their ``image`` (UPNet's input) is the render
+    at the data config's samples, the same bytes as in a bank without it."""
+    from data_gen.bank import BankConfig, make_banks
+
+    banks = {}
+    for name, extra in (("plain", {}), ("clean", {"field_samples": 32})):
+        config = BankConfig(str(tmp_path / name), str(tiny_data_config), "test", max_objects=1, num_views=8, **extra)
+        make_banks(config, progress=False)
+        banks[name] = load_bank(find_banks(tmp_path / name)[0])
+    plain, clean = banks["plain"], banks["clean"]
+    np.testing.assert_array_equal(clean.views.image, plain.views.image)
+    np.testing.assert_array_equal(clean.views.c2w, plain.views.c2w)
+    assert not np.array_equal(clean.views.rgba, plain.views.rgba)
+    assert clean.meta["field_samples"] == 32 and "field_samples" not in plain.meta
