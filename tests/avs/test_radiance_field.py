@@ -497,3 +497,35 @@ def test_a_retraining_baseline_runs_on_cuda(tiny_banks):
     assert all(np.isfinite(step["score"]) and step["score"] > 0 for step in logs[0].steps[1:])
     assert len({tuple(np.round(c2w[:3, 3], 6)) for c2w in logs[0].c2w}) == 4
     np.testing.assert_array_equal(logs[0].c2w, logs[1].c2w)
+
+
+@pytest.mark.blender
+def test_the_learning_rate_decays_to_lr_final_and_fits_the_training_views_closer(tiny_banks):
+    """``lr_final``: Adam's rate decays over each stage; at the same steps the training views are
+    fitted closer than at a constant rate (which leaves the grid jittering by about ``lr`` a step)."""
+    env = _env(tiny_banks)
+    views = env.observe(fibonacci_sphere(8))
+    height, width = views.rgba.shape[1:3]
+
+    def training_psnr(field) -> float:
+        images = field.render(views.c2w, views.intrinsics, height, width)
+        return float(np.mean(-10 * np.log10(((images - views.on_white) ** 2).reshape(len(views), -1).mean(1))))
+
+    config = dataclasses.replace(SMALL, iterations=300)  # enough steps for the constant rate to stall
+    constant = RadianceFieldBackbone(config).fit(views)
+    same = RadianceFieldBackbone(config, lr_final=config.lr).fit(views)  # a decay to lr itself is no decay
+    torch.testing.assert_close(same.grid, constant.grid, rtol=0, atol=0)
+    decayed = RadianceFieldBackbone(config, lr_final=config.lr / 10).fit(views)
+    # +0.18 dB here (views of 4 samples cap it; +1.5 dB on a 32-sample validation bank at 96³)
+    assert training_psnr(decayed) > training_psnr(constant) + 0.1
+
+
+def test_a_cell_records_a_setting_added_later_only_when_it_is_set():
+    from pun_lightning.app.evaluate import EvaluateConfig
+
+    before = EvaluateConfig(methods=["random"], banks="unused").cell_settings("random")["radiance_field"]
+    assert "lr_final" not in before  # cells scored before the key existed stay comparable
+    after = EvaluateConfig(methods=["random"], banks="unused", radiance_field={"lr_final": 0.03})
+    assert after.cell_settings("random")["radiance_field"]["lr_final"] == 0.03
+    with pytest.raises(ValueError, match=r"radiance_field: invalid lr_final=0.5"):
+        RadianceFieldConfig(lr_final=0.5)

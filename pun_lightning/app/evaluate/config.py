@@ -13,7 +13,7 @@ from pun_lightning.avs.backbones import backbone_names, get_backbone, make_backb
 from pun_lightning.avs.methods import get_method, method_names, parse_method
 from pun_lightning.avs.nerfstudio import NerfstudioConfig
 from pun_lightning.avs.policy import PolicyConfig
-from pun_lightning.avs.radiance_field import FIELD_REVISION, RadianceFieldConfig
+from pun_lightning.avs.radiance_field import FIELD_REVISION, RadianceFieldConfig, recorded
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS
 from pun_lightning.geometry.samplers import SamplerName
 from pun_lightning.settings import from_mapping
@@ -232,6 +232,7 @@ class EvaluateConfig(SelectionSettings):
         keys += tuple(dict.fromkeys(get_backbone(name).key for name in backbone_names()))
         settings = {key: getattr(self, key, None) for key in keys}
         settings = json.loads(json.dumps(settings, default=lambda value: dataclasses.asdict(value)))
+        settings["radiance_field"] = recorded(settings["radiance_field"])
         model = get_method(spec).needs == "model"
         return {
             **settings,

@@ -53,7 +53,12 @@ from pun_lightning.avs.radiance_field.field import (
     beta_squared,
     ray_entropy,
 )
-from pun_lightning.avs.radiance_field.field_config import FIELD_REVISION, RadianceFieldConfig, RadianceFieldError
+from pun_lightning.avs.radiance_field.field_config import (
+    FIELD_REVISION,
+    RadianceFieldConfig,
+    RadianceFieldError,
+    recorded,
+)
 from pun_lightning.avs.radiance_field.hull import (
     BLOCK_MARGIN,
     carve_hull,
@@ -94,6 +99,7 @@ __all__ = [
     "prefix_lengths",
     "ray_entropy",
     "reblock",
+    "recorded",
     "take_rows",
     "training_pixels",
     "trilinear",

@@ -102,6 +102,8 @@ class RadianceFieldBackbone:
         rows = active.rows["grid"]
         # Adam on the active rows only: one kernel a step (9× faster than unfused on a CPU grid).
         optimizer = torch.optim.Adam(list(active.rows.values()), lr=config.lr, fused=True)
+        # lr → lr_final over this stage's steps (constant without lr_final)
+        decay = 1.0 if config.lr_final is None else (config.lr_final / config.lr) ** (1.0 / max(1, steps - 1))
         for _ in range(steps):
             batch = torch.randint(0, count, (min(config.rays_per_step, count),), generator=generator,
                                   device=field.device)  # fmt: skip
@@ -128,6 +130,9 @@ class RadianceFieldBackbone:
                     _higher_harmonics(rows.grad).add_(higher, alpha=2.0 * config.sh_weight / total)
             optimizer.step()
             field.steps += 1
+            if decay != 1.0:
+                for group in optimizer.param_groups:
+                    group["lr"] *= decay
 
     @staticmethod
     def _name(field: RadianceField) -> str:

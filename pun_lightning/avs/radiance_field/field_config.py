@@ -11,6 +11,16 @@ from pun_lightning.geometry import DEFAULT_OBJECT_SCALE
 #: hull's active voxels only, lookups by ``trilinear`` (2026-12-18); 1: before.
 FIELD_REVISION = 2
 
+#: Settings added after cells were first recorded, with the value that leaves the fit as it was: a
+#: record leaves them out at that value (``recorded``), so the cells scored before they existed stay
+#: comparable, and a cell scored with another value is not.
+ADDED_SETTINGS = {"lr_final": None}
+
+
+def recorded(settings: dict) -> dict:
+    """A ``RadianceFieldConfig``'s settings as a record keeps them: ``ADDED_SETTINGS`` at their value left out."""
+    return {key: value for key, value in settings.items() if ADDED_SETTINGS.get(key, object()) != value}
+
 
 @dataclasses.dataclass(frozen=True)
 class RadianceFieldConfig:
@@ -26,6 +36,12 @@ class RadianceFieldConfig:
         rays_per_step: rays per Adam step, drawn from the pixels the views' hull reaches.
         step_ratio: distance between samples along a ray, in voxels of the current grid.
         lr: Adam's learning rate for the grid.
+        lr_final: the rate decays geometrically from ``lr`` to this over each training stage (the coarse
+            steps, the fine steps, a warm start's steps); None: ``lr`` throughout (the first verdict's
+            fits). Adam moves every value by about the rate a step, so a constant 0.3 leaves the grid
+            jittering at the end: on a validation object at 20 views a decay to 0.03 gave +1.5 dB at
+            the training poses and +1.0 at the evaluation views for the same steps
+            (studies/instrument/README.md).
         density_shift: added to the density channel before the softplus, so the untrained field is
             transparent (α ≈ 3·10⁻⁴ per sample): hull voxels no training ray reaches stay empty
             instead of rendering as grey haze.
@@ -68,6 +84,7 @@ class RadianceFieldConfig:
     rays_per_step: int = 2048
     step_ratio: float = 1.0
     lr: float = 0.3
+    lr_final: float | None = None
     density_shift: float = -8.0
     opacity_weight: float = 1.0
     tv_weight: float = 0.2
@@ -97,6 +114,7 @@ class RadianceFieldConfig:
             "rays_per_step": self.rays_per_step >= 1,
             "step_ratio": self.step_ratio > 0,
             "lr": self.lr > 0,
+            "lr_final": self.lr_final is None or 0 < self.lr_final <= self.lr,
             "opacity_weight": self.opacity_weight >= 0,
             "tv_weight": self.tv_weight >= 0,
             "sh_degree": self.sh_degree in (0, 1, 2),
