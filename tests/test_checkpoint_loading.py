@@ -224,3 +224,41 @@ def test_exported_weights_load_as_the_same_model_a_third_of_the_size(crafted, ti
     with pytest.raises(SystemExit, match=rf"export: --ckpt {path}: {REFUSED}"):
         main(["export", str(path), str(tmp_path / "never.ckpt")])
     assert not witness.exists() and not (tmp_path / "never.ckpt").exists()
+
+
+def test_an_hpc_resume_is_checked_like_any_checkpoint(tiny_dataset, tmp_path, monkeypatch):
+    """``--ckpt_path hpc`` and a requeued Slurm job's own resume (no ``--ckpt_path``) read Lightning's
+    ``hpc_ckpt_<n>.ckpt``: an MSE one resumed a PSNR fit, exit 0, and the new checkpoint carried MSE."""
+    from pun_lightning.app.cli import main
+
+    root = tmp_path / "run"
+    root.mkdir()
+    data = {"metric": "mse", "nside": 2, "image_size": 32}
+    for version in (1, 3):  # the highest is the one resumed
+        torch.save({"state_dict": {}, "hyper_parameters": {"metric": "mse"}, "datamodule_hyper_parameters": data},
+                   root / f"hpc_ckpt_{version}.ckpt")  # fmt: skip
+    args = ["fit", "--config", "tests/conf/tiny_upnet.yaml", "--data.root", str(tiny_dataset),
+            f"--trainer.default_root_dir={root}"]  # fmt: skip
+    refused = rf"fit: --ckpt_path {root / 'hpc_ckpt_3.ckpt'}: made with data.metric 'mse', the config has data.metric"
+    with pytest.raises(SystemExit, match=refused):
+        main([*args, "--ckpt_path", "hpc"])
+    monkeypatch.setenv("SLURM_NTASKS", "1")  # what Lightning's SLURMEnvironment.detect reads
+    monkeypatch.setenv("SLURM_JOB_NAME", "upnet")
+    with pytest.raises(SystemExit, match=refused):
+        main(args)
+
+
+def test_a_checkpoint_that_would_call_os_system_is_refused_naming_the_global(tmp_path):
+    """torch words this refusal otherwise ("unsupported GLOBAL posix.system whose module posix is
+    blocked"): it was reported as an unreadable file with torch's advice to load it unsafely."""
+    import os
+
+    class System:
+        def __reduce__(self):
+            return os.system, ("true",)
+
+    path = tmp_path / "system.ckpt"
+    torch.save({"state_dict": {}, "hyper_parameters": {"metric": System()}}, path)
+    with pytest.raises(CheckpointError, match=rf"--ckpt {path}: refused: it names (posix|nt)\.system, ") as error:
+        load_torch_file(path)
+    assert "weights_only` set to `False`" not in str(error.value)

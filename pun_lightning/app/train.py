@@ -65,6 +65,23 @@ class GeneratingNUMDataModule(NUMDataModule):
 SPECIAL_CKPT_PATHS = ("last", "best", "hpc", "registry")
 
 
+def hpc_checkpoint(config) -> Path | None:
+    """The checkpoint Lightning resumes as ``hpc``: the highest ``hpc_ckpt_<n>.ckpt`` of
+    ``trainer.default_root_dir``, when ``--ckpt_path hpc`` asks for it or, in a Slurm job (Lightning's
+    ``SLURMEnvironment.detect``), when there is no ``--ckpt_path`` (a requeued job resumes so by itself).
+    None otherwise. It is read and checked like any ``--ckpt_path`` file (Lightning's own path skipped
+    the metric, nside and size check: an MSE checkpoint resumed a PSNR fit)."""
+    from lightning.fabric.plugins.environments import SLURMEnvironment
+
+    asked = config.get("ckpt_path")
+    if asked != "hpc" and not (asked is None and config.get("trainer") is not None and SLURMEnvironment.detect()):
+        return None
+    root = Path(config.trainer.get("default_root_dir") or ".")
+    versions = [(int(path.stem.removeprefix("hpc_ckpt_")), path) for path in root.glob("hpc_ckpt_*.ckpt")
+                if path.stem.removeprefix("hpc_ckpt_").isdigit()]  # fmt: skip
+    return max(versions)[1] if versions else None
+
+
 def check_checkpoint(config, path: str, checkpoint: dict[str, Any]) -> None:
     """Refuse a checkpoint made for another metric, nside or image size than the config's data.
 
@@ -113,14 +130,19 @@ class PUNCLI(LightningCLI):
                                   "and plain data only, so that no file can run code")  # fmt: skip
         if "weights_only" in config:
             config.weights_only = True
-        checkpoint = None
-        if subcommand == "fit" and config.get("ckpt_path") == "last":
+        checkpoint, path = None, config.get("ckpt_path")
+        hpc = hpc_checkpoint(config)
+        if subcommand == "fit" and path == "last":
             line, checkpoint = resolve_last(config)
+            path = config.ckpt_path
             print(line)
-        elif config.get("ckpt_path") not in (None, *SPECIAL_CKPT_PATHS):
-            checkpoint = read_checkpoint(config.ckpt_path, "--ckpt_path")
+        elif hpc is not None:  # `hpc`, or Lightning's own resume of a requeued Slurm job (no --ckpt_path)
+            checkpoint, path = read_checkpoint(hpc, "--ckpt_path hpc:"), str(hpc)
+            self._resumes_hpc = True
+        elif path not in (None, *SPECIAL_CKPT_PATHS):
+            checkpoint = read_checkpoint(path, "--ckpt_path")
         if checkpoint is not None:
-            check_checkpoint(config, config.ckpt_path, checkpoint)
+            check_checkpoint(config, path, checkpoint)
 
     def before_instantiate_classes(self) -> None:
         """Before anything is built: the matmul precision is set, and a model whose weights come from a
@@ -131,7 +153,7 @@ class PUNCLI(LightningCLI):
         config = self.config[subcommand] if subcommand else self.config
         if config.get("float32_matmul_precision") is not None:
             torch.set_float32_matmul_precision(config.float32_matmul_precision)
-        if config.get("ckpt_path") is not None:
+        if config.get("ckpt_path") is not None or getattr(self, "_resumes_hpc", False):
             for key in UPNet.PRETRAINING_KEYS:
                 config.model[key] = False if key == "pretrained" else None
 

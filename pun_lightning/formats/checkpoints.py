@@ -34,7 +34,10 @@ class CheckpointError(ValueError):
 def _unpickler_detail(error: BaseException) -> tuple[str | None, str]:
     """(the global torch's weights-only unpickler refused, or None; its one-line reason), from its long message."""
     text = str(error)
-    found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", text)
+    # torch's two wordings: "Unsupported global: GLOBAL x.y" and "unsupported GLOBAL x.y whose module x is blocked"
+    found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", text) or re.search(
+        r"unsupported GLOBAL ([\w.]+) whose module [\w.]+ is blocked", text
+    )
     if found:
         return found.group(1), found.group(0)
     detail = text.split("WeightsUnpickler error:", 1)[-1]
