@@ -145,15 +145,10 @@ def _check_sample(path: Path, key: str, members: dict[str, bytes], size: int, me
             umap_key = shards.umap_key(metric, nside)
             if umap_key not in members:
                 raise VerificationError(f"{where}: key {umap_key!r} is missing")
-            values = decode_npy(members[umap_key])
-            if values.shape != (12 * nside * nside,):
-                raise VerificationError(
-                    f"{where}: key {umap_key!r} has shape {values.shape}, expected ({12 * nside * nside},)"
-                )
-            if not np.all(np.isfinite(values)):
-                raise VerificationError(
-                    f"{where}: key {umap_key!r} has {int(np.sum(~np.isfinite(values)))} non-finite values"
-                )
+            try:
+                values = shards.decode_umap(members[umap_key], where, umap_key, 12 * nside * nside)
+            except shards.DatasetError as error:
+                raise VerificationError(str(error)) from None
             if values.min() < low or values.max() > high:
                 found = f"[{values.min():.4g}, {values.max():.4g}]"
                 raise VerificationError(f"{where}: key {umap_key!r} has values in {found}, outside [{low}, {high}]")

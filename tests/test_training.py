@@ -569,3 +569,32 @@ def test_a_seeded_fit_repeats_itself_and_another_seed_does_not(tiny_dataset, tmp
     first, again, other = weights(0, "a"), weights(0, "b"), weights(1, "c")
     assert all(torch.equal(first[name], again[name]) for name in first)
     assert any(not torch.equal(first[name], other[name]) for name in first if first[name].is_floating_point())
+
+
+@pytest.mark.parametrize(
+    "values, problem",
+    [
+        (np.full(48, 20, np.int64), r"holds int64 values; a UMap holds float32"),
+        (np.full(48, 20, np.float16), r"holds float16 values"),
+        (np.ones(48, bool), r"holds bool values"),
+        (np.array(["20"] * 48), r"holds <U2 values"),
+        (np.full((6, 8), 20, np.float32), r"has shape \(6, 8\), expected \(48,\)"),
+    ],
+    ids=["int64", "float16", "bool", "string", "shape"],
+)
+def test_a_umap_of_another_type_or_shape_is_refused_by_verify_and_by_the_loader(values, problem, make_tiny_dataset,
+                                                                                  tmp_path):  # fmt: skip
+    """int64, float16 and bool UMaps passed `verify` and `validate` exited 0 on them; a string UMap crashed
+    both naming no file; a wrong shape reached torch's collate."""
+    from data_gen.verify import VerificationError, verify
+
+    def damage(sample):
+        if sample["__key__"] == schema.sample_key("mug", "val00", 1):
+            sample[schema.umap_key("psnr", 2)] = schema.encode_npy(values)
+
+    root = make_tiny_dataset(tmp_path / "data", edit=damage)
+    where = r"val-000000\.tar sample mug__val00__v001: key 'umap\.psnr\.n2\.npy' "
+    with pytest.raises(VerificationError, match=where + problem):
+        verify(root)
+    with pytest.raises(DatasetError, match=where + problem):
+        main(["validate", "--config", TINY, "--data.root", str(root), f"--trainer.default_root_dir={tmp_path}"])

@@ -34,7 +34,7 @@ def test_training_and_selection_feed_upnet_identical_tensors_for_the_same_render
     # workers) and its on_after_batch_transfer (the transform, on the device)
     processor = ObjectProcessor(config)
     samples = list(processor.samples(ref))
-    decoder = SampleDecoder(shards.umap_key("psnr", 1))
+    decoder = SampleDecoder(shards.umap_key("psnr", 1), 12)
     pixels = torch.stack([decoder(sample)["image"] for sample in samples])
     assert pixels.dtype == torch.uint8 and pixels.shape == (3, 3, SIZE, SIZE)
     training = data.on_after_batch_transfer({"image": pixels}, 0)["image"]

@@ -188,3 +188,27 @@ def encode_npy(array: np.ndarray) -> bytes:
 def decode_npy(data: bytes) -> np.ndarray:
     """The bytes of an ``.npy`` member → the array."""
     return np.load(io.BytesIO(data), allow_pickle=False)
+
+
+#: The value types a UMap member may hold (written as float32; float64 is read as well, losslessly).
+UMAP_DTYPES = (np.float32, np.float64)
+
+
+def decode_umap(data: bytes, where: str, key: str, length: int) -> np.ndarray:
+    """The bytes of a UMap member → (length,) float32, or ``DatasetError`` naming ``where`` (the shard and
+    sample) and ``key``: not an ``.npy``, another value type (integers, float16, booleans, strings), another
+    shape, or a non-finite value."""
+    try:
+        values = decode_npy(data)
+    except (ValueError, OSError, EOFError) as error:
+        raise DatasetError(f"{where}: key {key!r} is not a readable .npy array ({error})") from None
+    if values.dtype.type not in UMAP_DTYPES:
+        raise DatasetError(f"{where}: key {key!r} holds {values.dtype} values; a UMap holds float32 "
+                           "(python -m data_gen verify names every bad sample)")  # fmt: skip
+    if values.shape != (length,):
+        raise DatasetError(f"{where}: key {key!r} has shape {values.shape}, expected ({length},)")
+    bad = int(np.sum(~np.isfinite(values)))
+    if bad:
+        raise DatasetError(f"{where}: key {key!r} has {bad} non-finite values; the dataset is damaged "
+                           "(python -m data_gen verify names every bad sample)")  # fmt: skip
+    return values.astype(np.float32, copy=False)

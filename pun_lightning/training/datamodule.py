@@ -41,6 +41,7 @@ from pun_lightning.formats.shards import (
     POSE_KEY,
     DatasetError,
     decode_npy,
+    decode_umap,
     file_sha256,
     object_key,
     object_of_sample_key,
@@ -64,24 +65,15 @@ def _where(sample: dict[str, Any]) -> str:
     return f"{sample.get('__url__', '<unknown shard>')} sample {sample.get('__key__')}"
 
 
-def finite_target(values: np.ndarray, sample: dict[str, Any], key: str) -> np.ndarray:
-    """``values`` if every one is finite, else a ``DatasetError`` naming the shard, sample and key."""
-    bad = int(np.sum(~np.isfinite(values)))
-    if bad:
-        raise DatasetError(f"{_where(sample)}: key {key!r} has {bad} non-finite values; the dataset is damaged "
-                           "(python -m data_gen verify names every bad sample)")  # fmt: skip
-    return values
-
-
-def _decode(sample: dict[str, bytes], target_key: str) -> dict[str, Any]:
-    target = finite_target(decode_npy(sample[target_key]), sample, target_key)
+def _decode(sample: dict[str, bytes], target_key: str, length: int) -> dict[str, Any]:
+    target = decode_umap(sample[target_key], _where(sample), target_key, length)
     try:
         pixels = decode_image(sample[IMAGE_KEY])
     except (OSError, ValueError, KeyError) as error:
         raise DatasetError(f"{_where(sample)}: key {IMAGE_KEY!r} is not a readable PNG ({error!r})") from error
     return {
         "image": channels_first(pixels),  # uint8; NUMDataModule.on_after_batch_transfer transforms it
-        "target": torch.from_numpy(target.astype(np.float32)),
+        "target": torch.from_numpy(target),
         "pose": torch.from_numpy(decode_npy(sample[POSE_KEY])),
         "key": sample["__key__"],
         "category": json.loads(sample[META_KEY])["category"],
@@ -89,15 +81,16 @@ def _decode(sample: dict[str, bytes], target_key: str) -> dict[str, Any]:
 
 
 class SampleDecoder:
-    """Picklable decoding stage (loader workers are separate processes)."""
+    """Picklable decoding stage (loader workers are separate processes): ``target_key``'s UMap, checked
+    to hold ``length`` finite float values (``decode_umap``), and the image."""
 
-    def __init__(self, target_key: str):
-        self.target_key = target_key
+    def __init__(self, target_key: str, length: int):
+        self.target_key, self.length = target_key, length
 
     def __call__(self, sample):
         if self.target_key not in sample:
             raise DatasetError(f"{_where(sample)}: key {self.target_key!r} missing")
-        return _decode(sample, self.target_key)
+        return _decode(sample, self.target_key, self.length)
 
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -375,7 +368,7 @@ class NUMDataModule(pl.LightningDataModule):
     def sample_decoder(self) -> SampleDecoder:
         """The loaders' per-sample stage, run in the workers: a shard sample → image pixels, target, pose,
         key and category (``benchmarks/datamodule.py`` swaps in the earlier per-sample PIL transform)."""
-        return SampleDecoder(umap_key(self.hparams.metric, self.hparams.nside))
+        return SampleDecoder(umap_key(self.hparams.metric, self.hparams.nside), self.num_anchors)
 
     def on_after_batch_transfer(self, batch: Any, dataloader_idx: int) -> Any:
         """The batch's uint8 ``image`` pixels → the ViT's input, on the device they were moved to
@@ -550,7 +543,7 @@ class NUMDataModule(pl.LightningDataModule):
                                      workersplitter=_every_shard, empty_check=False):  # fmt: skip
             if kept is not None and not kept(sample):
                 continue
-            values.append(finite_target(decode_npy(sample[key]), sample, key))
+            values.append(decode_umap(sample[key], _where(sample), key, self.num_anchors))
             if len(values) >= max_samples:
                 break
         stacked = torch.from_numpy(np.stack(values).astype(np.float32))
