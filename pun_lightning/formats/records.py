@@ -29,8 +29,12 @@ def write_json_atomic(path: Path, value: Any, indent: int = 2) -> None:
 
 
 def set_aside(path: Path, reason: str, who: str, again: str) -> None:
-    """Move an unreadable record to ``<name>.corrupt`` and say so on stderr, naming it."""
+    """Move an unreadable record to ``<name>.corrupt`` (``.corrupt.1``, ... when that is taken) and say so
+    on stderr, naming it."""
     aside = path.with_name(path.name + ".corrupt")
+    number = 1
+    while aside.exists():  # an earlier corruption is kept too: a second one overwrote the first
+        aside, number = path.with_name(f"{path.name}.corrupt.{number}"), number + 1
     os.replace(path, aside)
     print(
         f"{who}: {path} is not a readable record ({reason}); kept as {aside.name}, and the job counts as "

@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -124,3 +125,47 @@ def test_a_submitit_run_killed_halfway_resumes_without_scoring_a_cell_twice(tiny
     assert all(run.returncode == 0 for run in runs), outputs
     scored = [line.split(":")[0] for text in outputs for line in text.splitlines() if " views  PSNR " in line]
     assert len(scored) == len(set(scored)) == 18, outputs
+
+
+VERDICT_CELLS = Path(__file__).resolve().parents[2] / "studies" / "verdict" / "results" / "num-inst" / "cells"
+
+
+@pytest.mark.parametrize(
+    "damage, reason",
+    [
+        (lambda r: r["scores"].pop("20"), r"it scores at \['10', '5'\] views, not at the 3 numbers"),
+        (lambda r: r["scores"]["20"].update(psnr=float("nan")), r"has values that are not finite numbers \(psnr\)"),
+        (lambda r: r.update(method="uniform"), r"its method is 'uniform', the cell's is 'random'"),
+        (lambda r: r["scores"].update({"20": "28.4"}), r"its score at 20 views is not a mapping of metrics"),
+        (lambda r: r.update(timing=[]), r"its settings, scores and timing must be JSON objects"),
+    ],
+    ids=["missing-score", "nan", "method-edited", "wrong-type", "timing-list"],
+)
+def test_a_cell_that_parses_is_not_trusted_unless_it_is_whole(damage, reason, tmp_path, capsys):
+    """A cell missing one score counted as finished and shrank n in the 20-view row; a NaN dropped out of a
+    column; an edited method was accepted; wrong types crashed the report naming no file."""
+    from pun_lightning.app.evaluate.cells import read_cell
+
+    source = next(VERDICT_CELLS.glob("*__random__s0.json"))
+    record = json.loads(source.read_text())
+    name, seed = record["timing"]["object"], record["timing"]["seed"]
+    cell = tmp_path / source.name
+    cell.write_text(json.dumps(record))
+    assert read_cell(cell, record["settings"], "random", name, seed) == record  # whole: kept
+    damage(record)
+    cell.write_text(json.dumps(record))
+    assert read_cell(cell, record["settings"] if isinstance(record.get("settings"), dict) else {}, "random", name,
+                     seed) is None  # fmt: skip
+    assert not cell.exists() and (tmp_path / f"{source.name}.corrupt").exists()
+    assert re.search(reason, capsys.readouterr().err)
+
+
+def test_a_second_corrupt_cell_keeps_the_first(tmp_path):
+    from pun_lightning.formats.records import set_aside
+
+    cell = tmp_path / "a.json"
+    for text in ("{cut", "{cut again"):
+        cell.write_text(text)
+        set_aside(cell, "test", "evaluate", "again")
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["a.json.corrupt", "a.json.corrupt.1"]
+    assert (tmp_path / "a.json.corrupt").read_text() == "{cut"

@@ -5,14 +5,16 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import socket
 import time
 from pathlib import Path
 from typing import Any
 
+from pun_lightning.avs.methods import get_method
 from pun_lightning.formats.banks import across_categories
-from pun_lightning.formats.records import read_record
+from pun_lightning.formats.records import read_record, set_aside
 
 #: The folder of ``out_dir`` that holds one record per scored cell (``resume``).
 CELLS = "cells"
@@ -38,12 +40,17 @@ def host() -> dict[str, Any]:
     }
 
 
-def read_cell(path: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
-    """The record of a cell scored before with ``settings`` (None: not scored yet, or an unreadable record,
-    set aside as ``<name>.corrupt`` and scored again: ``formats.records.read_record``); one scored with
-    other settings raises ``ValueError`` naming the keys that differ."""
+def read_cell(path: Path, settings: dict[str, Any], method: str, name: str, seed: int) -> dict[str, Any] | None:
+    """The record of the cell of ``name``, ``method`` and ``seed`` scored before with ``settings`` (None: not
+    scored yet, or a record that is unreadable or not a whole cell, set aside as ``<name>.corrupt`` and
+    scored again: ``formats.records.read_record``, ``cell_problem``); one scored with other settings
+    raises ``ValueError`` naming the keys that differ."""
     record = read_record(path, "evaluate", "this run scores it again", keys=("settings", "scores", "timing"))
     if record is None:
+        return None
+    problem = cell_problem(record, method, name, seed)
+    if problem is not None:
+        set_aside(path, problem, "evaluate", "this run scores it again")
         return None
     before = record["settings"]
     differing = sorted(key for key in {*before, *settings} if before.get(key) != settings.get(key))
@@ -53,6 +60,43 @@ def read_cell(path: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
             "settings of the run it continues: use another out_dir, or remove that folder"
         )
     return record
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def cell_problem(record: dict[str, Any], method: str, name: str, seed: int) -> str | None:
+    """Why ``record`` is not the whole cell of ``name``, ``method`` and ``seed`` (None: it is): its method,
+    object or seed another; not a score at every number of views it was scored at (a fixed set, such as
+    ``all-eval``, at one); a score that is not a finite number; settings or timings of the wrong type.
+    A record that parses is not trusted for it: a cell missing a score shrank the n of a row in silence,
+    a NaN left one column, an edited method was tabulated under the new name."""
+    settings, scores, timing = record.get("settings"), record.get("scores"), record.get("timing")
+    if not isinstance(settings, dict) or not isinstance(scores, dict) or not isinstance(timing, dict):
+        return "its settings, scores and timing must be JSON objects"
+    if record.get("method") != method:
+        return f"its method is {record.get('method')!r}, the cell's is {method!r}"
+    if timing.get("object") != name or timing.get("seed") != seed:
+        return f"it is the cell of {timing.get('object')!r} seed {timing.get('seed')!r}, not {name!r} seed {seed}"
+    score_at, views = settings.get("score_at"), settings.get("num_views")
+    if not isinstance(score_at, list) or not isinstance(views, int):
+        return "its settings lack score_at or num_views"
+    if get_method(method).fixed_set:
+        expected_count = 1
+        keys_ok = len(scores) == 1 and all(key.isdigit() for key in scores)
+    else:
+        expected = sorted(str(k) for k in score_at if isinstance(k, int) and k <= views)
+        expected_count, keys_ok = len(expected), sorted(scores) == expected
+    if not keys_ok:
+        return f"it scores at {sorted(scores)} views, not at the {expected_count} numbers of views it was scored at"
+    for views_key, values in scores.items():
+        if not isinstance(values, dict) or not values:
+            return f"its score at {views_key} views is not a mapping of metrics"
+        bad = sorted(metric for metric, value in values.items() if not _finite(value))
+        if bad:
+            return f"its score at {views_key} views has values that are not finite numbers ({', '.join(bad)})"
+    return None
 
 
 def scored_objects(out: Path, max_objects: int | None = None) -> list[str]:

@@ -93,7 +93,8 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     pending: list[dict[str, Any]] = []  # the cells scored_only left unscored, or that another run holds
     for cell in cells:
         key = {"object": cell["object"], "method": cell["method"], "seed": cell["seed"]}
-        record = cell["record"] or (read_cell(Path(cell["cell"]), cell["settings"]) if cell.get("todo") else None)
+        record = cell["record"] or (read_cell(Path(cell["cell"]), cell["settings"], cell["method"], cell["object"],
+                                              cell["seed"]) if cell.get("todo") else None)  # fmt: skip
         if record is None:
             if cell.get("failed") is not None:
                 failures.append({**key, "reason": cell["failed"]})
@@ -138,7 +139,7 @@ def plan(config: EvaluateConfig, parts, trained_on, failures: list[dict[str, str
                 log = out / "logs" / log_name(name, spec, seed)
                 cell = out / CELLS / log.name
                 settings = config.cell_settings(spec, checkpoint_sha256)
-                record = read_cell(cell, settings) if config.resume else None
+                record = read_cell(cell, settings, spec, name, seed) if config.resume else None
                 cells.append({"config": config, "object": name, "path": None if path is None else str(path),
                               "object_scale": scale if object_scale is None else object_scale, "method": spec,
                               "seed": seed, "settings": settings, "cell": str(cell), "log": str(log),

@@ -49,7 +49,10 @@ def score_cell(task: dict[str, Any]) -> str | tuple[str, str]:
     if not claim(cell, config.claim_timeout_min):
         return CLAIMED
     try:
-        if config.resume and read_cell(cell, task["settings"]) is not None:
+        if (
+            config.resume
+            and read_cell(cell, task["settings"], task["method"], task["object"], task["seed"]) is not None
+        ):
             return CLAIMED  # another run finished it after this one planned: it is not scored again
         env, scorer = _object(config, task["path"], task["object_scale"])
         parts = parts_for(config).at_scale(env.object_scale)  # the scale sizes the retrained field's box
