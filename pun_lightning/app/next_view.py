@@ -307,16 +307,25 @@ def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
 
 def main(args: Sequence[str] | None = None) -> int:
     options = _parser().parse_args(list(args) if args is not None else None)
+    out = None if options.out is None else Path(options.out)
+    if out is not None and (out.is_dir() or not out.parent.is_dir()):
+        problem = "is a folder" if out.is_dir() else f"is in a folder that does not exist ({out.parent})"
+        raise SystemExit(f"next-view: --out {out} {problem}; name a file in an existing folder")
     try:
         result = next_view_command(options)
     except (ValueError, FileNotFoundError, KeyError) as error:
         raise SystemExit(f"next-view: {error}") from error
     text = json.dumps(result, indent=2)
-    if options.out is None:
+    if out is None:
         print(text)
-    else:
-        Path(options.out).write_text(text + "\n")
-        print(f"next-view: {len(result['frames'])} pose(s) written to {options.out}")
+        return 0
+    temporary = out.with_name(f".{out.name}.{os.getpid()}.tmp")  # the poses a previous run wrote stay whole
+    try:
+        temporary.write_text(text + "\n")
+        os.replace(temporary, out)
+    finally:
+        temporary.unlink(missing_ok=True)
+    print(f"next-view: {len(result['frames'])} pose(s) written to {out}")
     return 0
 
 

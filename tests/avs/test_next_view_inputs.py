@@ -155,3 +155,31 @@ def test_a_session_file_without_a_setting_or_unreadable_is_refused_by_name(tmp_p
     path.write_text("{not json")
     with pytest.raises(ValueError, match=rf"{path}: not a readable session file"):
         NextBestView.load(session)
+
+
+def test_out_replaces_the_poses_whole_and_a_bad_out_is_one_line(tmp_path, monkeypatch):
+    """``--out`` wrote in place: on a full disk the previous poses were left cut while the message said
+    the finished work was kept; an ``--out`` in a missing folder was a traceback."""
+    import errno
+    import pathlib
+
+    folder = _captures(tmp_path / "captures")
+    out = tmp_path / "next.json"
+    base = ["--method", "uniform", "--captures", str(folder), "--out", str(out)]
+    assert next_view(base) == 0
+    before = out.read_text()
+    real = pathlib.Path.write_text
+
+    def full_disk(self, *args, **kwargs):
+        real(self, "{cut", encoding="utf-8")  # a write that fails part-way
+        raise OSError(errno.ENOSPC, "No space left on device", str(self))
+
+    monkeypatch.setattr(pathlib.Path, "write_text", full_disk)
+    with pytest.raises(OSError):
+        next_view([*base, "--count", "2"])
+    monkeypatch.undo()
+    assert out.read_text() == before  # the previous poses, whole
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["captures", "next.json"]  # no temporary left
+    _refused(["--captures", str(folder), "--out", str(tmp_path / "missing" / "next.json")],
+             "is in a folder that does not exist")  # fmt: skip
+    _refused(["--captures", str(folder), "--out", str(folder)], "is a folder")
