@@ -26,6 +26,7 @@ from data_gen.shards import ShardWriter, claim_folder, hold_folder, record_folde
 from data_gen.splits import SplitConfig, assign_splits, unit_hash
 from pun_lightning.formats import shards
 from pun_lightning.geometry import DEFAULT_FOV_DEG, DEFAULT_RADIUS_M, canonical_anchors, intrinsics, look_at_directions
+from pun_lightning.views import image_pixels
 
 OFFICIAL_METRICS = {"psnr": "PSNR", "ssim": "SSIM", "mse": "MSE", "lpips": "LPIPS"}
 OFFICIAL_VIEWS = 48
@@ -42,8 +43,11 @@ def _official_sample(instance_dir: Path, category: str, view: int, poses: np.nda
     try:
         image = Image.open(image_path)
         image.load()
-    except OSError as error:
+    except (OSError, Image.DecompressionBombError) as error:  # a header claiming a huge image: one bad view
         raise ValueError(f"{image_path}: unreadable image ({error})") from error
+    if image.mode != "RGBA":  # by its mode and bit depth: 16-bit grey scaled, not clipped to white
+        pixels = image_pixels(image)
+        image = Image.fromarray(pixels, "RGBA" if pixels.shape[-1] == 4 else "RGB")
     if image.mode == "RGBA":  # alpha-0 pixels to white, as the reference does
         white = Image.new("RGBA", image.size, (255, 255, 255, 255))
         image = Image.alpha_composite(white, image)
@@ -133,6 +137,12 @@ def import_num(
     if not src.is_dir():
         raise FileNotFoundError(f"import-num: --src {src} is not a folder")
     instances = sorted(p for p in src.glob("*/*") if p.is_dir() and (p / "uncertainties").is_dir())
+    seen: dict[Path, Path] = {}
+    for instance in instances:  # a symbolic link to another instance would import it twice
+        first = seen.setdefault(instance.resolve(), instance)
+        if first != instance:
+            raise ValueError(f"import-num: {instance} and {first} are the same folder (a symbolic link); "
+                             "remove one of them from --src")  # fmt: skip
     if not instances:
         raise FileNotFoundError(f"import-num: {src} has no <synset>/<instance>/uncertainties folders")
     settings = {"src": str(src), "splits": json.loads(json.dumps(splits.__dict__, default=list)),

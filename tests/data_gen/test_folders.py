@@ -195,3 +195,43 @@ def test_import_num_overwrite_keeps_the_users_files_and_a_bad_shard_size_is_one_
         "import-num: --objects_per_shard must be a positive object count, got -1"
     )
     assert not (tmp_path / "empty").exists()
+
+
+def test_import_num_reads_a_bomb_a_16_bit_grey_image_and_a_symlinked_instance_as_it_should(tmp_path):
+    """One PNG whose header claims a huge image aborted the whole import; a 16-bit grey image imported as
+    pure white; an instance linked twice was imported twice."""
+    import shutil
+    import struct
+    import zlib
+
+    import numpy as np
+    from PIL import Image
+
+    src = tmp_path / "num"
+    shutil.copytree(FIXTURE, src)
+    instance = next(path for path in src.glob("*/*") if (path / "images").is_dir())
+    bomb = instance / "images" / "viewpoint_3_offset_phi_0.png"
+    data = bytearray(bomb.read_bytes())  # IHDR: width and height at bytes 16-24, its CRC after them
+    data[16:24] = struct.pack(">II", 200_000, 200_000)
+    data[29:33] = struct.pack(">I", zlib.crc32(bytes(data[12:29])))
+    bomb.write_bytes(bytes(data))
+    grey = instance / "images" / "viewpoint_5_offset_phi_0.png"
+    Image.fromarray(np.full((64, 64), 30_000, np.uint16)).save(grey)
+    manifest = import_num(src, tmp_path / "out")
+    reasons = " ".join(failure["reason"] for failure in manifest["failures"])
+    assert "viewpoint_3_offset_phi_0.png: unreadable image" in reasons and len(manifest["failures"]) == 1
+    import io
+    import tarfile
+
+    members = {}
+    for shard in (tmp_path / "out").glob("*.tar"):
+        with tarfile.open(shard) as archive:
+            members |= {member.name: archive.extractfile(member).read() for member in archive.getmembers()}
+    (name,) = [name for name in members if name.endswith(f"{instance.name}__v005.{shards.IMAGE_KEY}")]
+    pixels = np.asarray(Image.open(io.BytesIO(members[name])))
+    assert pixels.shape == (64, 64, 3) and abs(pixels.mean() - 30_000 / 65_535 * 255) < 1  # not white
+
+    (instance.parent / "linked").symlink_to(instance, target_is_directory=True)
+    with pytest.raises(ValueError, match=r"and .* are the same folder \(a symbolic link\)"):
+        import_num(src, tmp_path / "again")
+    assert not (tmp_path / "again").exists()
