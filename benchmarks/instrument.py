@@ -100,17 +100,22 @@ def main() -> None:
     parser.add_argument("--new-banks", default="data/banks/quickstart-val-instrument")
     parser.add_argument("--data-config", default=str(REPO / "configs" / "data" / "quickstart.yaml"))
     parser.add_argument("--threads", type=int, default=2, help="torch threads (the fit times depend on it)")
+    parser.add_argument("--instruments", default="old,new", help="which to measure, in this order")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     data = read_data_config(args.data_config)
     refs = {ref.name: ref for chunk in plan_chunks(data) if chunk.split == "val" for ref in chunk.refs}
-    instruments = (("old", args.old_banks, OLD, data.render.samples), ("new", args.new_banks, NEW, 32))
+    instruments = [("old", args.old_banks, OLD, data.render.samples), ("new", args.new_banks, NEW, 32)]
+    instruments = [item for item in instruments if item[0] in args.instruments.split(",")]
     columns = ("train", "eval", "fit_s", "field_seeds", "render_seed", "rotations", "rotations_best_minus_mean",
                "all_eval_minus_uniform")  # fmt: skip
     print("| object | instrument | " + " | ".join(columns) + " |")
     print("|---|---|" + "---:|" * len(columns))
     rows: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
-    for name, folder, settings, samples in instruments:
+    order = args.instruments.split(",")
+    for name, folder, settings, samples in sorted(instruments, key=lambda item: order.index(item[0])):
+        if name not in order:
+            continue
         banks = find_banks(folder)[: args.objects]
         renderer = BlenderRenderer(dataclasses.replace(data.render, samples=samples))
         try:
@@ -123,11 +128,14 @@ def main() -> None:
         finally:
             renderer.close()
     print()
-    for name in ("old", "new"):
-        mean = {c: float(np.mean([row[c] for row in rows[name]])) for c in columns}
+    means = {
+        name: {c: float(np.mean([row[c] for row in found])) for c in columns} for name, found in rows.items() if found
+    }
+    for name, mean in means.items():
         print(f"| mean | {name} | " + " | ".join(f"{mean[c]:.2f}" for c in columns) + " |")
-    old = {c: float(np.mean([row[c] for row in rows["old"]])) for c in columns}
-    new = {c: float(np.mean([row[c] for row in rows["new"]])) for c in columns}
+    if len(means) < 2:
+        return
+    old, new = means["old"], means["new"]
     noise = max(new["field_seeds"], new["render_seed"])
     print(f"\nbars (new): training poses {new['train']:.2f} dB (>= 35); all-eval - uniform "
           f"{new['all_eval_minus_uniform']:+.2f} dB (>= 3); noise {noise:.2f} against half the rotations' spread "

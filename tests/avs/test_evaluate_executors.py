@@ -169,3 +169,21 @@ def test_a_second_corrupt_cell_keeps_the_first(tmp_path):
         set_aside(cell, "test", "evaluate", "again")
     assert sorted(path.name for path in tmp_path.iterdir()) == ["a.json.corrupt", "a.json.corrupt.1"]
     assert (tmp_path / "a.json.corrupt").read_text() == "{cut"
+
+
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        ("cr_threshold", float("nan"), "cr_threshold must be a positive distance, got nan"),
+        ("cr_threshold", -1.0, "cr_threshold must be a positive distance, got -1.0"),
+        ("max_objects", -1, "max_objects must be a positive object count or null, got -1"),
+        ("object_scale", 0.0, "object_scale must be a positive length or null, got 0.0"),
+        ("object_scale", float("nan"), "object_scale must be a positive length or null, got nan"),
+        ("score_at", [0, 5], r"score_at: \[0\] are not numbers of views"),
+    ],
+)
+def test_values_that_gave_wrong_tables_are_refused_naming_the_key(key, value, message, tmp_path):
+    from pun_lightning.app.evaluate import EvaluateConfig
+
+    with pytest.raises(ValueError, match=rf"^evaluate: {message}"):
+        EvaluateConfig(methods=["random"], banks=str(tmp_path), **{key: value})

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -162,6 +163,8 @@ class EvaluateConfig(SelectionSettings):
         problem = executor_problem(self.executor)
         if problem is not None:
             raise ValueError(f"evaluate: {problem}")
+        for problem in self._value_problems():
+            raise ValueError(f"evaluate: {problem}")
         if self.scored_only and not self.resume:
             raise ValueError("scored_only: true reports the cells that resume keeps; set resume: true too")
         # A per-method key may name any method: one not in ``methods`` is unused, so a run of a few of a
@@ -200,6 +203,21 @@ class EvaluateConfig(SelectionSettings):
             make_backbone(self.backbone, getattr(self, entry.key))
         if self.coverage_px is not None and self.coverage_px < 1:
             raise ValueError(f"evaluate: coverage_px must be a positive pixel count or null, got {self.coverage_px}")
+
+    def _value_problems(self) -> list[str]:
+        """The values that were accepted in silence and gave wrong tables (docs/reliability.md)."""
+        problems = []
+        if not (isinstance(self.cr_threshold, (int, float)) and math.isfinite(self.cr_threshold)
+                and self.cr_threshold > 0):  # fmt: skip
+            problems.append(f"cr_threshold must be a positive distance, got {self.cr_threshold!r}")
+        if self.max_objects is not None and not (isinstance(self.max_objects, int) and self.max_objects >= 1):
+            problems.append(f"max_objects must be a positive object count or null, got {self.max_objects!r}")
+        if self.object_scale is not None and not (math.isfinite(self.object_scale) and self.object_scale > 0):
+            problems.append(f"object_scale must be a positive length or null, got {self.object_scale!r}")
+        bad = [k for k in self.score_at if not isinstance(k, int) or k < 1]
+        if bad:  # (one past num_views is left out of the tables: a sweep over num_views keeps one score_at)
+            problems.append(f"score_at: {bad} are not numbers of views")
+        return problems
 
     def method_seeds(self, spec: str) -> list[int]:
         return self.seeds_per_method.get(spec, self.seeds)
