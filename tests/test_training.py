@@ -598,3 +598,27 @@ def test_a_umap_of_another_type_or_shape_is_refused_by_verify_and_by_the_loader(
         verify(root)
     with pytest.raises(DatasetError, match=where + problem):
         main(["validate", "--config", TINY, "--data.root", str(root), f"--trainer.default_root_dir={tmp_path}"])
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--data.metric", "foo"], r"^fit: unknown metric 'foo'; expected one of psnr, ssim, mse, lpips"),
+        (["--model.backbone", "vit_tiny_patch17_224"], r"^fit: model.backbone: timm has no model 'vit_tiny_patch17"),
+        (["--data.root", "/nonexistent/num"], r"^fit: /nonexistent/num/manifest.json: no manifest"),
+    ],
+    ids=["metric", "backbone", "no-dataset"],
+)
+def test_a_bad_training_setting_is_one_line_naming_it(args, message, tiny_dataset, tmp_path, monkeypatch):
+    """They were tracebacks (a DatasetError, timm's RuntimeError, a ValueError); the variable shows one."""
+    from pun_lightning.app.cli import TRACEBACK_VARIABLE
+    from pun_lightning.app.cli import main as cli_main
+
+    command = ["fit", "--config", TINY, "--data.root", str(tiny_dataset), f"--trainer.default_root_dir={tmp_path}",
+               *args]  # fmt: skip
+    with pytest.raises(SystemExit, match=message) as refused:
+        cli_main(command)
+    assert "\n" not in str(refused.value.code) and TRACEBACK_VARIABLE in str(refused.value.code)
+    monkeypatch.setenv(TRACEBACK_VARIABLE, "1")
+    with pytest.raises(ValueError):
+        cli_main(command)

@@ -8,6 +8,7 @@ training stack, several seconds). docs/architecture.md lists what each command's
 from __future__ import annotations
 
 import errno
+import os
 import sys
 from collections.abc import Sequence
 
@@ -24,6 +25,8 @@ COMMANDS = (
     ("next-view", "the next camera pose for your own captures (transforms.json)"),
 )
 TRAINING_COMMANDS = ("fit", "validate", "test", "predict")
+#: Set (to anything) to see the traceback of a refusal that the training commands print in one line.
+TRACEBACK_VARIABLE = "PUN_LIGHTNING_TRACEBACK"
 
 
 def usage() -> str:
@@ -73,11 +76,11 @@ def _dispatch(args: Sequence[str] | None, argv: list[str]) -> int:
         print(f"{PROG}: unknown command {first!r}\n\n{usage()}", file=sys.stderr)
         return 2
     from pun_lightning.app.train import main as train_main
-    from pun_lightning.devices import DeviceError
-    from pun_lightning.formats.checkpoints import CheckpointError
 
     try:
         train_main(args)  # None: LightningCLI reads sys.argv itself
-    except (CheckpointError, DeviceError) as error:  # a refused checkpoint or device: its message, no traceback
-        raise SystemExit(f"{first}: {error}") from None
+    except ValueError as error:  # bad input (a refused checkpoint, device, dataset, metric, backbone): one line
+        if os.environ.get(TRACEBACK_VARIABLE):
+            raise
+        raise SystemExit(f"{first}: {error} ({TRACEBACK_VARIABLE}=1 shows the traceback)") from None
     return 0

@@ -83,6 +83,16 @@ def _create_backbone(name: str, pretrained: bool, outputs: int, kwargs: dict[str
     return timm.create_model(name, pretrained=pretrained, num_classes=outputs, **kwargs)
 
 
+def create_backbone(name: str, pretrained: bool, outputs: int, kwargs: dict[str, Any], image_size: int | None):
+    """``_create_backbone``, with a model timm does not know refused naming ``model.backbone``."""
+    import timm
+
+    if not timm.is_model(name):
+        close = timm.list_models(f"*{name.split('_')[0]}*")[:5] if name else []
+        raise ValueError(f"model.backbone: timm has no model {name!r}" + (f" (close: {close})" if close else ""))
+    return _create_backbone(name, pretrained, outputs, kwargs, image_size)
+
+
 class UPNet(pl.LightningModule):
     """The uncertainty-prediction network.
 
@@ -123,7 +133,7 @@ class UPNet(pl.LightningModule):
         self.save_hyperparameters()
         check_metric(metric)
         download = pretrained and pretrained_path is None
-        self.net = _create_backbone(backbone, download, num_anchors, dict(backbone_kwargs or {}), image_size)
+        self.net = create_backbone(backbone, download, num_anchors, dict(backbone_kwargs or {}), image_size)
         if pretrained_path is not None:
             self._load_backbone(Path(pretrained_path))
         self.register_buffer("target_mean", torch.zeros(num_anchors))
