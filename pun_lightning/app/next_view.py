@@ -255,6 +255,9 @@ def _parser() -> argparse.ArgumentParser:
 def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
     """The next poses for the captures in ``options.captures``; returns the transforms-style JSON."""
     folder = Path(options.captures)
+    if not folder.is_dir():
+        raise ValueError(f"--captures {folder} is not a folder (it is the folder that holds transforms.json and its "
+                         "images)" if folder.exists() else f"--captures {folder} does not exist")  # fmt: skip
     transforms = folder / "transforms.json"
     cameras = read_transforms(transforms)
     for index, path in enumerate(cameras.file_paths):  # the images are the folder's own

@@ -23,6 +23,7 @@ Conventions (PROTOCOL §1), defined here once for the whole project:
 from __future__ import annotations
 
 import functools
+import math
 import sys
 from typing import TYPE_CHECKING
 
@@ -241,6 +242,10 @@ def camera_rays_torch(c2w: torch.Tensor, intrinsics: torch.Tensor, height: int, 
     return c2w[:, :3, 3], offset / length[:, None], 1.0 / length
 
 
+#: The fields of view a pinhole camera may have (``check_intrinsics``).
+MIN_FOV_DEG, MAX_FOV_DEG = 0.1, 170.0
+
+
 def check_intrinsics(k: np.ndarray, width_px: int, height_px: int, where: str = "camera") -> None:
     """Refuse a pinhole camera no image can come from: a size that is not positive, a focal length that
     is not a positive finite number (0 puts every ray at infinity; a negative one turns the image 180°),
@@ -250,9 +255,16 @@ def check_intrinsics(k: np.ndarray, width_px: int, height_px: int, where: str = 
         raise ValueError(f"{where}: image size {width_px}×{height_px} px; expected positive w and h")
     if k.shape != (3, 3) or not np.isfinite(k).all():
         raise ValueError(f"{where}: intrinsics {k.tolist()} are not a 3×3 matrix of finite numbers")
-    for name, value in (("fl_x", k[0, 0]), ("fl_y", k[1, 1])):
+    for name, value, size in (("fl_x", k[0, 0], width_px), ("fl_y", k[1, 1], height_px)):
         if not value > 0:
             raise ValueError(f"{where}: {name} = {value:g} px; a focal length is positive")
+        fov = math.degrees(2 * math.atan(0.5 * size / value))
+        if not MIN_FOV_DEG <= fov <= MAX_FOV_DEG:  # 1e-9 px or 1e12 px: no camera; a fisheye is no pinhole
+            raise ValueError(f"{where}: {name} = {value:g} px gives a {fov:.3g}° field of view over {size} px; a "
+                             f"pinhole camera here has {MIN_FOV_DEG:g}°..{MAX_FOV_DEG:g}°")  # fmt: skip
+    if k[0, 1] != 0 or not np.array_equal(k[2], [0.0, 0.0, 1.0]) or k[1, 0] != 0:
+        raise ValueError(f"{where}: intrinsics {k.tolist()} are skewed or not a pinhole matrix (expected "
+                         "[[fx, 0, cx], [0, fy, cy], [0, 0, 1]])")  # fmt: skip
     for name, value, size in (("cx", k[0, 2], width_px), ("cy", k[1, 2], height_px)):
         if not 0.0 <= value <= size:
             raise ValueError(f"{where}: {name} = {value:g} px is outside the image (0..{size} px)")

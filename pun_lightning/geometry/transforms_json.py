@@ -90,6 +90,23 @@ def _field(mapping: dict[str, Any], key: str, where: str, path: Path) -> Any:
     return mapping[key]
 
 
+def _number(mapping: dict[str, Any], key: str, path: Path) -> float:
+    """A top-level number of the file, finite, or ``ValueError`` naming the file, key and value."""
+    value = mapping[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{path}: {key!r} = {value!r}; expected a finite number")
+    return float(value)
+
+
+def _pixels(mapping: dict[str, Any], key: str, path: Path) -> int:
+    """An image side: a positive whole number of pixels (32.9 was truncated to 32)."""
+    value = _field(mapping, key, "the top level", path)
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            or value != int(value) or value < 1):  # fmt: skip
+        raise ValueError(f"{path}: {key!r} = {value!r}; expected a positive whole number of pixels")
+    return int(value)
+
+
 def read_transforms(path: str | Path) -> CameraSet:
     """Read a ``transforms.json`` file.
 
@@ -109,26 +126,38 @@ def read_transforms(path: str | Path) -> CameraSet:
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a JSON object at the top level, got {type(data).__name__}")
 
-    width = int(_field(data, "w", "the top level", path))
-    height = int(_field(data, "h", "the top level", path))
+    width = _pixels(data, "w", path)
+    height = _pixels(data, "h", path)
     if "fl_x" in data:
-        fl_x = float(data["fl_x"])
+        fl_x = _number(data, "fl_x", path)
     elif "camera_angle_x" in data:
-        fl_x = 0.5 * width / math.tan(0.5 * float(data["camera_angle_x"]))
+        angle = _number(data, "camera_angle_x", path)
+        if not 0 < angle < math.pi:
+            raise ValueError(f"{path}: 'camera_angle_x' = {angle!r} rad; a field of view is between 0 and π")
+        fl_x = 0.5 * width / math.tan(0.5 * angle)
     else:
         raise KeyError(
             f"{path}: the top level has neither 'fl_x' nor 'camera_angle_x'; one is needed for the focal length"
         )
-    fl_y = float(data.get("fl_y", fl_x))
-    cx = float(data.get("cx", 0.5 * width))
-    cy = float(data.get("cy", 0.5 * height))
+    fl_y = _number(data, "fl_y", path) if "fl_y" in data else fl_x
+    cx = _number(data, "cx", path) if "cx" in data else 0.5 * width
+    cy = _number(data, "cy", path) if "cy" in data else 0.5 * height
 
     frames = _field(data, "frames", "the top level", path)
+    if not isinstance(frames, list):
+        raise ValueError(f"{path}: 'frames' must be a list of frames, got {type(frames).__name__}")
     poses, file_paths = [], []
     for index, frame in enumerate(frames):
         where = f"frame {index}"
+        if not isinstance(frame, dict):
+            raise ValueError(f"{path}: {where} must be an object with file_path and transform_matrix")
         file_paths.append(str(_field(frame, "file_path", where, path)))
-        matrix = np.asarray(_field(frame, "transform_matrix", where, path), dtype=np.float64)
+        value = _field(frame, "transform_matrix", where, path)
+        try:
+            matrix = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):  # ragged rows, strings
+            raise ValueError(f"{path}: {where} 'transform_matrix' must be a 4×4 matrix of finite numbers, got "
+                             f"{str(value)[:60]!r}") from None  # fmt: skip
         if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
             raise ValueError(
                 f"{path}: {where} 'transform_matrix' must be a 4×4 matrix of finite numbers, got shape {matrix.shape}"

@@ -53,7 +53,7 @@ def _refused(args: list[str], *fragments: str) -> str:
 @pytest.mark.parametrize(("camera", "fragment"), [
     ({"fl_x": 0.0}, "fl_x = 0 px; a focal length is positive"),
     ({"fl_x": -40.0}, "fl_x = -40 px; a focal length is positive"),  # it turned the image 180°
-    ({"w": 0}, "image size 0×32 px"),
+    ({"w": 0}, "'w' = 0; expected a positive whole number of pixels"),
     ({"cx": 500.0}, "cx = 500 px is outside the image (0..32 px)"),
 ])  # fmt: skip
 def test_an_impossible_camera_is_refused(camera, fragment, tmp_path):
@@ -183,3 +183,45 @@ def test_out_replaces_the_poses_whole_and_a_bad_out_is_one_line(tmp_path, monkey
     _refused(["--captures", str(folder), "--out", str(tmp_path / "missing" / "next.json")],
              "is in a folder that does not exist")  # fmt: skip
     _refused(["--captures", str(folder), "--out", str(folder)], "is a folder")
+
+
+def _edited(tmp_path, edit) -> Path:
+    folder = _captures(tmp_path / "captures")
+    data = json.loads((folder / "transforms.json").read_text())
+    edit(data)
+    (folder / "transforms.json").write_text(json.dumps(data))
+    return folder
+
+
+def _focal(value):
+    def edit(data):
+        data.pop("camera_angle_x", None)
+        data.update(fl_x=value, fl_y=value, cx=16, cy=16)
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    "edit, fragment",
+    [
+        (lambda d: d.update(camera_angle_x=0), "'camera_angle_x' = 0.0 rad; a field of view is between 0 and π"),
+        (lambda d: d.update(camera_angle_x=3.13), "gives a 179° field of view over 32 px"),
+        (_focal(1e12), "fl_x = 1e+12 px gives a 1.83e-09° field of view"),
+        (_focal(1e-9), "fl_x = 1e-09 px gives a 180° field of view"),
+        (lambda d: d.update(w=32.9), "'w' = 32.9; expected a positive whole number of pixels"),
+        (lambda d: d.update(frames=None), "'frames' must be a list of frames, got NoneType"),
+        (lambda d: d["frames"][0].update(transform_matrix=[[1, 0], [0]]), "frame 0 'transform_matrix' must be a 4×4"),
+        (lambda d: d["frames"][0].update(transform_matrix="eye"), "frame 0 'transform_matrix' must be a 4×4"),
+    ],
+    ids=["angle-0", "angle-179", "fl-1e12", "fl-1e-9", "w-32.9", "frames-null", "ragged", "string"],
+)
+def test_a_degenerate_camera_or_a_malformed_file_is_one_line_naming_the_file(edit, fragment, tmp_path):
+    """Tracebacks (a division by zero, an integer overflow, None not iterable) or values passed in silence
+    (a 179° pinhole, w truncated to 32)."""
+    folder = _edited(tmp_path, edit)
+    _refused(["--captures", str(folder)], f"{folder / 'transforms.json'}: ", fragment)
+
+
+def test_captures_naming_a_file_is_one_line(tmp_path):
+    folder = _captures(tmp_path / "captures")
+    _refused(["--captures", str(folder / "transforms.json")], "is not a folder")
