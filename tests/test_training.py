@@ -622,3 +622,20 @@ def test_a_bad_training_setting_is_one_line_naming_it(args, message, tiny_datase
     monkeypatch.setenv(TRACEBACK_VARIABLE, "1")
     with pytest.raises(ValueError):
         cli_main(command)
+
+
+@pytest.mark.parametrize(
+    "arg, message",
+    [
+        ("--data.shuffle_buffer=-1", r"^fit: data.shuffle_buffer: -1; expected a whole number of at least 0"),
+        ("--data.batch_size=0", r"^fit: data.batch_size: 0; expected a whole number of at least 1"),
+        ("--model.warmup_epochs=-3", r"^fit: model.warmup_epochs: -3 is not a valid value"),
+        ("--model.lr=0", r"^fit: model.lr: 0.0 is not a valid value"),
+    ],
+)
+def test_a_training_value_that_was_accepted_in_silence_is_refused(arg, message, tiny_dataset, tmp_path):
+    from pun_lightning.app.cli import main as cli_main
+
+    with pytest.raises(SystemExit, match=message):
+        cli_main(["fit", "--config", TINY, "--data.root", str(tiny_dataset), f"--trainer.default_root_dir={tmp_path}",
+                  arg])  # fmt: skip

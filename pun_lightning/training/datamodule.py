@@ -265,6 +265,13 @@ class NUMDataModule(pl.LightningDataModule):
                                          or per_category < 1):  # fmt: skip
             raise ValueError(f"data.train_objects_per_category: {per_category!r}; expected a positive number of "
                              "objects, or null for all")  # fmt: skip
+        counts = {"batch_size": (batch_size, 1), "num_workers": (num_workers, 0), "shuffle_buffer": (shuffle_buffer, 0)}
+        for key, (value, low) in counts.items():
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"data.{key}: {value!r}; expected a whole number of at least {low}")
+        if image_size is not None and (isinstance(image_size, bool) or not isinstance(image_size, int)
+                                       or image_size < 1):  # fmt: skip
+            raise ValueError(f"data.image_size: {image_size!r}; expected a positive number of pixels, or null")
         self.root = Path(root)
         self._manifest: dict[str, Any] | None = None
         self._verified: set[tuple[str, int, int]] = set()  # (shard, size, mtime) checked in this process

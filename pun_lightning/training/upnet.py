@@ -132,6 +132,15 @@ class UPNet(pl.LightningModule):
         super().__init__()
         self.save_hyperparameters()
         check_metric(metric)
+        checks = (
+            ("lr", lr, lr > 0),
+            ("weight_decay", weight_decay, weight_decay >= 0),
+            ("warmup_epochs", warmup_epochs, isinstance(warmup_epochs, int) and warmup_epochs >= 0),
+            ("num_anchors", num_anchors, isinstance(num_anchors, int) and num_anchors >= 1),
+        )
+        for key, value, ok in checks:
+            if isinstance(value, bool) or not ok:
+                raise ValueError(f"model.{key}: {value!r} is not a valid value")
         download = pretrained and pretrained_path is None
         self.net = create_backbone(backbone, download, num_anchors, dict(backbone_kwargs or {}), image_size)
         if pretrained_path is not None:
