@@ -96,6 +96,7 @@ def measure(env: BankEnvironment, settings: dict, renderer: BlenderRenderer, sam
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", type=int, default=5)
+    parser.add_argument("--start", type=int, default=0, help="skip the first START objects (to extend a run)")
     parser.add_argument("--old-banks", default="data/banks/quickstart-val-verdict")
     parser.add_argument("--new-banks", default="data/banks/quickstart-val-instrument")
     parser.add_argument("--data-config", default=str(REPO / "configs" / "data" / "quickstart.yaml"))
@@ -116,7 +117,7 @@ def main() -> None:
     for name, folder, settings, samples in sorted(instruments, key=lambda item: order.index(item[0])):
         if name not in order:
             continue
-        banks = find_banks(folder)[: args.objects]
+        banks = find_banks(folder)[args.start : args.start + args.objects]
         renderer = BlenderRenderer(dataclasses.replace(data.render, samples=samples))
         try:
             for bank in banks:
