@@ -165,10 +165,12 @@ def main(args: Sequence[str] | None = None) -> int:
     namespace = parser.parse_args(list(args) if args is not None else None)
     options = namespace[namespace.command]
     if namespace.command == "select":
+        from data_gen.objects.sources import ObjectLoadError
+
         try:
             select_command(_config(SelectConfig, options))
             return 0
-        except (ValueError, FileNotFoundError) as error:  # bad input: the message names it; no traceback
+        except (ValueError, FileNotFoundError, ObjectLoadError) as error:  # bad input (a broken mesh): one line
             raise SystemExit(f"select: {error}") from error
     try:
         config = _config(EvaluateConfig, options)

@@ -713,3 +713,18 @@ def test_a_bank_trains_the_field_on_cleaner_renders_and_keeps_upnets_input(tiny_
     np.testing.assert_array_equal(clean.views.c2w, plain.views.c2w)
     assert not np.array_equal(clean.views.rgba, plain.views.rgba)
     assert clean.meta["field_samples"] == 32 and "field_samples" not in plain.meta
+
+
+@pytest.mark.blender
+def test_select_on_a_broken_mesh_or_with_a_render_typo_is_one_line(tiny_banks, tmp_path):
+    """A broken mesh was a traceback (ObjectLoadError); a `--render` typo with a bank was ignored."""
+    from pun_lightning.app.avs_cli import main
+
+    mesh = tmp_path / "broken.obj"
+    mesh.write_text("v 0 0 0\nf 1 2 3\n")
+    with pytest.raises(SystemExit, match=r"^select: .*broken\.obj\): the file has no faces"):
+        main(["select", "--object", str(mesh), "--method", "random", "--num-views", "2", "--score", "false"])
+    bank = str(find_banks(tiny_banks)[0])
+    with pytest.raises(SystemExit, match=r"render: unknown key\(s\) \['samplez'\].*did you mean 'samples'"):
+        main(["select", "--object", bank, "--method", "random", "--num-views", "2", "--score", "false",
+              "--render", "{samplez: 3}"])  # fmt: skip

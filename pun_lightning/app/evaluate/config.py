@@ -69,6 +69,9 @@ class SelectionSettings:
                                                                 "radiance_field"))  # fmt: skip
         if self.backbone not in backbone_names():
             raise ValueError(f"backbone {self.backbone!r} is not one of {list(backbone_names())}")
+        from data_gen.settings import RenderSettings  # no bpy: the settings' dataclass only
+
+        from_mapping(RenderSettings, self.render, "render")  # a typo is refused, whether or not a mesh is rendered
 
 
 @dataclasses.dataclass(frozen=True)
