@@ -52,18 +52,23 @@ def read_dataset(root: str | Path) -> dict[str, Any]:
     anchors = 12 * nside * nside
     labels: dict[str, list[np.ndarray]] = {metric: [] for metric in metrics}
     complexity: list[np.ndarray] = []
-    for shard in sorted(manifest["shards"]):
+    for shard, entry in sorted(manifest["shards"].items()):
         path = root / shard
+        shards.check_shard(path, entry, root / shards.MANIFEST_FILE)  # as every reader: size and SHA-256
         for base, sample in shards.tar_samples(path):
+            where = f"{path} sample {base}"
             for metric in metrics:
                 key = shards.umap_key(metric, nside)
                 if key not in sample:
-                    raise shards.DatasetError(f"{path} sample {base}: key {key!r} is missing")
-                labels[metric].append(shards.decode_npy(sample[key]).astype(np.float64))
+                    raise shards.DatasetError(f"{where}: key {key!r} is missing")
+                labels[metric].append(shards.decode_umap(sample[key], where, key, anchors).astype(np.float64))
             key = shards.complexity_key(nside)
             values = shards.decode_npy(sample[key]) if key in sample else None
             if values is not None and values.shape != (len(shards.COMPLEXITY_MEASURES), anchors):
-                raise shards.DatasetError(f"{path} sample {base}: key {key!r} has shape {values.shape}")
+                raise shards.DatasetError(f"{where}: key {key!r} has shape {values.shape}")
+            if values is not None and not np.isfinite(values).all():  # NaN marks "no complexity": never a value
+                raise shards.DatasetError(f"{where}: key {key!r} has {int((~np.isfinite(values)).sum())} non-finite "
+                                          "values (python -m data_gen verify names every bad sample)")  # fmt: skip
             complexity.append(
                 values if values is not None else np.full((len(shards.COMPLEXITY_MEASURES), anchors), np.nan)
             )

@@ -59,15 +59,10 @@ def verify(out_dir: str | Path) -> str:
     total, seen, with_complexity = 0, {}, 0
     for shard, entry in sorted(manifest["shards"].items()):
         path = out_dir / shard
-        if not path.is_file():
-            raise VerificationError(f"{path}: listed in the manifest but missing")
-        if "bytes" in entry and path.stat().st_size != entry["bytes"]:
-            raise VerificationError(f"{path}: {path.stat().st_size} bytes, the manifest says {entry['bytes']}")
-        digest = shards.file_sha256(path)
-        if digest != entry["sha256"]:
-            raise VerificationError(
-                f"{path}: SHA-256 {digest[:12]}… differs from the manifest's {entry['sha256'][:12]}…"
-            )
+        try:
+            shards.check_shard(path, entry, out_dir / shards.MANIFEST_FILE)
+        except shards.DatasetError as error:
+            raise VerificationError(str(error)) from None
         count = 0
         listed = {shards.object_key(*name.split("/", 1)) for name in entry.get("objects", [])}
         for key, members in _samples(path):

@@ -190,6 +190,28 @@ def decode_npy(data: bytes) -> np.ndarray:
     return np.load(io.BytesIO(data), allow_pickle=False)
 
 
+#: What every reader says of a shard that no longer matches its manifest entry.
+SHARD_CHANGED = "the shard was cut or replaced after it was written; python -m data_gen verify checks the whole dataset"
+
+
+def check_shard(path: Path, entry: dict[str, Any], where: Path, full: bool = True) -> None:
+    """``DatasetError`` unless the shard at ``path`` has the size and (``full``) the SHA-256 that its
+    entry in the manifest ``where`` records: every reader of shards checks them before it reads one."""
+    if not path.is_file():
+        raise DatasetError(f"{path}: listed in {where} but missing")
+    size = path.stat().st_size
+    if "bytes" in entry and size != entry["bytes"]:
+        raise DatasetError(f"{path}: {size} bytes, {where} says {entry['bytes']}: {SHARD_CHANGED}")
+    if full:
+        digest = file_sha256(path)
+        if digest != entry["sha256"]:
+            raise DatasetError(f"{path}: SHA-256 {digest[:12]}… differs from {where}'s {entry['sha256'][:12]}…: "
+                               f"{SHARD_CHANGED}")  # fmt: skip
+    elif "bytes" not in entry:
+        raise DatasetError(f"{where}: no shard sizes (a dataset written before they were recorded), so "
+                           "data.check=size cannot check it; use data.check=full")  # fmt: skip
+
+
 #: The value types a UMap member may hold (written as float32; float64 is read as well, losslessly).
 UMAP_DTYPES = (np.float32, np.float64)
 

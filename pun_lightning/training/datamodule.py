@@ -40,9 +40,9 @@ from pun_lightning.formats.shards import (
     META_KEY,
     POSE_KEY,
     DatasetError,
+    check_shard,
     decode_npy,
     decode_umap,
-    file_sha256,
     object_key,
     object_of_sample_key,
     read_manifest,
@@ -321,17 +321,7 @@ class NUMDataModule(pl.LightningDataModule):
         key = (shard, stat.st_size, stat.st_mtime_ns)
         if key in self._verified:
             return str(path)
-        fix = "the shard was cut or replaced after it was written; python -m data_gen verify checks the whole dataset"
-        if "bytes" in entry and stat.st_size != entry["bytes"]:
-            raise DatasetError(f"{path}: {stat.st_size} bytes, {where} says {entry['bytes']}: {fix}")
-        if self.hparams.check == "full":
-            digest = file_sha256(path)
-            if digest != entry["sha256"]:
-                raise DatasetError(f"{path}: SHA-256 {digest[:12]}… differs from {where}'s {entry['sha256'][:12]}…: "
-                                   f"{fix}")  # fmt: skip
-        elif "bytes" not in entry:
-            raise DatasetError(f"{where}: no shard sizes (a dataset written before they were recorded), so "
-                               "data.check=size cannot check it; use data.check=full")  # fmt: skip
+        check_shard(path, entry, where, full=self.hparams.check == "full")
         self._verified.add(key)
         return str(path)
 
