@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,7 +30,6 @@ from jsonargparse import ActionConfigFile, ArgumentParser
 
 from data_gen.bank import BankConfig
 from data_gen.config import GenerateConfig, config_from_dict
-from data_gen.settings import RenderDeviceError
 from data_gen.splits import SplitConfig
 
 
@@ -94,8 +94,10 @@ def main(args: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status. A full disk, or a render device that is not there, is one line."""
     try:
         return _main(args)
-    except RenderDeviceError as error:
-        raise SystemExit(f"data_gen: {error}") from None
+    except ValueError as error:  # bad input (a render device, a synthesizer, a setting): one line
+        if os.environ.get("PUN_LIGHTNING_TRACEBACK"):
+            raise
+        raise SystemExit(f"data_gen: {error} (PUN_LIGHTNING_TRACEBACK=1 shows the traceback)") from None
     except OSError as error:
         if error.errno != errno.ENOSPC:
             raise

@@ -235,3 +235,18 @@ def test_import_num_reads_a_bomb_a_16_bit_grey_image_and_a_symlinked_instance_as
     with pytest.raises(ValueError, match=r"and .* are the same folder \(a symbolic link\)"):
         import_num(src, tmp_path / "again")
     assert not (tmp_path / "again").exists()
+
+
+def test_a_refused_generate_setting_is_one_line_and_leaves_nothing(tmp_path):
+    """A synthesizer outside the protocol was a traceback."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "data"
+    result = subprocess.run([sys.executable, "-m", "data_gen", "generate", "--config",
+                             str(Path(__file__).resolve().parents[2] / "configs" / "data" / "quickstart.yaml"),
+                             "--out_dir", str(out), "--synthesizer", "os.system"],
+                            capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+    assert result.stderr.strip().startswith("data_gen: synthesizer: 'os.system' is not a subclass")
+    assert not out.exists()
