@@ -280,3 +280,13 @@ def test_refusals_of_sweep_run_are_one_line(tiny_banks, tmp_path, monkeypatch):
         f"sweep: no space left on the device writing {out}/cells/abc/result.json.tmp; "
         "free some space and run the same command again: what was finished is kept"
     )
+
+
+@pytest.mark.blender  # tiny_banks
+def test_sweep_table_before_a_run_is_one_line(tiny_banks, tmp_path):
+    """It was a FileNotFoundError traceback."""
+    from pun_lightning.app.sweep.cli import main
+
+    sweep = _evaluate_sweep(tmp_path, tiny_banks, "unrun")
+    with pytest.raises(SystemExit, match=r"^sweep: .*unrun: no finished cells yet \(python -m pun_lightning sweep run"):
+        main(["table", "--config", str(sweep)])

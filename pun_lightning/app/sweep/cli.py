@@ -51,7 +51,10 @@ def main(args: Sequence[str] | None = None) -> int:
                 print(f"{kind}: {done} / {total} finished" + (f", {failed} failed (error.json)" if failed else ""))
             return 0
         if options.action == "table":
-            print(write_table(config).read_text())
+            try:
+                print(write_table(config).read_text())
+            except FileNotFoundError as error:  # no cell has finished yet: said in one line
+                raise SystemExit(f"sweep: {error}") from None
             return 0
         result = run(config)
         if any(status(config)[kind][0] for kind in ("cells", "models")):
