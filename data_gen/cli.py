@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import errno
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -31,6 +30,7 @@ from jsonargparse import ActionConfigFile, ArgumentParser
 from data_gen.bank import BankConfig
 from data_gen.config import GenerateConfig, config_from_dict
 from data_gen.splits import SplitConfig
+from pun_lightning.settings import refusal
 
 
 def _parser() -> ArgumentParser:
@@ -95,9 +95,7 @@ def main(args: Sequence[str] | None = None) -> int:
     try:
         return _main(args)
     except ValueError as error:  # bad input (a render device, a synthesizer, a setting): one line
-        if os.environ.get("PUN_LIGHTNING_TRACEBACK"):
-            raise
-        raise SystemExit(f"data_gen: {error} (PUN_LIGHTNING_TRACEBACK=1 shows the traceback)") from None
+        raise refusal("data_gen", error) from None
     except OSError as error:
         if error.errno != errno.ENOSPC:
             raise

@@ -18,6 +18,20 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
+#: Set (to anything) to see the traceback of a refusal that a command prints in one line
+#: (``python -m pun_lightning fit|validate|test|predict``, ``python -m data_gen``).
+TRACEBACK_VARIABLE = "PUN_LIGHTNING_TRACEBACK"
+
+
+def refusal(command: str, error: BaseException) -> SystemExit:
+    """A refusal of bad input as one line naming ``command``; with ``TRACEBACK_VARIABLE`` set, re-raise it."""
+    import os
+
+    if os.environ.get(TRACEBACK_VARIABLE):
+        raise error
+    return SystemExit(f"{command}: {error} ({TRACEBACK_VARIABLE}=1 shows the traceback)")
+
+
 class SettingsError(ValueError):
     """A config mapping that does not fit its settings class (an unknown key, a value of the wrong kind)."""
 

@@ -611,8 +611,8 @@ def test_a_umap_of_another_type_or_shape_is_refused_by_verify_and_by_the_loader(
 )
 def test_a_bad_training_setting_is_one_line_naming_it(args, message, tiny_dataset, tmp_path, monkeypatch):
     """They were tracebacks (a DatasetError, timm's RuntimeError, a ValueError); the variable shows one."""
-    from pun_lightning.app.cli import TRACEBACK_VARIABLE
     from pun_lightning.app.cli import main as cli_main
+    from pun_lightning.settings import TRACEBACK_VARIABLE
 
     command = ["fit", "--config", TINY, "--data.root", str(tiny_dataset), f"--trainer.default_root_dir={tmp_path}",
                *args]  # fmt: skip

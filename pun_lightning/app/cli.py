@@ -8,9 +8,10 @@ training stack, several seconds). docs/architecture.md lists what each command's
 from __future__ import annotations
 
 import errno
-import os
 import sys
 from collections.abc import Sequence
+
+from pun_lightning.settings import refusal
 
 PROG = "python -m pun_lightning"
 #: (command, one line): UPNet training (LightningCLI), selection, sweeps and next-best-view.
@@ -25,8 +26,6 @@ COMMANDS = (
     ("next-view", "the next camera pose for your own captures (transforms.json)"),
 )
 TRAINING_COMMANDS = ("fit", "validate", "test", "predict")
-#: Set (to anything) to see the traceback of a refusal that the training commands print in one line.
-TRACEBACK_VARIABLE = "PUN_LIGHTNING_TRACEBACK"
 
 
 def usage() -> str:
@@ -80,7 +79,5 @@ def _dispatch(args: Sequence[str] | None, argv: list[str]) -> int:
     try:
         train_main(args)  # None: LightningCLI reads sys.argv itself
     except ValueError as error:  # bad input (a refused checkpoint, device, dataset, metric, backbone): one line
-        if os.environ.get(TRACEBACK_VARIABLE):
-            raise
-        raise SystemExit(f"{first}: {error} ({TRACEBACK_VARIABLE}=1 shows the traceback)") from None
+        raise refusal(first, error) from None
     return 0
