@@ -20,7 +20,19 @@ An instrument is the candidates' renders plus the radiance field's settings. For
   (not the clean ground truth, whose cleaner pixels would flatter it), minus ``uniform``'s 20 views
   (the bar: 3 dB; the paper's NeRF: 5.3).
 
+And, for the new parts of the instrument (studies/instrument, section 4), of the same fields:
+
+- **eval masked**: ``eval`` over the union of the true and rendered silhouettes
+  (``pun_lightning.metrics.masked_psnr``; the whole frame is mostly white);
+- **holdout**, **holdout masked**: the same field at the bank's held-out grid of 48 views
+  (``geometry.holdout_c2w``: the object's own rotated lattice, which no set can align with);
+- **5 views**, **10 views**: ``uniform``'s first 5 and 10 views fitted alone, at the evaluation views;
+- **rotations holdout**, **all-eval − uniform holdout**: ``rotations`` and ``all-eval − uniform`` at
+  the held-out grid (all-eval trains on the 40 reference poses: there it is scored on views it never saw).
+
 It prints one row per object and instrument, then the means and the bars. Validation objects only.
+The banks need their held-out grids (the bank configs' ``holdout_views: 48``; the bank command renders
+only what is missing).
 """
 
 from __future__ import annotations
@@ -41,6 +53,7 @@ from pun_lightning.avs.methods import make_selector
 from pun_lightning.avs.radiance_field import RadianceFieldBackbone, RadianceFieldConfig
 from pun_lightning.avs.rollout import rollout
 from pun_lightning.formats.banks import find_banks
+from pun_lightning.metrics import masked_psnr
 from pun_lightning.views import Views
 
 REPO = Path(__file__).resolve().parents[1]
@@ -50,8 +63,19 @@ NEW = {**OLD, "sh_step": 0.2, "iterations": 600, "lr_final": 0.03}
 VIEWS = 20
 
 
+HOLDOUT = 48
+
+
 def _psnr(images: np.ndarray, truth: np.ndarray) -> float:
     return float(np.mean(-10 * np.log10(((images - truth) ** 2).reshape(len(images), -1).mean(axis=1))))
+
+
+def _at(field, views: Views) -> tuple[float, float]:
+    """The field's PSNR at ``views`` over the whole frame and over the silhouettes' union."""
+    images = field.render(views.c2w, views.intrinsics, *views.rgba.shape[1:3])
+    truth = views.on_white
+    masked = masked_psnr(torch.from_numpy(images), torch.from_numpy(truth), torch.from_numpy(views.rgba[..., 3]))
+    return _psnr(images, truth), float(np.nanmean(masked.numpy()))
 
 
 def _fit(settings: dict, env: BankEnvironment, views: Views, seed: int = 0) -> tuple[object, float]:
@@ -77,19 +101,27 @@ def _rendered(renderer: BlenderRenderer, c2w: np.ndarray, samples: int, seed: in
 def measure(env: BankEnvironment, settings: dict, renderer: BlenderRenderer, samples: int) -> dict[str, float]:
     """One object under one instrument (the module docstring's columns)."""
     uniform = _plan(env, "uniform", 0)
+    holdout = env.holdout_views(HOLDOUT)
     field, fit_s = _fit(settings, env, uniform)
     height, width = uniform.rgba.shape[1:3]
     row = {"train": _psnr(field.render(uniform.c2w, uniform.intrinsics, height, width), uniform.on_white),
-           "eval": _eval_psnr(field, env), "fit_s": fit_s}  # fmt: skip
+           "fit_s": fit_s}  # fmt: skip
+    row["eval"], row["eval_masked"] = _at(field, env.eval_views())
+    row["holdout"], row["holdout_masked"] = _at(field, holdout)
+    for k in (5, 10):
+        row[f"views_{k}"] = _eval_psnr(_fit(settings, env, uniform[np.arange(k)])[0], env)
     seeds = [row["eval"]] + [_eval_psnr(_fit(settings, env, uniform, seed)[0], env) for seed in (1, 2)]
     row["field_seeds"] = float(np.std(seeds, ddof=1))
     again = _rendered(renderer, uniform.c2w, samples, seed=1)
     row["render_seed"] = abs(_eval_psnr(_fit(settings, env, again)[0], env) - row["eval"])
-    rotations = [_eval_psnr(_fit(settings, env, _plan(env, "uniform-rotation", seed))[0], env) for seed in range(8)]
+    fields = [_fit(settings, env, _plan(env, "uniform-rotation", seed))[0] for seed in range(8)]
+    rotations = [_eval_psnr(rotated, env) for rotated in fields]
     row["rotations"] = float(np.std(rotations, ddof=1))
     row["rotations_best_minus_mean"] = float(np.max(rotations) - np.mean(rotations))
-    all_eval = _rendered(renderer, env.eval_views().c2w, samples, seed=0)
-    row["all_eval_minus_uniform"] = _eval_psnr(_fit(settings, env, all_eval)[0], env) - row["eval"]
+    row["rotations_holdout"] = float(np.std([_at(rotated, holdout)[0] for rotated in fields], ddof=1))
+    all_eval = _fit(settings, env, _rendered(renderer, env.eval_views().c2w, samples, seed=0))[0]
+    row["all_eval_minus_uniform"] = _eval_psnr(all_eval, env) - row["eval"]
+    row["all_eval_minus_uniform_holdout"] = _at(all_eval, holdout)[0] - row["holdout"]
     return row
 
 
@@ -109,7 +141,8 @@ def main() -> None:
     instruments = [("old", args.old_banks, OLD, data.render.samples), ("new", args.new_banks, NEW, 32)]
     instruments = [item for item in instruments if item[0] in args.instruments.split(",")]
     columns = ("train", "eval", "fit_s", "field_seeds", "render_seed", "rotations", "rotations_best_minus_mean",
-               "all_eval_minus_uniform")  # fmt: skip
+               "all_eval_minus_uniform", "eval_masked", "holdout", "holdout_masked", "views_5", "views_10",
+               "rotations_holdout", "all_eval_minus_uniform_holdout")  # fmt: skip
     print("| object | instrument | " + " | ".join(columns) + " |")
     print("|---|---|" + "---:|" * len(columns))
     rows: dict[str, list[dict[str, float]]] = {"old": [], "new": []}

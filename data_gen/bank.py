@@ -16,9 +16,11 @@ import dataclasses
 import json
 import shutil
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from data_gen.config import config_from_dict as dataset_config_from_dict
@@ -27,6 +29,7 @@ from data_gen.plan import plan_chunks
 from data_gen.settings import LIGHTING_PRESETS
 from pun_lightning.formats.banks import (
     BANK_JSON,
+    HOLDOUT_NPZ,
     BankError,
     across_categories,
     bank_folder_name,
@@ -34,11 +37,12 @@ from pun_lightning.formats.banks import (
     is_bank,
     pool_file,
     save_bank,
+    save_holdout,
     save_pool,
 )
 from pun_lightning.formats.records import write_json_atomic
 from pun_lightning.formats.shards import SPLITS
-from pun_lightning.geometry import eval_c2w, fibonacci_sphere, look_at_directions
+from pun_lightning.geometry import eval_c2w, fibonacci_sphere, holdout_c2w, look_at_directions
 from pun_lightning.settings import unknown_keys
 from pun_lightning.views import Views
 
@@ -86,6 +90,12 @@ class BankConfig:
             observes at when it is not the bank's (the reference's baselines at 2,
             ``pun_lightning.avs.plans``). Rendered once per bank and shared by every method and
             seed; adding a radius to a config whose banks exist renders only the new pools.
+        holdout_views: render a second evaluation grid of this many views (``holdout.npz``;
+            ``pun_lightning.geometry.holdout_c2w``: a Fibonacci lattice under the object's own random
+            rotation, at the bank's radius, with the evaluation views' samples), that no method can
+            align with and no bank offers as candidates; evaluate scores it with its own
+            ``holdout_views``. None: none. Like the pools, adding it to a config whose banks exist
+            renders only the grids; a grid of another size is refused (``--overwrite`` renders it again).
     """
 
     out_dir: str
@@ -101,6 +111,7 @@ class BankConfig:
     radius_m: float | None = None
     device: str | None = None
     pool_radii: list[float] = dataclasses.field(default_factory=list)
+    holdout_views: int | None = None
 
     def __post_init__(self) -> None:
         bad = [radius for radius in self.pool_radii if not (isinstance(radius, (int, float)) and radius > 0)]
@@ -113,6 +124,8 @@ class BankConfig:
             raise ValueError(f"device must be 'CPU', 'GPU' or null (the data config's), got {self.device!r}")
         if self.radius_m is not None and not self.radius_m > 0:
             raise ValueError(f"radius_m must be a positive distance or null, got {self.radius_m}")
+        if self.holdout_views is not None and not (isinstance(self.holdout_views, int) and self.holdout_views >= 1):
+            raise ValueError(f"holdout_views must be a positive number of views or null, got {self.holdout_views!r}")
         if self.field_samples is not None and self.field_samples < 1:
             raise ValueError(f"field_samples must be a positive sample count or null, got {self.field_samples}")
         if self.eval_samples is not None and self.eval_samples < 1:
@@ -213,7 +226,8 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
                 settings["field_samples"] = config.field_samples
             if is_bank(path) and _check_reusable(path, json.loads(json.dumps(settings)), overwrite):
                 missing = [radius for radius in config.pool_radii if not (path / pool_file(radius)).is_file()]
-                if missing:
+                holdout = _holdout_missing(path, config.holdout_views, overwrite)
+                if missing or holdout:
                     renderer = renderer or BlenderRenderer(data.render)
                     try:
                         renderer.load(ref)
@@ -221,6 +235,8 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
                         failures.append({"object": ref.name, "reason": str(error)})
                         continue
                     _render_pools(renderer, path, dense_directions, missing, config.seed, config.field_samples)
+                    if holdout:
+                        _render_holdout(renderer, path, config, data.radius_m, ref.name)
                 banks.append(path.name)
                 continue
             if path.exists():
@@ -247,6 +263,8 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
                     "render_s": round(time.perf_counter() - clock, 3)}  # fmt: skip
             save_bank(path, meta, views, eval_views, vertices, faces)
             _render_pools(renderer, path, dense_directions, config.pool_radii, config.seed, config.field_samples)
+            if config.holdout_views is not None:
+                _render_holdout(renderer, path, config, data.radius_m, ref.name)
             banks.append(path.name)
     finally:
         if renderer is not None:
@@ -272,6 +290,36 @@ def _render_pools(renderer, path: Path, directions, radii: list[float], seed: in
     for radius in radii:
         save_pool(path, radius, _render_candidates(renderer, look_at_directions(directions, radius), seed,
                                                    field_samples))  # fmt: skip
+
+
+def _holdout_missing(path: Path, count: int | None, overwrite: bool) -> bool:
+    """Whether the bank at ``path`` needs its held-out grid of ``count`` views rendered: it has none, or
+    (with ``overwrite``) one of another size. One of another size without ``overwrite`` is refused."""
+    if count is None:
+        return False
+    target = path / HOLDOUT_NPZ
+    if not target.is_file():
+        return True
+    try:
+        with np.load(target) as data:
+            found = len(data["c2w"])
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+        raise BankError(f"{target}: cannot be read ({error}); remove it and run the bank config again") from None
+    if found == count:
+        return False
+    if not overwrite:
+        from data_gen.shards import FolderInUseError  # deferred: data_gen.shards loads torch and webdataset
+
+        raise FolderInUseError(f"{target}: a held-out grid of {found} views, the config asks for holdout_views: "
+                               f"{count}; remove it, or --overwrite to render it again")  # fmt: skip
+    return True
+
+
+def _render_holdout(renderer, path: Path, config: BankConfig, radius_m: float, name: str) -> None:
+    """Render the loaded object's held-out evaluation grid into the bank at ``path`` (the evaluation views'
+    samples and seed: it is ground truth as they are)."""
+    poses = holdout_c2w(radius_m, config.holdout_views, name)
+    save_holdout(path, renderer.render(poses, seed=config.seed, samples=config.eval_samples))
 
 
 def bank_config_from_yaml(path: str | Path, **overrides: Any) -> BankConfig:

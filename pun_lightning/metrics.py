@@ -104,6 +104,28 @@ class ImageMetrics:
         return {name: value.float().cpu() for name, value in values.items()}
 
 
+#: A rendered pixel is part of the object's rendered silhouette when a channel is this far below white
+#: (an 8-bit level): a reconstruction renders on white, so what is not white is what it put there.
+SILHOUETTE_LEVEL = 1.0 / 255.0
+
+
+def masked_psnr(prediction: torch.Tensor, target: torch.Tensor, target_alpha: torch.Tensor) -> torch.Tensor:
+    """(N,) PSNR over the union of the true and the rendered silhouettes of each pair (dB, data range 1).
+
+    ``prediction`` and ``target`` are (N, H, W, 3) on white in [0, 1], ``target_alpha`` (N, H, W). The
+    true silhouette is where the target's alpha is above zero, the rendered one where the prediction is
+    below white by more than ``SILHOUETTE_LEVEL`` in a channel. A whole-frame PSNR is mostly the white
+    background a 64 px object sits on; this one is the object's, floaters included (they add to the
+    rendered silhouette). A pair with an empty union (nothing true, nothing rendered) is NaN."""
+    prediction, target = prediction.float().clamp(0, 1), target.float().clamp(0, 1)
+    mask = (target_alpha.float() > 0) | ((1.0 - prediction).amax(dim=-1) > SILHOUETTE_LEVEL)
+    squared = (prediction - target).square().mean(dim=-1)
+    pixels = mask.sum(dim=(1, 2))
+    mse = (squared * mask).sum(dim=(1, 2)) / pixels.clamp_min(1)
+    psnr = -10.0 * torch.log10(mse.clamp_min(1e-10))
+    return torch.where(pixels > 0, psnr, torch.full_like(psnr, float("nan")))
+
+
 #: torchvision ``features`` layer ranges of the five LPIPS slices, per backbone.
 _LPIPS_SLICES = {
     "vgg": [(0, 4), (4, 9), (9, 16), (16, 23), (23, 30)],

@@ -10,3 +10,4 @@ num_views: 512
 seed: 0
 eval_samples: 64
 field_samples: 32
+holdout_views: 48  # the held-out evaluation grid (studies/instrument, section 4)

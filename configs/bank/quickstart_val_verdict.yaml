@@ -10,3 +10,4 @@ num_views: 512
 seed: 0
 eval_samples: 64  # as the test banks: the 40 ground-truth views at 64 samples
 pool_radii: [2.0]  # as the test banks: the reference baselines' radius-2 views
+holdout_views: 48  # the held-out evaluation grid (studies/instrument, section 4)

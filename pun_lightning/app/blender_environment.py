@@ -16,7 +16,14 @@ from data_gen.objects.sources import ObjectRef, mesh_file_object
 from data_gen.settings import RenderSettings
 from pun_lightning.avs.environment import BankEnvironment, Environment, EnvironmentBase
 from pun_lightning.formats.banks import is_bank
-from pun_lightning.geometry import DEFAULT_OBJECT_SCALE, DEFAULT_RADIUS_M, eval_c2w, look_at_directions, normalize
+from pun_lightning.geometry import (
+    DEFAULT_OBJECT_SCALE,
+    DEFAULT_RADIUS_M,
+    eval_c2w,
+    holdout_c2w,
+    look_at_directions,
+    normalize,
+)
 from pun_lightning.geometry.samplers import SamplerName, sample_directions
 from pun_lightning.views import Views
 
@@ -50,6 +57,7 @@ class BlenderEnvironment(EnvironmentBase):
         self.sampler = sampler
         self.seed = seed
         self._eval: Views | None = None
+        self._holdout: dict[int, Views] = {}
 
     def observe_poses(self, c2w: np.ndarray) -> Views:
         """Renders at exactly the poses given."""
@@ -76,6 +84,12 @@ class BlenderEnvironment(EnvironmentBase):
         if self._eval is None:
             self._eval = self.observe_poses(eval_c2w(self.radius_m))
         return self._eval
+
+    def holdout_views(self, count: int) -> Views:
+        """The held-out grid, rendered at exactly its poses (once per count)."""
+        if count not in self._holdout:
+            self._holdout[count] = self.observe_poses(holdout_c2w(self.radius_m, count, self.name))
+        return self._holdout[count]
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         return self.renderer.mesh_arrays()

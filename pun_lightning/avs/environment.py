@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from pun_lightning.formats.banks import ViewBank, load_bank, load_pool
+from pun_lightning.formats.banks import ViewBank, load_bank, load_holdout, load_pool
 from pun_lightning.geometry import normalize
 from pun_lightning.geometry.samplers import SAMPLERS, SamplerName, sample_polar_uniform
 from pun_lightning.timing import Stopwatch
@@ -72,6 +72,11 @@ class Environment(Protocol):
 
     def eval_views(self) -> Views:
         """The 40 evaluation views (ground truth for image metrics)."""
+        ...
+
+    def holdout_views(self, count: int) -> Views:
+        """The held-out evaluation grid of ``count`` views (``geometry.holdout_c2w``), rendered like the
+        evaluation views; an environment that has none raises ``ValueError`` naming what makes it."""
         ...
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
@@ -182,6 +187,7 @@ class BankEnvironment(EnvironmentBase):
             raise ValueError(f"sampler: unknown {sampler!r}; expected one of {', '.join(SAMPLERS)}")
         self.sampler = sampler
         self._pools: dict[float, Views] = {}
+        self._holdout: dict[int, Views] = {}
 
     def observe_at(self, directions: np.ndarray, radius_m: float) -> Views:
         """The nearest views of the bank's pool at ``radius_m`` (``formats.banks.load_pool``: the same
@@ -227,6 +233,12 @@ class BankEnvironment(EnvironmentBase):
 
     def eval_views(self) -> Views:
         return self.bank.eval_views
+
+    def holdout_views(self, count: int) -> Views:
+        """The bank's held-out grid (``formats.banks.load_holdout``: its ``holdout.npz``)."""
+        if count not in self._holdout:
+            self._holdout[count] = load_holdout(self.bank, count)
+        return self._holdout[count]
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         return self.bank.vertices, self.bank.faces

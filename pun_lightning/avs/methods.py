@@ -9,7 +9,8 @@ A method's traits (``Method``):
 
 - ``needs``: what building it takes. ``"model"``: a trained UPNet's UMaps (``--ckpt``); ``"oracle"``:
   true UMaps from the NUM labels' function (ground truth at the views it chooses); ``"backbone"``: a
-  radiance field it retrains on the views so far; ``"nothing"``.
+  radiance field it retrains on the views so far; ``"truth"``: the evaluation views it is scored on,
+  and a field fitted to score them (``greedy-field``, an upper bound); ``"nothing"``.
 - ``fixed_set``: it returns one whole set of views (``Selector.fixed_views``) instead of choosing
   step by step; its score is that set's, at its own size (``all-eval``: the 40 evaluation views).
 - ``takes_policy``: it runs the PUN policy, so ``name:F+A@τ`` variants exist.
@@ -53,6 +54,8 @@ A method's traits (``Method``):
 ``tammes-ref``         the reference's discrete Tammes: farthest-point over the 48 from index 0, radius 2
 ``tammes-ref-continuous`` the reference's Coulomb-repulsion Tammes set (seed 42), radius 2
 ``fibonacci-ref``      the reference's Fibonacci set, point 0 at +Z, radius 2 (``pun_lightning.avs.plans``)
+``greedy-field``       of the first 8 candidates, the one whose field fitted with it is best at the
+                       evaluation views (an upper bound: ``pun_lightning.avs.greedy_field``)
 =====================  ========================================================================
 """
 
@@ -64,6 +67,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, Literal
 
 from pun_lightning.avs.backbones import backbone_settings
+from pun_lightning.avs.greedy_field import GreedyFieldSelector
 from pun_lightning.avs.plans import (
     REFERENCE_RADIUS_M,
     FibonacciReferenceSelector,
@@ -86,11 +90,12 @@ from pun_lightning.avs.selectors import (
 )
 from pun_lightning.geometry import nside_for_num_anchors
 
-Needs = Literal["model", "oracle", "backbone", "nothing"]
+Needs = Literal["model", "oracle", "backbone", "truth", "nothing"]
 NEEDS_TEXT = {
     "model": "a UPNet checkpoint (--ckpt)",
     "oracle": "ground truth at the views it chooses",
     "backbone": "a radiance field retrained on rendered views",
+    "truth": "the evaluation views themselves, and a radiance field fitted to score them",
     "nothing": "nothing",
 }
 
@@ -370,5 +375,13 @@ register_method(
         budgeted=True,
         radius_m=REFERENCE_RADIUS_M,
         planned=True,
+    )
+)
+register_method(
+    Method(
+        "greedy-field",
+        lambda spec, overrides, parts: GreedyFieldSelector(parse_method(spec)[0], parts.radiance_field),
+        "truth",
+        "of 8 candidates, the one whose fitted field is best at the evaluation views (upper bound)",
     )
 )

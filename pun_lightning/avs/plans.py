@@ -41,7 +41,7 @@ import abc
 import numpy as np
 
 from pun_lightning.avs.selectors import Choice, SelectorBase
-from pun_lightning.geometry import canonical_anchors, fibonacci_sphere, minimal_rotation, normalize
+from pun_lightning.geometry import canonical_anchors, fibonacci_sphere, minimal_rotation, normalize, random_rotation
 
 #: The reference's camera distance for its RL-environment baselines (``shapenet_RL_env.py`` L82, L109).
 REFERENCE_RADIUS_M = 2.0
@@ -88,13 +88,6 @@ def fibonacci_reference(count: int) -> np.ndarray:
     rotated = points @ minimal_rotation(points[0], np.array([0.0, 0.0, 1.0])).T
     rotated[0] = (0.0, 0.0, 1.0)  # exact, rather than within rounding
     return rotated
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    """A (3, 3) rotation uniform over SO(3) (the QR of a Gaussian matrix, signs fixed)."""
-    q, r = np.linalg.qr(rng.standard_normal((3, 3)))
-    q = q * np.sign(np.diag(r))
-    return q if np.linalg.det(q) > 0 else -q
 
 
 class PlannedSelector(SelectorBase):

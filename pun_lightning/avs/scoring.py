@@ -17,6 +17,11 @@
   ``psnr_pooled``, the reference's PSNR: of the MSE averaged over the 40 views; ``psnr_distinct``, the
   mean per-view PSNR over the 32 distinct evaluation poses (in the 40 frames each pole is 5 of them,
   so the poles weigh 25 % in ``psnr``, 6 % here).
+- **The new instrument's image scores** (``masked``, ``holdout``): ``psnr_masked``, the per-view PSNR
+  over the union of the true and rendered silhouettes (``pun_lightning.metrics.masked_psnr``: the
+  whole frame is mostly white background); ``psnr_holdout`` and ``psnr_holdout_masked``, the same two
+  PSNRs at a second grid, ``holdout`` (``pun_lightning.geometry.holdout_c2w``: a lattice under the
+  object's own random rotation, no pose repeated, never a candidate), which no method can align with.
 - **Mesh metrics** (iMAP / NICE-SLAM): ``acc`` = mean distance from reconstruction points to points
   sampled on the true surface, ``comp`` = mean distance the other way, ``cr`` = fraction of true
   surface points within ``cr_threshold`` times the mesh's bounding-box diagonal (0.01: 0.02 world
@@ -33,7 +38,7 @@ import torch
 
 from pun_lightning.avs.fused_points import FusedPoints
 from pun_lightning.geometry import camera_rays, scaled_intrinsics
-from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics
+from pun_lightning.metrics import HIGHER_IS_CERTAIN, ImageMetrics, masked_psnr
 from pun_lightning.timing import Stopwatch
 from pun_lightning.views import Views
 
@@ -42,6 +47,9 @@ HIGHER_IS_BETTER = {
     **HIGHER_IS_CERTAIN,
     "psnr_pooled": True,
     "psnr_distinct": True,
+    "psnr_masked": True,
+    "psnr_holdout": True,
+    "psnr_holdout_masked": True,
     "lpips_alex": False,
     "acc": False,
     "comp": False,
@@ -55,6 +63,9 @@ TABLE_COLUMNS = (
     "psnr",
     "psnr_pooled",
     "psnr_distinct",
+    "psnr_masked",
+    "psnr_holdout",
+    "psnr_holdout_masked",
     "ssim",
     "lpips",
     "lpips_alex",
@@ -70,6 +81,9 @@ COLUMN_NOTES = {
     "psnr": "mean over the 40 views of per-view PSNR",
     "psnr_pooled": "PSNR of the MSE pooled over the 40 views (the reference's)",
     "psnr_distinct": "mean per-view PSNR over the 32 distinct evaluation poses (each pole once)",
+    "psnr_masked": "mean per-view PSNR over the union of the true and rendered silhouettes (metrics.masked_psnr)",
+    "psnr_holdout": "mean per-view PSNR at the held-out grid (the object's own rotated lattice, holdout_views)",
+    "psnr_holdout_masked": "psnr_masked at the held-out grid",
     "lpips": "LPIPS-VGG (the labels' network)",
     "lpips_alex": "LPIPS-AlexNet (the reference's evaluation)",
     "cr": "surface points within 0.01 of the object's diagonal",
@@ -185,12 +199,16 @@ class Scorer:
             units at the object's centre, and with unit-diagonal objects Vis of 20 views read 0.72 on
             a procedural rifle whose value at 512 px (the reference's evaluation resolution, the
             default) is 0.89 (0.88 at 256 px).
+        holdout: ground truth at a second evaluation grid (``psnr_holdout``; module docstring). None: none.
+        masked: also score the masked PSNRs (``psnr_masked``, and ``psnr_holdout_masked`` with ``holdout``).
     """
 
     def __init__(self, eval_views: Views, vertices: np.ndarray, faces: np.ndarray, backbone: Backbone | None = None,
                  metrics: ImageMetrics | None = None, surface_samples: int = 10_000, cr_threshold: float = 0.01,
-                 seed: int = 0, coverage_px: int | None = 512):  # fmt: skip
+                 seed: int = 0, coverage_px: int | None = 512, holdout: Views | None = None,
+                 masked: bool = False):  # fmt: skip
         self.eval_views = eval_views
+        self.holdout, self.masked = holdout, masked
         self.backbone = backbone or FusedPoints()
         self.metrics = metrics or ImageMetrics()
         self.coverage = Coverage(vertices, faces)
@@ -251,6 +269,23 @@ class Scorer:
         values["psnr_pooled"] = float(-10 * torch.log10(per_view["mse"].double().mean().clamp_min(1e-10)))
         # PSNR over the distinct poses (32 of the 40: each pole is 5 frames, 25 % of the plain mean).
         values["psnr_distinct"] = float(per_view["psnr"][torch.as_tensor(self._first_of_pose)].mean())
+        if self.masked:
+            alpha = torch.from_numpy(self.eval_views.rgba[..., 3])
+            values["psnr_masked"] = _nanmean(masked_psnr(torch.from_numpy(images), self.truth, alpha))
+        if self.holdout is not None:
+            height, width = self.holdout.rgba.shape[1:3]
+            rendered = torch.from_numpy(reconstruction.render(self.holdout.c2w, self.holdout.intrinsics, height, width))
+            truth = torch.from_numpy(self.holdout.on_white)
+            values["psnr_holdout"] = float(self.metrics(rendered, truth)["psnr"].mean())
+            if self.masked:
+                alpha = torch.from_numpy(self.holdout.rgba[..., 3])
+                values["psnr_holdout_masked"] = _nanmean(masked_psnr(rendered, truth, alpha))
         values.update(surface_metrics(reconstruction.points(), self.surface, self.cr_distance))
         values.update(self.coverage.scores(seen))
         return values
+
+
+def _nanmean(values: torch.Tensor) -> float:
+    """The mean of the finite values (a view whose silhouettes are both empty has no masked PSNR)."""
+    finite = values[torch.isfinite(values)]
+    return float(finite.mean()) if len(finite) else float("nan")

@@ -21,6 +21,10 @@ file              content
                   as above. Made by the bank config's ``pool_radii``, read by a method that observes
                   at another radius than the bank's (the reference's baselines at radius 2,
                   ``pun_lightning.avs.plans``); the evaluation views stay at ``radius_m``.
+``holdout.npz``   optional: the held-out evaluation grid (``pun_lightning.geometry.holdout_c2w``:
+                  a lattice under the object's own random rotation, at ``radius_m``, rendered like
+                  the evaluation views): ``c2w``, ``rgba``, ``image``, ``depth``. Made by the bank
+                  config's ``holdout_views``, read by ``evaluate``'s ``holdout_views``.
 ================  ==============================================================================
 
 Colour is in the space the model was trained on (the data config's ``render.color_space``, sRGB by
@@ -39,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from pun_lightning.geometry import intrinsics
+from pun_lightning.geometry import holdout_c2w, intrinsics
 from pun_lightning.views import Views, to_uint8
 
 BANK_JSON, BANK_NPZ = "bank.json", "bank.npz"
@@ -110,16 +114,34 @@ def pool_file(radius_m: float) -> str:
     return f"pool-r{radius_m:.3f}.npz"
 
 
-def save_pool(path: str | Path, radius_m: float, views: Views) -> Path:
-    """Write the view pool of the bank at ``path`` at ``radius_m`` (through a temporary file and a rename,
-    so a killed run leaves no half-written pool); returns the file."""
-    target = Path(path) / pool_file(radius_m)
+def _save_views(target: Path, views: Views) -> Path:
+    """Write ``views`` to ``target`` (an extra file of a bank: a pool, the held-out grid) through a
+    temporary file and a rename, so a killed run leaves no half-written file."""
     temporary = target.with_name(target.name + ".tmp.npz")
     np.savez(
         temporary, c2w=views.c2w, rgba=to_uint8(views.rgba), image=views.image, depth=views.depth.astype(np.float32)
     )
     temporary.replace(target)
     return target
+
+
+def _load_views(bank: ViewBank, path: Path) -> Views:
+    """The views of an extra file of ``bank`` (``_save_views``); ``BankError`` naming it when unreadable."""
+    try:
+        with np.load(path) as data:
+            c2w, rgba, image, depth = (data[key] for key in ("c2w", "rgba", "image", "depth"))
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+        raise BankError(f"{path}: cannot be read ({error}); remove it and run the bank config again") from error
+    if not (len(c2w) == len(rgba) == len(image) == len(depth)) or rgba.shape[1:3] != depth.shape[1:]:
+        raise BankError(f"{path}: inconsistent shapes {c2w.shape}, {rgba.shape}, {image.shape}, {depth.shape}; "
+                        "remove it and run the bank config again")  # fmt: skip
+    k = intrinsics(bank.meta["fov_deg"], bank.meta["resolution_px"])
+    return Views(c2w.astype(np.float64), rgba.astype(np.float32) / 255.0, depth.astype(np.float32), k, image)
+
+
+def save_pool(path: str | Path, radius_m: float, views: Views) -> Path:
+    """Write the view pool of the bank at ``path`` at ``radius_m``; returns the file."""
+    return _save_views(Path(path) / pool_file(radius_m), views)
 
 
 def load_pool(bank: ViewBank, radius_m: float) -> Views:
@@ -132,19 +154,38 @@ def load_pool(bank: ViewBank, radius_m: float) -> Views:
             f"add {radius_m:g} to the bank config's pool_radii and run `python -m data_gen bank "
             "--config ...` again: it renders only the missing pools"
         )
-    try:
-        with np.load(path) as data:
-            c2w, rgba, image, depth = (data[key] for key in ("c2w", "rgba", "image", "depth"))
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
-        raise BankError(f"{path}: cannot be read ({error}); remove it and run the bank config again") from error
-    distance = np.linalg.norm(c2w[:, :3, 3], axis=-1)
-    if len(c2w) != len(rgba) or not np.allclose(distance, radius_m, atol=1e-4):
-        raise BankError(
-            f"{path}: {len(c2w)} poses at distances {distance.min():.4f}–{distance.max():.4f} "
-            f"for {len(rgba)} images, expected radius {radius_m}"
-        )
-    k = intrinsics(bank.meta["fov_deg"], bank.meta["resolution_px"])
-    return Views(c2w.astype(np.float64), rgba.astype(np.float32) / 255.0, depth.astype(np.float32), k, image)
+    views = _load_views(bank, path)
+    distance = np.linalg.norm(views.c2w[:, :3, 3], axis=-1)
+    if not np.allclose(distance, radius_m, atol=1e-4):
+        raise BankError(f"{path}: {len(views)} poses at distances {distance.min():.4f}–{distance.max():.4f}, "
+                        f"expected radius {radius_m}")  # fmt: skip
+    return views
+
+
+HOLDOUT_NPZ = "holdout.npz"
+
+
+def save_holdout(path: str | Path, views: Views) -> Path:
+    """Write the held-out evaluation grid of the bank at ``path``; returns the file."""
+    return _save_views(Path(path) / HOLDOUT_NPZ, views)
+
+
+def load_holdout(bank: ViewBank, count: int) -> Views:
+    """The bank's held-out evaluation grid of ``count`` views; ``BankError`` naming the file and the bank
+    config key that renders it when it is absent, and when its poses are not the object's grid of
+    ``count`` (``geometry.holdout_c2w``): a file is trusted by its poses, not by its name."""
+    path = bank.path / HOLDOUT_NPZ
+    again = (f"set holdout_views: {count} in the bank config and run `python -m data_gen bank --config ...` again: "
+             "it renders only the missing grids")  # fmt: skip
+    if not path.is_file():
+        raise BankError(f"{path}: this bank has no held-out evaluation grid (evaluate's holdout_views: {count}); "
+                        + again)  # fmt: skip
+    views = _load_views(bank, path)
+    expected = holdout_c2w(float(bank.meta["radius_m"]), count, bank.name)
+    if views.c2w.shape != expected.shape or not np.allclose(views.c2w, expected, atol=1e-6):
+        raise BankError(f"{path}: its {len(views)} poses are not {bank.name}'s held-out grid of {count} views; "
+                        "remove it and " + again)  # fmt: skip
+    return views
 
 
 def incomplete_bank(path: str | Path) -> str | None:

@@ -187,3 +187,10 @@ def _perpendicular(unit: np.ndarray) -> np.ndarray:
     basis = np.eye(3)[least_aligned]
     perpendicular = np.cross(unit, basis)
     return perpendicular / np.linalg.norm(perpendicular, axis=-1, keepdims=True)
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """A (3, 3) rotation uniform over SO(3) (the QR of a Gaussian matrix, signs fixed)."""
+    q, r = np.linalg.qr(rng.standard_normal((3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q

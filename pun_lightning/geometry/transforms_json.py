@@ -212,6 +212,28 @@ def eval_c2w(radius_m: float) -> np.ndarray:
     return c2w
 
 
+#: The held-out evaluation grid's draws: ``numpy.random.default_rng([HOLDOUT_STREAM, name_key(object)])``.
+HOLDOUT_STREAM = 48_2026
+
+
+def holdout_c2w(radius_m: float, count: int, name: str) -> np.ndarray:
+    """(count, 4, 4) the held-out evaluation grid of object ``name``: a Fibonacci lattice of ``count``
+    directions under a random rotation drawn from the object's name, at camera distance ``radius_m``.
+
+    A second grid beside the reference's 40 poses (``eval_c2w``) that no method can align with: its
+    rotation is the object's own, its poses do not repeat (the 40 repeat each pole five times), and no
+    bank offers them as candidates (a bank's candidates are an unrotated lattice)."""
+    from pun_lightning.geometry.cameras import look_at_directions
+    from pun_lightning.geometry.samplers import fibonacci_sphere
+    from pun_lightning.geometry.sphere import random_rotation
+    from pun_lightning.seeding import name_key
+
+    if count < 1:
+        raise ValueError(f"the held-out grid needs at least one view, got {count}")
+    rotation = random_rotation(np.random.default_rng([HOLDOUT_STREAM, name_key(name)]))
+    return look_at_directions(fibonacci_sphere(count) @ rotation.T, radius_m)
+
+
 def load_eval_poses() -> CameraSet:
     """The reference implementation's 40 evaluation cameras (512×512, 30° FOV, radius 2.732).
 

@@ -529,3 +529,26 @@ def test_a_cell_records_a_setting_added_later_only_when_it_is_set():
     assert after.cell_settings("random")["radiance_field"]["lr_final"] == 0.03
     with pytest.raises(ValueError, match=r"radiance_field: invalid lr_final=0.5"):
         RadianceFieldConfig(lr_final=0.5)
+
+
+def test_greedy_field_adds_the_candidate_whose_field_is_best_at_the_evaluation_views(tiny_banks):
+    from pun_lightning.avs.greedy_field import GreedyFieldSelector, mean_psnr
+    from pun_lightning.avs.rollout import candidate_set, rollout
+
+    env = _env(tiny_banks)
+    config = dataclasses.replace(TINY, object_scale=env.object_scale)
+    log, views = rollout(env, GreedyFieldSelector("greedy-field", config, candidates=3), 3, seed=0,
+                         num_candidates=16)  # fmt: skip
+    assert len({tuple(np.round(d, 6)) for d in views.directions}) == 3  # no view twice
+    step = log.steps[1]
+    tried = candidate_set(env, 0, 1, 16)[:3]  # step 1's first three candidates (none is the first view)
+    truth = env.eval_views()
+    scores = []
+    for direction in tried:  # each fitted again, from scratch, with the first view
+        field = RadianceFieldBackbone(config).fit(
+            Views.concatenate([views[np.array([0])], env.observe(direction[None])])
+        )
+        scores.append(mean_psnr(field.render(truth.c2w, truth.intrinsics, *truth.rgba.shape[1:3]), truth.on_white))
+    np.testing.assert_allclose(step["requested"], tried[int(np.argmax(scores))])  # the best of them was added
+    assert step["field_psnr"] == pytest.approx(max(scores), abs=1e-6)  # the same fit, to the bit
+    assert step["tried"] == 3 and log.timings["retrain_s"] > 0

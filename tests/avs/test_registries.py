@@ -106,7 +106,9 @@ def test_the_traits_of_the_registered_methods():
         "tammes-ref",
         "tammes-ref-continuous",
         "fibonacci-ref",
+        "greedy-field",
     )
+    assert method_names(needs="truth") == ("greedy-field",)
     assert method_names(default=True) == ("pun", "pun-oracle", "random", "uniform", "farthest", "all-eval")
     assert method_names(captures=True) == ("pun", "random", "uniform", "farthest")
     assert method_names(planned=True) == (

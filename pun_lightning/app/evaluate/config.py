@@ -123,6 +123,10 @@ class EvaluateConfig(SelectionSettings):
             parameters: {...}}`` as a Slurm job array through submitit (``cluster: debug`` runs it in
             this process); ``threads``: torch threads per process that scores (a fit is the same to the
             bit at the same thread count).
+        holdout_views: also score every cell at the held-out evaluation grid of this many views
+            (``psnr_holdout``, ``psnr_holdout_masked``; the bank's ``holdout.npz``, which the bank config's
+            ``holdout_views`` renders; a mesh file renders it), and with the masked PSNR
+            (``psnr_masked``; ``pun_lightning.avs.scoring``). null: the 40 reference poses only.
         claim_timeout_min: a cell being scored is claimed (``cells/<name>.claim``), so no other task or
             run starts it; a claim of a process gone from this machine is taken over at once, one of
             another machine after this many minutes (null: never).
@@ -153,6 +157,7 @@ class EvaluateConfig(SelectionSettings):
     scored_only: bool = False
     executor: dict[str, Any] = dataclasses.field(default_factory=lambda: {"name": "local"})
     claim_timeout_min: float | None = 720.0
+    holdout_views: int | None = None
 
     #: Fields held as mappings of a settings class's fields (what differs from its defaults).
     MAPPINGS: ClassVar[dict[str, type]] = {"policy": PolicyConfig}
@@ -217,6 +222,8 @@ class EvaluateConfig(SelectionSettings):
             problems.append(f"max_objects must be a positive object count or null, got {self.max_objects!r}")
         if self.object_scale is not None and not (math.isfinite(self.object_scale) and self.object_scale > 0):
             problems.append(f"object_scale must be a positive length or null, got {self.object_scale!r}")
+        if self.holdout_views is not None and not (isinstance(self.holdout_views, int) and self.holdout_views >= 1):
+            problems.append(f"holdout_views must be a positive number of views or null, got {self.holdout_views!r}")
         bad = [k for k in self.score_at if not isinstance(k, int) or k < 1]
         if bad:  # (one past num_views is left out of the tables: a sweep over num_views keeps one score_at)
             problems.append(f"score_at: {bad} are not numbers of views")
@@ -263,6 +270,8 @@ class EvaluateConfig(SelectionSettings):
             "score_at": self.score_at_per_method.get(spec, self.score_at),
             # recorded only when on: the cells scored before the rule (which lack the key) are its "off"
             **({"distinct_views": True} if self.distinct_views else {}),
+            # recorded only when set: the cells scored before the second grid lack it
+            **({"holdout_views": self.holdout_views} if self.holdout_views is not None else {}),
         }
 
     def suite(self, name: str) -> EvaluateConfig:

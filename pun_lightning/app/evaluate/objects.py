@@ -23,6 +23,8 @@ def prepare_banks(config: EvaluateConfig, failures: list[dict[str, str]], progre
     if config.banks is None or config.bank_config is None:
         return
     bank_config = bank_config_from_yaml(config.bank_config, out_dir=config.banks)
+    if config.holdout_views is not None:  # the grid evaluate scores is the one the banks render
+        bank_config = dataclasses.replace(bank_config, holdout_views=config.holdout_views)
     if config.max_objects is not None:  # render only what is used
         limits = [n for n in (bank_config.max_objects, config.max_objects) if n is not None]
         bank_config = dataclasses.replace(bank_config, max_objects=min(limits))
@@ -54,6 +56,12 @@ def environments(config: EvaluateConfig, failures: list[dict[str, str]], object_
             print(f"{path}: skipped ({error})", flush=True)
             failures.append({"object": str(path), "reason": str(error)})
             continue
+        if config.holdout_views is not None:
+            try:  # a bank without the grid is the config's problem, not the object's: the run stops
+                env.holdout_views(config.holdout_views)
+            except BankError:
+                env.close()
+                raise
         try:
             yield path, env
         finally:

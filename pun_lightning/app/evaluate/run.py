@@ -160,7 +160,9 @@ class Progress:
     def run(self) -> None:
         # the cells that retrain a field after every view take the longest: started first, they do not
         # leave one worker busy at the end (the order of the reports is the plan's, not this one)
-        order = sorted(range(len(self.todo)), key=lambda i: get_method(self.todo[i]["method"]).needs != "backbone")
+        order = sorted(
+            range(len(self.todo)), key=lambda i: get_method(self.todo[i]["method"]).needs not in ("backbone", "truth")
+        )
         self.todo = [self.todo[i] for i in order]
         tasks = [{key: value for key, value in cell.items() if key not in ("record", "todo")} for cell in self.todo]
         run_wave(self.config.executor, score_cell, tasks, Path(self.config.out_dir), "evaluate", self.finished)

@@ -84,9 +84,11 @@ def scorer_for(config: EvaluateConfig, env, image_metrics: ImageMetrics) -> Scor
     # the backbone's settings are the config key its entry names (radiance_field, nerfstudio), if any
     settings = getattr(config, get_backbone(config.backbone).key, None)
     backbone = make_backbone(config.backbone, settings, env.object_scale)
+    holdout = None if config.holdout_views is None else env.holdout_views(config.holdout_views)
     return Scorer(env.eval_views(), *env.mesh(), backbone=backbone, metrics=image_metrics,
                   surface_samples=config.surface_samples, cr_threshold=config.cr_threshold,
-                  coverage_px=config.coverage_px)  # fmt: skip
+                  coverage_px=config.coverage_px, holdout=holdout,
+                  masked=config.holdout_views is not None)  # fmt: skip
 
 
 #: This process's open object: (config key, path) → (environment, scorer); one at a time.
