@@ -10,7 +10,8 @@ An instrument is the candidates' renders plus the radiance field's settings. For
 - **training poses**: the field fitted on ``uniform``'s 20 views, scored at those views themselves
   (how closely it fits what it was given; the bar is 35 dB);
 - **eval**: the same field at the 40 evaluation views (the 64-sample ground truth of both banks);
-- **fit s**: the seconds of that fit, in this process (the bar: at most 3× the old one);
+- **fit s**, **fit cpu s**: the wall and the CPU seconds of that fit, in this process (the bar: at most
+  3× the old one; objects are measured under every instrument in turn, so both share the machine's load);
 - **field seeds**: the spread (standard deviation) of the eval PSNR over three field seeds of the
   same views; **render seed**: |Δ| when the 20 views are rendered again under another Cycles seed
   (rendered here with Blender, at the instrument's candidate samples); **rotations**: the standard
@@ -78,11 +79,13 @@ def _at(field, views: Views) -> tuple[float, float]:
     return _psnr(images, truth), float(np.nanmean(masked.numpy()))
 
 
-def _fit(settings: dict, env: BankEnvironment, views: Views, seed: int = 0) -> tuple[object, float]:
+def _fit(settings: dict, env: BankEnvironment, views: Views, seed: int = 0) -> tuple[object, float, float]:
+    """The field of ``views``, the wall seconds of its fit and its CPU seconds (all threads of this process:
+    on a shared machine the CPU seconds are the comparable figure)."""
     config = RadianceFieldConfig(**settings, object_scale=env.object_scale, seed=seed)
-    clock = time.perf_counter()
+    clock, cpu = time.perf_counter(), time.process_time()
     field = RadianceFieldBackbone(config).fit(views)
-    return field, time.perf_counter() - clock
+    return field, time.perf_counter() - clock, time.process_time() - cpu
 
 
 def _eval_psnr(field, env: BankEnvironment) -> float:
@@ -102,10 +105,10 @@ def measure(env: BankEnvironment, settings: dict, renderer: BlenderRenderer, sam
     """One object under one instrument (the module docstring's columns)."""
     uniform = _plan(env, "uniform", 0)
     holdout = env.holdout_views(HOLDOUT)
-    field, fit_s = _fit(settings, env, uniform)
+    field, fit_s, fit_cpu_s = _fit(settings, env, uniform)
     height, width = uniform.rgba.shape[1:3]
     row = {"train": _psnr(field.render(uniform.c2w, uniform.intrinsics, height, width), uniform.on_white),
-           "fit_s": fit_s}  # fmt: skip
+           "fit_s": fit_s, "fit_cpu_s": fit_cpu_s}  # fmt: skip
     row["eval"], row["eval_masked"] = _at(field, env.eval_views())
     row["holdout"], row["holdout_masked"] = _at(field, holdout)
     for k in (5, 10):
@@ -140,27 +143,26 @@ def main() -> None:
     refs = {ref.name: ref for chunk in plan_chunks(data) if chunk.split == "val" for ref in chunk.refs}
     instruments = [("old", args.old_banks, OLD, data.render.samples), ("new", args.new_banks, NEW, 32)]
     instruments = [item for item in instruments if item[0] in args.instruments.split(",")]
-    columns = ("train", "eval", "fit_s", "field_seeds", "render_seed", "rotations", "rotations_best_minus_mean",
-               "all_eval_minus_uniform", "eval_masked", "holdout", "holdout_masked", "views_5", "views_10",
-               "rotations_holdout", "all_eval_minus_uniform_holdout")  # fmt: skip
+    columns = ("train", "eval", "fit_s", "fit_cpu_s", "field_seeds", "render_seed", "rotations",
+               "rotations_best_minus_mean", "all_eval_minus_uniform", "eval_masked", "holdout", "holdout_masked",
+               "views_5", "views_10", "rotations_holdout", "all_eval_minus_uniform_holdout")  # fmt: skip
     print("| object | instrument | " + " | ".join(columns) + " |")
     print("|---|---|" + "---:|" * len(columns))
     rows: dict[str, list[dict[str, float]]] = {"old": [], "new": []}
     order = args.instruments.split(",")
-    for name, folder, settings, samples in sorted(instruments, key=lambda item: order.index(item[0])):
-        if name not in order:
-            continue
-        banks = find_banks(folder)[args.start : args.start + args.objects]
-        renderer = BlenderRenderer(dataclasses.replace(data.render, samples=samples))
-        try:
-            for bank in banks:
-                env = BankEnvironment(bank)
+    instruments = sorted(instruments, key=lambda item: order.index(item[0]))
+    names = [path.name for path in find_banks(instruments[0][1])][args.start : args.start + args.objects]
+    for bank_name in names:  # each object under every instrument in turn: they share the machine's load
+        for name, folder, settings, samples in instruments:
+            env = BankEnvironment(Path(folder) / bank_name)
+            renderer = BlenderRenderer(dataclasses.replace(data.render, samples=samples))
+            try:
                 renderer.load(refs[env.name])
                 row = measure(env, settings, renderer, samples)
-                rows[name].append(row)
-                print(f"| {env.name} | {name} | " + " | ".join(f"{row[c]:.2f}" for c in columns) + " |", flush=True)
-        finally:
-            renderer.close()
+            finally:
+                renderer.close()
+            rows[name].append(row)
+            print(f"| {env.name} | {name} | " + " | ".join(f"{row[c]:.2f}" for c in columns) + " |", flush=True)
     print()
     means = {
         name: {c: float(np.mean([row[c] for row in found])) for c in columns} for name, found in rows.items() if found
@@ -173,7 +175,8 @@ def main() -> None:
     noise = max(new["field_seeds"], new["render_seed"])
     print(f"\nbars (new): training poses {new['train']:.2f} dB (>= 35); all-eval - uniform "
           f"{new['all_eval_minus_uniform']:+.2f} dB (>= 3); noise {noise:.2f} against half the rotations' spread "
-          f"{new['rotations'] / 2:.2f}; fit {new['fit_s'] / old['fit_s']:.2f}x the old one (<= 3)")  # fmt: skip
+          f"{new['rotations'] / 2:.2f}; fit {new['fit_s'] / old['fit_s']:.2f}x the old one's wall time, "
+          f"{new['fit_cpu_s'] / old['fit_cpu_s']:.2f}x its CPU time (<= 3)")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -256,7 +256,7 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
             except ObjectLoadError as error:
                 failures.append({"object": ref.name, "reason": str(error)})
                 continue
-            views = _render_candidates(renderer, dense, config.seed, config.field_samples)
+            views = render_observations(renderer, dense, config.seed, config.field_samples)
             eval_views = renderer.render(eval_poses, seed=config.seed, samples=config.eval_samples)
             vertices, faces = renderer.mesh_arrays()
             meta = {**settings, "data_config": str(config.data_config),
@@ -274,9 +274,10 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
     return index
 
 
-def _render_candidates(renderer, poses, seed: int, field_samples: int | None):
-    """The candidates' ``Views`` at ``poses``: one render, or with ``field_samples`` the RGBA and depth of a
-    render at that many samples beside UPNet's ``image`` of the render at the data config's samples."""
+def render_observations(renderer, poses, seed: int, field_samples: int | None):
+    """The observations at ``poses`` as a bank holds them: one render, or with ``field_samples`` the RGBA
+    and depth of a render at that many samples beside UPNet's ``image`` of the render at the data config's
+    samples (a bank's candidates and pools; ``RenderedBankEnvironment``'s observations)."""
     views = renderer.render(poses, seed=seed)
     if field_samples is None or field_samples == renderer.settings.samples:
         return views
@@ -288,7 +289,7 @@ def _render_pools(renderer, path: Path, directions, radii: list[float], seed: in
                   field_samples: int | None = None) -> None:  # fmt: skip
     """Render the loaded object's view pools at ``radii`` into the bank at ``path``."""
     for radius in radii:
-        save_pool(path, radius, _render_candidates(renderer, look_at_directions(directions, radius), seed,
+        save_pool(path, radius, render_observations(renderer, look_at_directions(directions, radius), seed,
                                                    field_samples))  # fmt: skip
 
 

@@ -15,7 +15,7 @@ import numpy as np
 from data_gen.objects.sources import ObjectRef, mesh_file_object
 from data_gen.settings import RenderSettings
 from pun_lightning.avs.environment import BankEnvironment, Environment, EnvironmentBase
-from pun_lightning.formats.banks import is_bank
+from pun_lightning.formats.banks import BANK_JSON, BankError, is_bank, load_bank, load_holdout
 from pun_lightning.geometry import (
     DEFAULT_OBJECT_SCALE,
     DEFAULT_RADIUS_M,
@@ -43,6 +43,8 @@ class BlenderEnvironment(EnvironmentBase):
         object_scale: the bounding-box diagonal a mesh file is scaled to (that of the model's training
             data; an ``ObjectRef`` keeps its own ``scale``).
     """
+
+    exact_poses = True
 
     def __init__(self, ref: ObjectRef | str | Path, render: RenderSettings | None = None,
                  radius_m: float = DEFAULT_RADIUS_M, sampler: SamplerName = "area_uniform", seed: int = 0,
@@ -105,6 +107,67 @@ class BlenderEnvironment(EnvironmentBase):
 
     def close(self) -> None:
         self.renderer.close()
+
+
+class RenderedBankEnvironment(BlenderEnvironment):
+    """A view bank's object with its observations rendered on demand: fresh candidates at every step.
+
+    A bank's candidates are its own dense views, so every step of a selection chooses among the same
+    directions and a direction between them snaps to the nearest. Here the candidates are drawn fresh
+    from the sampler at every step, as the paper draws them, and only the chosen views are rendered, at
+    exactly the requested pose: with the bank's render settings, seed and camera distance, UPNet's
+    image at the bank's samples and the RGBA a reconstruction trains on at its ``field_samples``
+    (``data_gen.bank.render_observations``: the pixels a bank view of that pose would hold). The
+    ground truth is the bank's: its evaluation views, held-out grid, mesh and object scale.
+
+    The object is found again in the bank's data config (``bank.json``'s ``data_config``, a path from
+    the working directory), and refused naming the key when it is not the object the bank holds.
+    """
+
+    def __init__(self, bank: str | Path, sampler: SamplerName = "area_uniform"):
+        from data_gen.bank import read_data_config
+        from data_gen.plan import plan_chunks
+
+        self.bank = load_bank(bank)
+        meta = self.bank.meta
+        data_config = meta.get("data_config")
+        if not data_config or not Path(data_config).is_file():
+            raise BankError(f"{self.bank.path / BANK_JSON}: data_config {data_config!r} is not a file here; "
+                            "candidates: rendered renders the bank's object from it (run from the folder the "
+                            "bank was made in)")  # fmt: skip
+        refs = {ref.name: ref for chunk in plan_chunks(read_data_config(data_config)) for ref in chunk.refs}
+        ref = refs.get(self.bank.name)
+        if ref is None or abs(ref.scale - float(meta["object_scale"])) > 1e-9:
+            found = "no such object" if ref is None else f"object_scale {ref.scale}, the bank's {meta['object_scale']}"
+            raise BankError(f"{self.bank.path / BANK_JSON}: object {self.bank.name!r} of data_config {data_config}: "
+                            f"{found}; the bank was made from another data config")  # fmt: skip
+        render = RenderSettings(**meta["render"])
+        super().__init__(ref, render, float(meta["radius_m"]), sampler, seed=int(meta["seed"]))
+        self.field_samples = meta.get("field_samples")
+
+    def observe_poses(self, c2w: np.ndarray) -> Views:
+        from data_gen.bank import render_observations
+
+        with self.stopwatch("render"):
+            return render_observations(self.renderer, c2w, self.seed, self.field_samples)
+
+    def eval_views(self) -> Views:
+        return self.bank.eval_views
+
+    def holdout_views(self, count: int) -> Views:
+        if count not in self._holdout:
+            self._holdout[count] = load_holdout(self.bank, count)
+        return self._holdout[count]
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.bank.vertices, self.bank.faces
+
+    @property
+    def object_scale(self) -> float:
+        return float(self.bank.meta["object_scale"])
+
+    def describe(self) -> dict:
+        return {"kind": "rendered-bank", "bank": str(self.bank.path), "sampler": self.sampler}
 
 
 def open_environment(target: str | Path, sampler: SamplerName = "area_uniform", **blender_options) -> Environment:

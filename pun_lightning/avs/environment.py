@@ -38,12 +38,15 @@ class Environment(Protocol):
         object_scale: the object's bounding-box diagonal in the world (a bank's, as rendered; a mesh
             file's, as scaled), which sizes a radiance field's box; environments that score nothing
             (a capture session) need not have it.
+        exact_poses: whether an observation is made at exactly the requested pose (rendered on demand)
+            rather than at the nearest view held (a bank).
     """
 
     name: str
     radius_m: float
     render_s: float
     object_scale: float
+    exact_poses: bool
 
     def observe(self, directions: np.ndarray) -> Views:
         """Observations at (N, 3) directions (the returned poses are the ones actually used)."""
@@ -95,6 +98,8 @@ class Environment(Protocol):
 class EnvironmentBase(abc.ABC):
     """Defaults of the ``Environment`` protocol: replay by direction, nothing to close; ``stopwatch``
     adds up the ``render`` seconds (``render_s``)."""
+
+    exact_poses = False
 
     def __init__(self, name: str, radius_m: float):
         self.name, self.radius_m = name, radius_m

@@ -161,9 +161,16 @@ class UniformSelector(SelectorBase):
 
 
 class AllEvalSelector(SelectorBase):
-    """The evaluation views themselves (train-on-test upper bound)."""
+    """The evaluation views themselves (train-on-test upper bound).
+
+    Where the environment renders at exact poses (``exact_poses``), the evaluation poses are observed
+    like any chosen view (``RenderedBankEnvironment``: at the candidates' samples, not the ground
+    truth's cleaner ones, which would flatter the bound with cleaner pixels); a bank's are its
+    ground-truth renders (a bank view there would snap to the nearest candidate)."""
 
     def fixed_views(self, env: Environment) -> Views:
+        if getattr(env, "exact_poses", False):
+            return env.observe_poses(env.eval_views().c2w)
         return env.eval_views()
 
     def choose(self, candidates: np.ndarray) -> Choice:

@@ -7,7 +7,7 @@ import dataclasses
 import json
 import math
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 from pun_lightning.app.sweep.executors import executor_problem
 from pun_lightning.avs.backbones import backbone_names, get_backbone, make_backbone
@@ -123,6 +123,11 @@ class EvaluateConfig(SelectionSettings):
             parameters: {...}}`` as a Slurm job array through submitit (``cluster: debug`` runs it in
             this process); ``threads``: torch threads per process that scores (a fit is the same to the
             bit at the same thread count).
+        candidates: where a bank's candidates come from. ``bank`` (the default): its own dense views, the
+            same directions at every step (a direction between them snaps to the nearest). ``rendered``:
+            fresh directions from ``sampler`` at every step, and each chosen view rendered on demand at
+            exactly its pose with the bank's settings (``RenderedBankEnvironment``; Blender in every
+            process that scores); the ground truth stays the bank's.
         holdout_views: also score every cell at the held-out evaluation grid of this many views
             (``psnr_holdout``, ``psnr_holdout_masked``; the bank's ``holdout.npz``, which the bank config's
             ``holdout_views`` renders; a mesh file renders it), and with the masked PSNR
@@ -158,6 +163,7 @@ class EvaluateConfig(SelectionSettings):
     executor: dict[str, Any] = dataclasses.field(default_factory=lambda: {"name": "local"})
     claim_timeout_min: float | None = 720.0
     holdout_views: int | None = None
+    candidates: Literal["bank", "rendered"] = "bank"
 
     #: Fields held as mappings of a settings class's fields (what differs from its defaults).
     MAPPINGS: ClassVar[dict[str, type]] = {"policy": PolicyConfig}
@@ -222,6 +228,11 @@ class EvaluateConfig(SelectionSettings):
             problems.append(f"max_objects must be a positive object count or null, got {self.max_objects!r}")
         if self.object_scale is not None and not (math.isfinite(self.object_scale) and self.object_scale > 0):
             problems.append(f"object_scale must be a positive length or null, got {self.object_scale!r}")
+        if self.candidates not in ("bank", "rendered"):
+            problems.append(f"candidates must be 'bank' or 'rendered', got {self.candidates!r}")
+        elif self.candidates == "rendered" and self.banks is None and self.suites is None:
+            problems.append("candidates: rendered renders a bank's object on demand; it needs banks (mesh files "
+                            "given as objects are rendered on demand already)")  # fmt: skip
         if self.holdout_views is not None and not (isinstance(self.holdout_views, int) and self.holdout_views >= 1):
             problems.append(f"holdout_views must be a positive number of views or null, got {self.holdout_views!r}")
         bad = [k for k in self.score_at if not isinstance(k, int) or k < 1]
@@ -272,6 +283,7 @@ class EvaluateConfig(SelectionSettings):
             **({"distinct_views": True} if self.distinct_views else {}),
             # recorded only when set: the cells scored before the second grid lack it
             **({"holdout_views": self.holdout_views} if self.holdout_views is not None else {}),
+            **({"candidates": self.candidates} if self.candidates != "bank" else {}),
         }
 
     def suite(self, name: str) -> EvaluateConfig:

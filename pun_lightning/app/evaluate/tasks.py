@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from data_gen.settings import RenderSettings
-from pun_lightning.app.blender_environment import BlenderEnvironment
+from pun_lightning.app.blender_environment import BlenderEnvironment, RenderedBankEnvironment
 from pun_lightning.app.evaluate.cells import cell_record, claim, read_cell, release
 from pun_lightning.app.evaluate.config import EvaluateConfig
 from pun_lightning.app.parts import selection_parts
@@ -73,6 +73,8 @@ def score_cell(task: dict[str, Any]) -> str | tuple[str, str]:
 
 def open_object(config: EvaluateConfig, path: str | Path, object_scale: float):
     """The environment of one object: a view bank, or a mesh file rendered by Blender at ``object_scale``."""
+    if config.banks is not None and config.candidates == "rendered":
+        return RenderedBankEnvironment(Path(path), config.sampler)
     if config.banks is not None:
         return BankEnvironment(Path(path), config.sampler)
     return BlenderEnvironment(Path(path), RenderSettings(**config.render), sampler=config.sampler,
