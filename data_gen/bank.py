@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from data_gen.config import config_from_dict as dataset_config_from_dict
 from data_gen.objects.sources import ObjectLoadError
@@ -43,7 +42,7 @@ from pun_lightning.formats.banks import (
 from pun_lightning.formats.records import write_json_atomic
 from pun_lightning.formats.shards import SPLITS
 from pun_lightning.geometry import eval_c2w, fibonacci_sphere, holdout_c2w, look_at_directions
-from pun_lightning.settings import unknown_keys
+from pun_lightning.settings import read_yaml, unknown_keys
 from pun_lightning.views import Views
 
 INDEX_FILE = "banks.json"
@@ -142,7 +141,7 @@ def read_data_config(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"data_config: {path} does not exist")
-    return dataset_config_from_dict(yaml.safe_load(path.read_text()))
+    return dataset_config_from_dict(read_yaml(path))
 
 
 def _without_device(settings: dict[str, Any]) -> dict[str, Any]:
@@ -328,6 +327,6 @@ def bank_config_from_yaml(path: str | Path, **overrides: Any) -> BankConfig:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"bank_config: {path} does not exist")
-    data = {**(yaml.safe_load(path.read_text()) or {}), **overrides}
+    data = {**(read_yaml(path) or {}), **overrides}
     unknown_keys(BankConfig, data, str(path))
     return BankConfig(**data)

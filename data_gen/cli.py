@@ -25,15 +25,18 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from jsonargparse import ActionConfigFile, ArgumentParser
+import yaml
+from jsonargparse import ActionConfigFile, ArgumentParser, get_loader, set_loader
 
 from data_gen.bank import BankConfig
 from data_gen.config import GenerateConfig, config_from_dict
 from data_gen.splits import SplitConfig
-from pun_lightning.settings import refusal
+from pun_lightning.settings import check_config_files, refusal, refusing_duplicate_keys
 
 
 def _parser() -> ArgumentParser:
+    # a key set twice in any YAML jsonargparse reads is refused (pun_lightning.app.config_files, for data_gen)
+    set_loader("yaml", refusing_duplicate_keys(get_loader("yaml")), (yaml.YAMLError,))
     parser = ArgumentParser(prog="python -m data_gen", description=__doc__.splitlines()[0])
     subcommands = parser.add_subcommands(dest="command")
 
@@ -106,6 +109,7 @@ def main(args: Sequence[str] | None = None) -> int:
 
 def _main(args: Sequence[str] | None = None) -> int:
     parser = _parser()
+    check_config_files(list(sys.argv[1:] if args is None else args))
     namespace = parser.parse_args(args)
     command = namespace.command
     options = namespace[command]

@@ -244,6 +244,9 @@ def generate(
     out_dir = Path(config.out_dir)
     record = claim_folder(out_dir, "generate", generation_record(config), overwrite)
     load_class(config.synthesizer, Synthesizer)  # a bad synthesizer fails here, before anything is written
+    if config.lpips_weights is not None and not Path(config.lpips_weights).is_file():  # and missing weights
+        raise ValueError(f"lpips_weights: {config.lpips_weights} is not a file (a local LPIPS-VGG weights file; "
+                         "null leaves LPIPS out)")  # fmt: skip
     chunks = plan_chunks(config)
     if not chunks:
         raise ValueError("the object source lists no objects")

@@ -13,6 +13,7 @@ import difflib
 import functools
 import typing
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -116,3 +117,85 @@ def check_keys(cls: type, data: Mapping[str, Any], where: str) -> None:
 def to_mapping(settings: Any) -> dict[str, Any]:
     """The plain mapping of a settings dataclass (nested ones too), as a config file would hold it."""
     return dataclasses.asdict(settings)
+
+
+class ConfigFileError(ValueError):
+    """A config file that is not YAML, or a mapping in it that sets one key twice (the message names the
+    file, the key and both lines)."""
+
+
+def duplicate_keys(text: str) -> list[str]:
+    """Where a YAML ``text`` sets a key of one mapping twice: ``"key 'seeds' on lines 3 and 5"`` each.
+
+    PyYAML (and jsonargparse, which reads every ``--config`` with it) keeps the last value of a
+    repeated key in silence, so ``seeds: [0]`` then ``seeds: [1]`` runs seed 1 only."""
+    import yaml
+
+    found = []
+    nodes = [node for node in yaml.compose_all(text, Loader=yaml.SafeLoader) if node is not None]
+    while nodes:
+        node = nodes.pop()
+        if isinstance(node, yaml.MappingNode):
+            first: dict[str, int] = {}
+            for key, value in node.value:
+                if isinstance(key, yaml.ScalarNode) and key.value != "<<":
+                    line = key.start_mark.line + 1
+                    if key.value in first:
+                        found.append(f"key {key.value!r} on lines {first[key.value]} and {line}")
+                    first.setdefault(key.value, line)
+                nodes.append(value)
+        elif isinstance(node, yaml.SequenceNode):
+            nodes.extend(node.value)
+    return found
+
+
+def read_yaml(path: str | Path) -> Any:
+    """The content of a YAML config file; ``ConfigFileError`` naming the file for text that is not YAML and
+    for a key set twice in one mapping (``duplicate_keys``)."""
+    import yaml
+
+    path = Path(path)
+    text = path.read_text()
+    try:
+        repeated = duplicate_keys(text)
+        if repeated:
+            raise ConfigFileError(f"{path}: sets a key twice ({'; '.join(repeated)}); keep one")
+        return yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        where = getattr(error, "problem_mark", None)
+        line = f" (line {where.line + 1}, column {where.column + 1})" if where is not None else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise ConfigFileError(f"{path}: not valid YAML{line}: {problem}") from None
+
+
+def refusing_duplicate_keys(load: Any) -> Any:
+    """``load`` (a YAML loader function: jsonargparse's, which reads every ``--config`` file and YAML value of
+    the command lines) made to refuse a mapping that sets a key twice, naming the key and both lines,
+    instead of keeping the last value; its own reading (its float and timestamp rules) stays. A loader
+    already made so is returned as it is. Installed by each command line:
+    ``jsonargparse.set_loader("yaml", refusing_duplicate_keys(jsonargparse.get_loader("yaml")), (yaml.YAMLError,))``."""
+    import yaml
+
+    if getattr(load, "refuses_duplicate_keys", False):
+        return load
+
+    def checked(stream: str) -> Any:
+        repeated = duplicate_keys(stream) if isinstance(stream, str) and ":" in stream else []
+        if repeated:
+            raise yaml.constructor.ConstructorError(None, None, f"a key is set twice ({'; '.join(repeated)}); keep one")
+        return load(stream)
+
+    checked.refuses_duplicate_keys = True
+    return checked
+
+
+def check_config_files(argv: list[str]) -> None:
+    """Refuse, naming the file, a ``--config FILE`` of a command line that sets a key twice or is not YAML
+    (``read_yaml``): jsonargparse reports it without the file's name (``refusing_duplicate_keys`` is
+    the check of every other YAML it reads)."""
+    for index, item in enumerate(argv):
+        value = argv[index + 1] if item == "--config" and index + 1 < len(argv) else None
+        if item.startswith("--config="):
+            value = item.partition("=")[2]
+        if value is not None and Path(value).is_file():
+            read_yaml(value)

@@ -246,6 +246,11 @@ def test_an_hpc_resume_is_checked_like_any_checkpoint(tiny_dataset, tmp_path, mo
     monkeypatch.setenv("SLURM_JOB_NAME", "upnet")
     with pytest.raises(SystemExit, match=refused):
         main(args)
+    assert sorted(path.name for path in root.iterdir()) == ["hpc_ckpt_1.ckpt", "hpc_ckpt_3.ckpt"]  # no config.yaml
+    empty = tmp_path / "empty"  # no hpc checkpoint: Lightning refused it after writing config.yaml there
+    with pytest.raises(SystemExit, match=rf"fit: --ckpt_path hpc: no hpc_ckpt_<n>\.ckpt in {empty} "):
+        main([*args[:-1], f"--trainer.default_root_dir={empty}", "--ckpt_path", "hpc"])
+    assert not empty.exists()
 
 
 def test_a_checkpoint_that_would_call_os_system_is_refused_naming_the_global(tmp_path):

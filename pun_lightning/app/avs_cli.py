@@ -23,6 +23,7 @@ from jsonargparse import ActionConfigFile, ArgumentParser
 
 from data_gen.settings import RenderSettings
 from pun_lightning.app.blender_environment import open_environment
+from pun_lightning.app.config_files import check_command_line
 from pun_lightning.app.evaluate import EvaluateConfig, SelectionSettings, evaluate
 from pun_lightning.app.parts import dataset_config, mesh_object_scale, selection_parts
 from pun_lightning.avs.backbones import backbone_names, get_backbone, make_backbone
@@ -31,6 +32,7 @@ from pun_lightning.avs.methods import describe_methods, parse_method
 from pun_lightning.avs.rollout import ScoredSelection, log_name, select_and_score
 from pun_lightning.avs.scoring import Scorer
 from pun_lightning.formats.banks import is_bank
+from pun_lightning.settings import ConfigFileError
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -162,6 +164,11 @@ def select_config(args: Sequence[str]) -> SelectConfig:
 
 def main(args: Sequence[str] | None = None) -> int:
     parser = _parser()
+    argv = list(sys.argv[1:] if args is None else args)
+    try:
+        check_command_line(argv)
+    except ConfigFileError as error:
+        raise SystemExit(f"{next(iter(argv), 'evaluate')}: {error}") from None
     namespace = parser.parse_args(list(args) if args is not None else None)
     options = namespace[namespace.command]
     if namespace.command == "select":
@@ -176,7 +183,8 @@ def main(args: Sequence[str] | None = None) -> int:
         config = _config(EvaluateConfig, options)
         result = evaluate(config)
     except (ValueError, FileNotFoundError) as error:  # bad input (a checkpoint, a bank, a training object)
-        raise SystemExit(f"evaluate: {error}") from error
+        message = str(error)  # some refusals name the command already
+        raise SystemExit(message if message.startswith("evaluate: ") else f"evaluate: {message}") from error
     files = "{scores.csv,table.csv,table.md,wins.md,timing.md,metric_vs_views.png,logs/}"
     if config.suites is not None:
         print((Path(config.out_dir) / "protocol.md").read_text())

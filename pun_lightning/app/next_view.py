@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -32,7 +34,7 @@ from pun_lightning.avs.capture_session import CaptureEnvironment, CaptureSession
 from pun_lightning.avs.methods import NEEDS_TEXT, get_method, list_methods, make_selector, method_names
 from pun_lightning.avs.rollout import NUM_CANDIDATES, NUM_VIEWS
 from pun_lightning.geometry import DEFAULT_FOV_DEG, check_intrinsics, intrinsics, look_at_directions, read_transforms
-from pun_lightning.geometry.frames import LOOK_AT_TOLERANCE_DEG, PoseError, WorldFrame
+from pun_lightning.geometry.frames import DISTANCE_TOLERANCE, LOOK_AT_TOLERANCE_DEG, PoseError, WorldFrame
 from pun_lightning.views import Views, image_pixels
 
 SESSION_FILE = "session.json"
@@ -175,6 +177,10 @@ class NextBestView:
         os.replace(folder / (SESSION_FILE + ".tmp"), folder / SESSION_FILE)  # the commit
         if previous not in (None, name):
             (folder / previous).unlink(missing_ok=True)
+        # and the captures files of saves interrupted before their commit (no session names them)
+        for stale in folder.glob("captures-*.npz"):
+            if re.fullmatch(r"captures-\d{4,}\.npz(\.tmp\.npz)?", stale.name) and stale.name != name:
+                stale.unlink(missing_ok=True)
         return folder
 
     @classmethod
@@ -199,10 +205,13 @@ class NextBestView:
             with np.load(captures, allow_pickle=False) as data:
                 arrays = {key: data[key] for key in data.files}
             held = len(arrays["c2w_user"])
-        except (OSError, ValueError, KeyError) as error:
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:  # a cut file: BadZipFile
             raise ValueError(f"{captures}: not a readable captures file ({error})") from None
         if held != count:
             raise ValueError(f"{path}: lists {count} captures, {captures.name} holds {held}")
+        problem = _captures_problem(arrays, count, nbv.image_size_px)
+        if problem is not None:
+            raise ValueError(f"{captures}: {problem}; a captures file is written by NextBestView.save")
         for index in range(count):
             one = slice(index, index + 1)
             depth = np.full(arrays["rgba"].shape[1:3], np.inf, np.float32)[None]
@@ -210,6 +219,25 @@ class NextBestView:
             views = Views(arrays["c2w_model"][one], arrays["rgba"][one], depth, k, arrays["image"][one])
             nbv._add(views, arrays["c2w_user"][index])
         return nbv
+
+
+def _captures_problem(arrays: dict[str, np.ndarray], count: int, size: int) -> str | None:
+    """Why the arrays of a captures file are not ``count`` captures of ``size`` px (None: they are): keys,
+    shapes, dtypes and finite poses are checked, not trusted."""
+    expected = {"c2w_user": ((count, 4, 4), "f"), "c2w_model": ((count, 4, 4), "f"),
+                "rgba": ((count, size, size, 4), "f"), "image": ((count, size, size, 3), "u")}  # fmt: skip
+    if count == 0:
+        expected = {"c2w_user": expected["c2w_user"]}
+    missing = sorted(set(expected) - set(arrays))
+    if missing:
+        return f"lacks {missing}"
+    for key, (shape, kind) in expected.items():
+        value = arrays[key]
+        if value.shape != shape or value.dtype.kind != kind:
+            return f"{key} is {value.dtype} {value.shape}, expected {shape} ({'float' if kind == 'f' else 'uint8'})"
+        if kind == "f" and not np.isfinite(value).all():
+            return f"{key} holds values that are not finite"
+    return None
 
 
 #: What ``session.json`` holds (``NextBestView.save``): the ``from_checkpoint`` settings and the captures'.
@@ -267,8 +295,14 @@ def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
     centre = np.asarray(options.centre if options.centre is not None else (0.0, 0.0, 0.0), np.float64)
     if options.radius is not None and not options.radius > 0:
         raise ValueError(f"--radius {options.radius}: the cameras' distance from the centre is positive")
-    mean_distance = float(np.linalg.norm(cameras.positions - centre, axis=1).mean())
-    radius = options.radius if options.radius is not None else mean_distance
+    distances = np.linalg.norm(cameras.positions - centre, axis=1)
+    if len(distances) > 1 and distances.min() > 0 and distances.max() / distances.min() > 1 + DISTANCE_TOLERANCE:
+        near, far = int(distances.argmin()), int(distances.argmax())  # each was within 25 % of their own mean
+        raise ValueError(f"{transforms}: frame {far} is {distances[far]:.4g} from the centre and frame {near} "
+                         f"{distances[near]:.4g}, {distances[far] / distances[near]:.2f}x as far (at most "
+                         f"{1 + DISTANCE_TOLERANCE:.2f}x: the model saw every view from one distance); leave out "
+                         "the captures at another distance")  # fmt: skip
+    radius = options.radius if options.radius is not None else float(distances.mean())
     ckpt = resolve_checkpoint(options.ckpt) if options.ckpt is not None else None
     count = options.count
     if count < 1:

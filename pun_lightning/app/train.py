@@ -24,11 +24,13 @@ import yaml
 from lightning.pytorch.cli import LightningCLI
 
 from data_gen.config import config_from_dict
+from pun_lightning.app.config_files import check_command_line
 from pun_lightning.app.resume import resolve_last
 from pun_lightning.devices import require_accelerator
 from pun_lightning.formats.checkpoints import CheckpointError, read_checkpoint
 from pun_lightning.formats.shards import MANIFEST_FILE, DatasetError
 from pun_lightning.geometry import num_anchors
+from pun_lightning.settings import ConfigFileError, refusal
 from pun_lightning.training import NUMDataModule, UPNet
 
 
@@ -136,6 +138,10 @@ class PUNCLI(LightningCLI):
             line, checkpoint = resolve_last(config)
             path = config.ckpt_path
             print(line)
+        elif path == "hpc" and hpc is None:  # Lightning refused it only after writing config.yaml
+            root = config.trainer.get("default_root_dir") or "."
+            raise CheckpointError(f"--ckpt_path hpc: no hpc_ckpt_<n>.ckpt in {root} (trainer.default_root_dir) "
+                                  "to resume")  # fmt: skip
         elif hpc is not None:  # `hpc`, or Lightning's own resume of a requeued Slurm job (no --ckpt_path)
             checkpoint, path = read_checkpoint(hpc, "--ckpt_path hpc:"), str(hpc)
             self._resumes_hpc = True
@@ -165,6 +171,10 @@ def main(args: Sequence[str] | None = None, run: bool = True) -> PUNCLI:
     With ``args``, ``sys.argv`` is set aside while the CLI runs: a caller's own command line (``sweep
     run --config ...``, whose fits call this) is not this CLI's, and LightningCLI warns on every call
     when it sees both."""
+    try:
+        check_command_line(list(sys.argv[1:] if args is None else args))
+    except ConfigFileError as error:
+        raise refusal(next(iter(args or sys.argv[1:]), "fit"), error) from None
     saved = sys.argv
     if args is not None:
         sys.argv = sys.argv[:1]

@@ -6,6 +6,7 @@ written here; the checks are the same for ``pun``.
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -77,13 +78,23 @@ def test_a_16_bit_grey_capture_is_read_as_predict_reads_it(tmp_path):
 
 
 @pytest.mark.parametrize(("distances", "radius", "fragment"), [
-    ((RADIUS * 0.02, RADIUS), ["--radius", str(RADIUS)], "2% of the radius 2"),  # inside the object
-    ((RADIUS * 100, RADIUS), ["--radius", str(RADIUS)], "10000% of the radius 2"),
-    ((RADIUS, RADIUS, RADIUS * 100), [], "of the radius"),  # the default radius is the mean: 68
+    ((RADIUS * 0.02,), ["--radius", str(RADIUS)], "2% of the radius 2"),  # inside the object
+    ((RADIUS * 100,), ["--radius", str(RADIUS)], "10000% of the radius 2"),
 ])  # fmt: skip
 def test_a_camera_far_from_the_radius_is_refused(distances, radius, fragment, tmp_path):
     folder = _captures(tmp_path / "captures", count=len(distances), distances=distances)
     _refused(["--captures", str(folder), *radius], "the camera is", fragment, "tolerance ±25%")
+
+
+@pytest.mark.parametrize(("distances", "radius", "fragment"), [
+    ((RADIUS * 0.02, RADIUS), ["--radius", str(RADIUS)], "50.00x as far"),
+    ((RADIUS, RADIUS, RADIUS * 100), [], "100.00x as far"),
+    ((RADIUS, RADIUS * 1.6), [], "frame 1 is 3.2 from the centre and frame 0 2, 1.60x as far"),  # both within 25 %
+    ((RADIUS, RADIUS * 1.6), ["--radius", str(RADIUS * 1.3)], "1.60x as far"),  # of their mean: they passed
+])  # fmt: skip
+def test_captures_at_different_distances_are_refused(distances, radius, fragment, tmp_path):
+    folder = _captures(tmp_path / "captures", count=len(distances), distances=distances)
+    _refused(["--captures", str(folder), *radius], "transforms.json", fragment, "at most 1.25x")
 
 
 def test_radius_zero_count_beyond_the_plan_and_no_candidates_are_refused(tmp_path):
@@ -136,9 +147,12 @@ def test_a_save_interrupted_before_its_commit_leaves_the_previous_session_loadab
     with pytest.raises(OSError, match="killed"):
         nbv.save(session)
     monkeypatch.undo()
+    assert sorted(path.name for path in session.glob("captures-*.npz")) == ["captures-0002.npz", "captures-0003.npz"]
     again = NextBestView.load(session)  # the session of two captures, as saved the first time
     assert len(again.poses) == 2
     np.testing.assert_allclose(again.next_pose(), expected)
+    again.save(session)  # the interrupted save's captures file, which no session names, is not left behind
+    assert sorted(path.name for path in session.glob("captures-*.npz")) == ["captures-0002.npz"]
     nbv.save(session)  # saved whole: three captures, and only the newest captures file is kept
     assert len(NextBestView.load(session).poses) == 3
     assert sorted(path.name for path in session.glob("captures-*.npz")) == ["captures-0003.npz"]
@@ -225,3 +239,25 @@ def test_a_degenerate_camera_or_a_malformed_file_is_one_line_naming_the_file(edi
 def test_captures_naming_a_file_is_one_line(tmp_path):
     folder = _captures(tmp_path / "captures")
     _refused(["--captures", str(folder / "transforms.json")], "is not a folder")
+
+
+def test_a_cut_or_edited_captures_file_is_refused_by_name(tmp_path):
+    """A captures file cut short was a BadZipFile traceback; one of the wrong shape or dtype reached the model."""
+    nbv, _ = _session(tmp_path)
+    session = nbv.save(tmp_path / "session")
+    captures = session / "captures-0002.npz"
+    whole = captures.read_bytes()
+    captures.write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(ValueError, match=rf"{captures}: not a readable captures file"):
+        NextBestView.load(session)
+    with np.load(io.BytesIO(whole)) as data:
+        arrays = {key: data[key] for key in data.files}
+    edits = (
+        ("image", arrays["image"].astype(np.float32), r"image is float32 .*expected .*uint8"),
+        ("c2w_model", np.full_like(arrays["c2w_model"], np.nan), "c2w_model holds values that are not finite"),
+        ("rgba", arrays["rgba"][:, :8], r"rgba is float32 \(2, 8,"),
+    )
+    for key, value, message in edits:
+        np.savez(captures, **{**arrays, key: value})
+        with pytest.raises(ValueError, match=rf"{captures}: {message}"):
+            NextBestView.load(session)

@@ -290,3 +290,61 @@ def test_sweep_table_before_a_run_is_one_line(tiny_banks, tmp_path):
     sweep = _evaluate_sweep(tmp_path, tiny_banks, "unrun")
     with pytest.raises(SystemExit, match=r"^sweep: .*unrun: no finished cells yet \(python -m pun_lightning sweep run"):
         main(["table", "--config", str(sweep)])
+
+
+def test_a_sweep_names_what_it_cannot_read_in_one_line(tiny_banks, tmp_path):
+    """Sweep YAML that is not YAML and a --set value that is not YAML were tracebacks; a reference method
+    that no cell runs and a seed key that is not swept were accepted (a table with no reference; one-seed
+    rows); a key set twice in a YAML file kept its last value in silence."""
+    from pun_lightning.app.sweep.cli import main
+
+    evaluate = _write(tmp_path / "evaluate.yaml", {**EVALUATE, "banks": str(tiny_banks)})
+    base = {"name": "bad", "out_dir": str(tmp_path / "bad"), "evaluate": str(evaluate)}
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: x\nout_dir: y\n  grid: [\n")
+    with pytest.raises(SystemExit, match=r"^sweep: .*broken\.yaml: not valid YAML \(line 3, column 7\)"):
+        main(["status", "--config", str(broken)])
+    good = _write(tmp_path / "good.yaml", {**base, "grid": {"evaluate.num_views": [2, 3]}})
+    with pytest.raises(SystemExit, match=r"^sweep: --set 'grid=\[': the value is not YAML"):
+        main(["status", "--config", str(good), "--set", "grid=["])
+    twice = tmp_path / "twice.yaml"
+    twice.write_text(good.read_text() + "name: again\n")
+    with pytest.raises(SystemExit, match=r"twice\.yaml: sets a key twice \(key 'name' on lines \d+ and \d+\)"):
+        main(["status", "--config", str(twice)])
+    for message, keys in {
+        r"reference: method 'nosuch'": {"reference": {"method": "nosuch"}},
+        r"reference: method 'wd' is not one of the methods the cells run": {"reference": {"method": "wd"}},
+        r"seed_keys: \['fit.seed_everyting'\] are not swept keys": {"seed_keys": ["fit.seed_everyting"]},
+    }.items():
+        with pytest.raises(SweepError, match=message):
+            load_sweep_config(_write(tmp_path / "sweep.yaml", {**base, "grid": {"evaluate.num_views": [2, 3]}, **keys}))
+
+
+def test_a_config_file_that_sets_a_key_twice_is_refused_by_every_command(tmp_path):
+    """jsonargparse kept the last of two values in silence: ``seeds: [0]`` then ``seeds: [1]`` ran seed 1."""
+    import subprocess
+    import sys
+
+    config = tmp_path / "twice.yaml"
+    config.write_text("out_dir: a\nseeds: [0]\nseeds: [1]\n")
+    for command, name in ((["pun_lightning", "evaluate"], "evaluate"), (["pun_lightning", "fit"], "fit"),
+                          (["data_gen", "generate"], "data_gen")):  # fmt: skip
+        done = subprocess.run([sys.executable, "-m", *command, "--config", str(config)], capture_output=True,
+                              text=True, timeout=300)  # fmt: skip
+        assert done.returncode == 1, (command, done.stderr)
+        assert done.stderr.strip().startswith(f"{name}: {config}: sets a key twice (key 'seeds' on lines 2 and 3); "
+                                              "keep one")  # fmt: skip
+        assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    from pun_lightning.app.config_files import check_command_line
+    from pun_lightning.settings import duplicate_keys
+
+    assert duplicate_keys("a: {b: 1, b: 2}\nc: [{d: 1}, {d: 1, d: 2}]\n") == [
+        "key 'd' on lines 2 and 2", "key 'b' on lines 1 and 1"]  # fmt: skip
+    check_command_line([])  # and a YAML value on a command line
+    from jsonargparse import ArgumentParser
+
+    parser = ArgumentParser(exit_on_error=False)
+    parser.add_argument("--policy", type=dict)
+    with pytest.raises(Exception, match='Parser key "policy"'):  # refused, not the last value kept
+        parser.parse_args(["--policy", "{threshold: 0.1, threshold: 0.2}"])
+    assert parser.parse_args(["--policy", "{threshold: 1e-3}"]).policy == {"threshold": 0.001}  # its float rule kept

@@ -65,6 +65,23 @@ def test_a_synthesizer_class_path_is_limited_to_the_protocol_and_never_called(pa
     assert not witness.exists() and not (out / shards.GENERATION_FILE).exists()
 
 
+def test_missing_lpips_weights_are_refused_before_a_folder_is_made(tmp_path):
+    """``generate`` (and ``evaluate``) with an ``lpips_weights`` file that is not there was a traceback from a
+    worker, and left an empty output folder."""
+    from pun_lightning.app.evaluate import EvaluateConfig
+
+    out = tmp_path / "data"
+    config = config_from_dict({**TINY, "out_dir": str(out), "lpips_weights": str(tmp_path / "vgg.pth")})
+    with pytest.raises(ValueError, match=rf"lpips_weights: {tmp_path / 'vgg.pth'} is not a file"):
+        generate(config, progress=False)
+    assert not out.exists()
+    with pytest.raises(ValueError, match=r"^evaluate: lpips_alex_weights: .*alex\.pth is not a file"):
+        EvaluateConfig(
+            out_dir=str(tmp_path / "eval"), banks=str(tmp_path), lpips_alex_weights=str(tmp_path / "alex.pth")
+        )
+    assert not (tmp_path / "eval").exists()
+
+
 @pytest.mark.parametrize(("views", "message"), [([0, 17, 0], r"\[0\] listed more than once"),
                                                  ([], "an empty list gives no samples")])  # fmt: skip
 def test_input_views_that_would_give_a_bad_dataset_are_refused(views, message):

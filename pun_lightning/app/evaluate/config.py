@@ -228,6 +228,10 @@ class EvaluateConfig(SelectionSettings):
             problems.append(f"max_objects must be a positive object count or null, got {self.max_objects!r}")
         if self.object_scale is not None and not (math.isfinite(self.object_scale) and self.object_scale > 0):
             problems.append(f"object_scale must be a positive length or null, got {self.object_scale!r}")
+        for key in ("lpips_weights", "lpips_alex_weights"):  # before out_dir is made (it was left empty)
+            value = getattr(self, key)
+            if value is not None and not Path(value).is_file():
+                problems.append(f"{key}: {value} is not a file (local LPIPS weights; null leaves the column out)")
         if self.candidates not in ("bank", "rendered"):
             problems.append(f"candidates must be 'bank' or 'rendered', got {self.candidates!r}")
         elif self.candidates == "rendered" and self.banks is None and self.suites is None:

@@ -40,7 +40,11 @@ def main(args: Sequence[str] | None = None) -> int:
         key, sep, value = item.partition("=")
         if not sep:
             raise SystemExit(f"sweep: --set {item!r}: expected KEY=VALUE")
-        overrides[key] = yaml.safe_load(value)
+        try:
+            overrides[key] = yaml.safe_load(value)
+        except yaml.YAMLError as error:
+            problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+            raise SystemExit(f"sweep: --set {item!r}: the value is not YAML ({problem})") from None
     try:
         config = load_sweep_config(options.config, **overrides)
         if options.action == "status":

@@ -31,7 +31,14 @@ from typing import Any
 import yaml
 
 from pun_lightning.app.sweep.executors import executor_problem
-from pun_lightning.settings import SettingsError, check_key_path, check_keys, unknown_keys
+from pun_lightning.settings import (
+    ConfigFileError,
+    SettingsError,
+    check_key_path,
+    check_keys,
+    read_yaml,
+    unknown_keys,
+)
 
 #: The config a key's first part routes it to.
 STAGES = ("generate", "fit", "evaluate")
@@ -100,8 +107,8 @@ class SweepConfig:
             from pun_lightning.app.evaluate import EvaluateConfig
 
             try:
-                check_keys(EvaluateConfig, yaml.safe_load(Path(self.evaluate).read_text()) or {}, "")
-            except SettingsError as error:
+                check_keys(EvaluateConfig, read_yaml(self.evaluate) or {}, "")
+            except (SettingsError, ConfigFileError) as error:
                 raise SweepError(f"sweep: {self.evaluate}: {error}") from None
         groups = [{key: values} for key, values in self.grid.items()] + list(self.zip)
         seen: set[str] = set()
@@ -129,8 +136,35 @@ class SweepConfig:
         problem = executor_problem(self.executor)
         if problem is not None:
             raise SweepError(f"sweep: {problem}")
+        unswept = [key for key in self.seed_keys if key not in seen and key not in DEFAULT_SEED_KEYS]
+        if unswept:  # a typo (fit.seed_everyting) left the real seed key a variant: a table of one-seed rows
+            raise SweepError(f"sweep: seed_keys: {unswept} are not swept keys ({sorted(seen)})")
         if self.reference is not None:
+            self._check_reference_method()
             self.reference_variant()  # must name exactly one variant
+
+    def _check_reference_method(self) -> None:
+        """The reference's ``method`` is a method, and one the sweep's evaluations run where that is known
+        (a ``methods`` of the evaluate config or of ``fixed``, not swept): ``{method: nosuch}`` gave a
+        table with no reference."""
+        method = (self.reference or {}).get("method")
+        if method is None:
+            return
+        from pun_lightning.avs.methods import parse_method
+
+        try:
+            parse_method(method)
+        except ValueError as error:
+            raise SweepError(f"sweep: reference: {error}") from None
+        if "evaluate.methods" in self.grid or any("evaluate.methods" in group for group in self.zip):
+            return
+        methods = self.fixed.get("evaluate.methods")
+        if methods is None and self.evaluate is not None:
+            from pun_lightning.app.evaluate.config import DEFAULT_METHODS
+
+            methods = (read_yaml(self.evaluate) or {}).get("methods", list(DEFAULT_METHODS))
+        if methods is not None and method not in methods:
+            raise SweepError(f"sweep: reference: method {method!r} is not one of the methods the cells run {methods}")
 
     def _check_key(self, key: str) -> None:
         stage, _, rest = key.partition(".")
@@ -289,7 +323,10 @@ def read_with_includes(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, An
         raise SweepError(f"sweep: {path}: includes itself ({' → '.join(str(p) for p in (*chain, path.resolve()))})")
     if not path.is_file():
         raise SweepError(f"sweep: {chain[-1] if chain else '--config'}: include {path} does not exist")
-    data = yaml.safe_load(path.read_text()) or {}
+    try:
+        data = read_yaml(path) or {}
+    except ConfigFileError as error:  # not YAML, or a key set twice: one line naming the file
+        raise SweepError(f"sweep: {error}") from None
     if not isinstance(data, dict):
         raise SweepError(f"sweep: {path}: expected a mapping of sweep keys, got {type(data).__name__}")
     includes = data.pop("include", None)

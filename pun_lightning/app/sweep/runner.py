@@ -53,6 +53,7 @@ from pun_lightning.app.sweep.stages import (
     run_model,
     write_json_atomic,
 )
+from pun_lightning.settings import read_yaml
 
 FAILURES = "failures.json"
 ERROR_FILE = "error.json"  # in a failed model's or cell's folder
@@ -128,9 +129,9 @@ def plan(config: SweepConfig) -> Plan:
     """Every cell of the grid, with the one dataset, model and evaluation task each name stands for."""
     out = Path(config.out_dir)
     generate_path = config.generate_config()
-    generate_base = yaml.safe_load(Path(generate_path).read_text()) if generate_path is not None else None
+    generate_base = read_yaml(generate_path) if generate_path is not None else None
     fit_text = config_text(Path(config.fit)) if config.fit is not None else None
-    evaluate_base = yaml.safe_load(Path(config.evaluate).read_text()) if config.evaluate is not None else None
+    evaluate_base = read_yaml(config.evaluate) if config.evaluate is not None else None
     data_root = str(fit_value(Path(config.fit), ("data", "root"))) if config.fit is not None else None
     wandb_fit = config.wandb and config.fit is not None and _uses_wandb_logger(Path(config.fit))
     cells, datasets, models, evaluations = [], {}, {}, {}
