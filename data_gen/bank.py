@@ -194,6 +194,7 @@ def make_banks(config: BankConfig, progress: bool = True, overwrite: bool = Fals
         chosen = set(across_categories([ref.name for ref in refs])[: config.max_objects])
         refs = [ref for ref in refs if ref.name in chosen]
     out = Path(config.out_dir)
+    _check_index(out / INDEX_FILE)
     out.mkdir(parents=True, exist_ok=True)
     dense_directions = fibonacci_sphere(config.num_views)
     dense = look_at_directions(dense_directions, data.radius_m)
@@ -290,6 +291,22 @@ def _render_pools(renderer, path: Path, directions, radii: list[float], seed: in
     for radius in radii:
         save_pool(path, radius, render_observations(renderer, look_at_directions(directions, radius), seed,
                                                    field_samples))  # fmt: skip
+
+
+def _check_index(path: Path) -> None:
+    """Refuse a ``banks.json`` that is not a bank run's index (a user's file of that name): it would be
+    replaced by this run's."""
+    if not path.exists():
+        return
+    try:
+        index = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        index = None
+    if not (isinstance(index, dict) and {"config", "banks", "failures"} <= set(index)):
+        from data_gen.shards import FolderInUseError  # deferred: data_gen.shards loads torch and webdataset
+
+        raise FolderInUseError(f"{path}: not the index of a bank run (it lacks config, banks and failures); "
+                               "nothing was written: give the banks another out_dir")  # fmt: skip
 
 
 def _holdout_missing(path: Path, count: int | None, overwrite: bool) -> bool:

@@ -25,9 +25,15 @@ def new_figure(**options) -> Figure:
 
 
 def save_figure(figure: Figure, path: str | Path, dpi: int = 100) -> Path:
-    """Write ``figure`` to ``path`` (the format follows the suffix); returns the path."""
-    figure.savefig(path, dpi=dpi)
-    return Path(path)
+    """Write ``figure`` to ``path`` (the format follows the suffix) through a temporary file and a rename,
+    so a figure is never left half-written and a link at ``path`` is replaced, not written through."""
+    import os
+
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    figure.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or None)
+    os.replace(tmp, path)
+    return path
 
 
 def plot_umap(axes, directions: np.ndarray, values: np.ndarray, metric: str, title: str = "", vmin=None, vmax=None):

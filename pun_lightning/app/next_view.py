@@ -180,7 +180,8 @@ class NextBestView:
         # and the captures files of saves interrupted before their commit (no session names them)
         for stale in folder.glob("captures-*.npz"):
             if re.fullmatch(r"captures-\d{4,}\.npz(\.tmp\.npz)?", stale.name) and stale.name != name:
-                stale.unlink(missing_ok=True)
+                if _is_captures_file(stale):  # one of ours by its content, not by its name alone
+                    stale.unlink(missing_ok=True)
         return folder
 
     @classmethod
@@ -219,6 +220,16 @@ class NextBestView:
             views = Views(arrays["c2w_model"][one], arrays["rgba"][one], depth, k, arrays["image"][one])
             nbv._add(views, arrays["c2w_user"][index])
         return nbv
+
+
+def _is_captures_file(path: Path) -> bool:
+    """Whether ``path`` is a captures file ``NextBestView.save`` wrote (its arrays, by their names)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            names = set(data.files)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        return False
+    return names in ({"c2w_user"}, {"c2w_user", "rgba", "c2w_model", "image"})
 
 
 def _captures_problem(arrays: dict[str, np.ndarray], count: int, size: int) -> str | None:
@@ -342,12 +353,29 @@ def next_view_command(options: argparse.Namespace) -> dict[str, Any]:
                        for i, pose in enumerate(poses)]}  # fmt: skip
 
 
+#: The keys of the poses file ``--out`` writes: an existing file is replaced only when it is one.
+POSES_KEYS = frozenset({"method", "seed", "captures", "frames"})
+
+
+def _is_poses_file(path: Path) -> bool:
+    """Whether ``path`` is a poses file an earlier ``next-view --out`` wrote."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(data, dict) and POSES_KEYS <= set(data)
+
+
 def main(args: Sequence[str] | None = None) -> int:
     options = _parser().parse_args(list(args) if args is not None else None)
     out = None if options.out is None else Path(options.out)
     if out is not None and (out.is_dir() or not out.parent.is_dir()):
         problem = "is a folder" if out.is_dir() else f"is in a folder that does not exist ({out.parent})"
         raise SystemExit(f"next-view: --out {out} {problem}; name a file in an existing folder")
+    if out is not None and out.exists() and not _is_poses_file(out):  # a user's file (the captures' transforms)
+        raise SystemExit(f"next-view: --out {out}: a file that next-view did not write (not its poses: "
+                         f"{sorted(POSES_KEYS)}); nothing was written: name a new file or an earlier "
+                         "--out")  # fmt: skip
     try:
         result = next_view_command(options)
     except (ValueError, FileNotFoundError, KeyError) as error:

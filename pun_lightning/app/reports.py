@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import importlib.resources
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from pun_lightning.avs.statistics import (
     per_object,
     win_tie_loss,
 )
+from pun_lightning.formats.records import write_text_atomic
 from pun_lightning.plots import new_figure, save_figure
 
 
@@ -40,10 +42,11 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
     failures = failures or []
     pending = pending or []
     columns = [column for column in TABLE_COLUMNS if any(column in row for row in rows)]
-    with open(out / "scores.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, ["object", "method", "seed", "views", *columns])
-        writer.writeheader()
-        writer.writerows({key: row.get(key) for key in writer.fieldnames} for row in rows)
+    handle = io.StringIO(newline="")
+    writer = csv.DictWriter(handle, ["object", "method", "seed", "views", *columns])
+    writer.writeheader()
+    writer.writerows({key: row.get(key) for key in writer.fieldnames} for row in rows)
+    write_text_atomic(out / "scores.csv", handle.getvalue())
 
     def final(method: str) -> list[dict[str, Any]]:
         chosen = [row for row in rows if row["method"] == method]
@@ -58,13 +61,14 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
     arrow = {column: "↑" if HIGHER_IS_BETTER[column] else "↓" for column in columns}
     header = ["method", "views", *[f"{column} {arrow[column]}" for column in columns]]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    with open(out / "table.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["method", "views", *[f"{c}_{s}" for c in columns for s in ("mean", "std")]])
-        for method, entry in table.items():
-            writer.writerow([method, entry["views"], *[f"{v:.6g}" for c in columns for v in entry[c]]])
-            cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
-            lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
+    handle = io.StringIO(newline="")
+    writer = csv.writer(handle)
+    writer.writerow(["method", "views", *[f"{c}_{s}" for c in columns for s in ("mean", "std")]])
+    for method, entry in table.items():
+        writer.writerow([method, entry["views"], *[f"{v:.6g}" for c in columns for v in entry[c]]])
+        cells = [f"{entry[c][0]:.4g} ± {entry[c][1]:.2g}" for c in columns]
+        lines.append(f"| {method} | {entry['views']} | " + " | ".join(cells) + " |")
+    write_text_atomic(out / "table.csv", handle.getvalue())
     note = (f"\n{objects} objects × {len(seeds)} seeds; the mean over objects of each object's mean over seeds "
             "± the std over seeds of the per-seed mean over the objects with every seed; "
             f"reconstruction: {get_backbone(backbone).note}.\n")  # fmt: skip
@@ -83,11 +87,11 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
         names = ", ".join(failure["object"] + (f" ({failure['method']}, seed {failure['seed']})"
                                                if "method" in failure else "") for failure in failures)  # fmt: skip
         note += f"\n**{len(failures)} objects or cells failed and are not in the table**: {names} (failures.json).\n"
-        (out / "failures.json").write_text(json.dumps(failures, indent=2))
+        write_text_atomic(out / "failures.json", json.dumps(failures, indent=2))
     pending_text = pending_counts(pending, cell_seconds(timing)) if pending else ""
     if pending:
         note += f"\n**{len(pending)} cells not scored yet** (scored_only): {pending_text}.\n"
-    (out / "table.md").write_text("\n".join(lines) + "\n" + note)
+    write_text_atomic(out / "table.md", "\n".join(lines) + "\n" + note)
 
     compared = ("psnr", "vis")
     header = " | ".join([*(f"{c} win / tie / loss" for c in compared), *(f"{c} Δ [95 % CI]" for c in compared)])
@@ -109,7 +113,7 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
         "bootstrap interval that resamples objects (an interval containing 0: no difference shown)."
     )
     wins_md = "\n".join(wins) + "\n"
-    (out / "wins.md").write_text(wins_md)
+    write_text_atomic(out / "wins.md", wins_md)
 
     timing_lines = ["| method | select s | render s | inference s | retrain s | total s | score s | peak RAM MB"
                     " | peak GPU MB | fallbacks |", "|" + "---|" * 10]  # fmt: skip
@@ -126,15 +130,16 @@ def write_reports(out: Path, rows: list[dict[str, Any]], timing: dict[str, list[
             f"{sum(entry.get('fallbacks', 0) for entry in entries)} |"
         )
     ratios = speed_ratios(timing)
-    (out / "timing.md").write_text(
+    write_text_atomic(
+        out / "timing.md",
         "\n".join(timing_lines) + "\n\nSeconds per selection of one object "
         "(mean); peak RAM is the process's peak so far (methods run in one process). total s is the whole "
-        "selection: candidates, rendering, inference and retraining.\n" + ratios
+        "selection: candidates, rendering, inference and retraining.\n" + ratios,
     )
     plot_metric_vs_views(rows, methods, out / "metric_vs_views.png")
     summary = {"table": table, "objects": objects, "objects_per_method": counts, "seeds": list(seeds),
                "failures": failures, "pending": pending}  # fmt: skip
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2))
     return {"table": table, "rows": rows, "timing": dict(timing), "failures": failures, "objects": objects,
             "objects_per_method": counts, "wins_md": wins_md, "speed_md": ratios, "pending": pending,
             "pending_md": pending_text}  # fmt: skip
@@ -211,7 +216,7 @@ def write_protocol(out: Path, results: dict[str, dict[str, Any]], backbone: str,
             count, which = len(result["pending"]), result["pending_md"]
             lines += [f"**{count} cells not scored yet** (a `scored_only` report; resume scores them): {which}.", ""]
     path = out / "protocol.md"
-    path.write_text("\n".join(lines))
+    write_text_atomic(path, "\n".join(lines))
     return path
 
 

@@ -41,7 +41,13 @@ from pun_lightning.app.sweep.executors import run_wave
 from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.rollout import log_name
 from pun_lightning.devices import require_device
+from pun_lightning.formats.records import claim_output
 from pun_lightning.formats.shards import file_sha256
+
+#: What evaluate writes in its ``out_dir`` (``formats.records.claim_output``: a folder written before the
+#: marker is adopted when it holds only these).
+EVALUATE_OUTPUTS = frozenset({"logs", CELLS, "scores.csv", "table.csv", "table.md", "wins.md", "timing.md",
+                              "metric_vs_views.png", "summary.json", "failures.json"})  # fmt: skip
 
 
 def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
@@ -50,12 +56,20 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
     With ``suites``: ``{"suites": {name: result}, "rows": ..., "failures": ...}``, and protocol.md.
     The recipe: resolve the parts (``tasks.parts_for``), plan the cells (``plan``), score the unfinished
     ones on the config's executor (``Progress``, one ``tasks.score_cell`` each), then the reports."""
+    if config.executor["name"] == "local":  # a Slurm array's device is its nodes', checked where it runs
+        require_device(config.radiance_field.device, "radiance_field.device")
     if config.suites is not None:
+        # its own: the suites' folders and protocol.md (a folder with other files is refused, never written);
+        # checked first, marked once the suites' own checks (the checkpoint) have passed
+        owned = {"folder": Path(config.out_dir), "producer": "evaluate", "names": {*config.suites, "protocol.md"},
+                 "earlier": any((Path(config.out_dir) / name).is_dir() for name in config.suites)}  # fmt: skip
+        claim_output(**owned, mark=False)
         results = {}
         for name in config.suites:
             if progress:
                 print(f"suite {name}", flush=True)
             results[name] = evaluate(config.suite(name), progress)
+        claim_output(**{**owned, "earlier": True})
         write_protocol(Path(config.out_dir), results, config.backbone, config.seeds, config.num_views,
                        config.num_candidates)  # fmt: skip
         return {"suites": results, "rows": [row for result in results.values() for row in result["rows"]],
@@ -64,15 +78,15 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "pending": [{**cell, "suite": name} for name, result in results.items()
                             for cell in result["pending"]]}  # fmt: skip
     out = Path(config.out_dir)
-    if config.executor["name"] == "local":  # a Slurm array's device is its nodes', checked where it runs
-        require_device(config.radiance_field.device, "radiance_field.device")
     parts = parts_for(config, fresh=True)  # the model, loaded once: this process scores with it too
     trained_on = training_objects(parts.model) if parts.model is not None else None
     if parts.model is not None and trained_on is None:
         print(f"evaluate: the dataset {parts.model.data_hparams.get('root')} that {parts.checkpoint} was fitted on "
               "is not here, so nothing checks that the evaluated objects were not its training objects",
               flush=True)  # fmt: skip
-    (out / "logs").mkdir(parents=True, exist_ok=True)  # after the checkpoint is read: a refused one writes nothing
+    # after the checkpoint is read (a refused one writes nothing); a folder of a user's files is refused
+    claim_output(out, "evaluate", EVALUATE_OUTPUTS, earlier=(out / CELLS).is_dir() or (out / "logs").is_dir())
+    (out / "logs").mkdir(parents=True, exist_ok=True)
     failures: list[dict[str, str]] = []
     cells = plan(config, parts, trained_on, failures, progress)
     todo = [cell for cell in cells if cell["record"] is None and not config.scored_only]

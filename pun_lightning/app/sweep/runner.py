@@ -53,11 +53,16 @@ from pun_lightning.app.sweep.stages import (
     run_model,
     write_json_atomic,
 )
+from pun_lightning.formats.records import FolderNotOwnedError, claim_output, write_text_atomic
 from pun_lightning.settings import read_yaml
 
 FAILURES = "failures.json"
 ERROR_FILE = "error.json"  # in a failed model's or cell's folder
 LOCK_FILE = "sweep.lock"
+#: What a sweep writes in its ``out_dir`` (``claim_output``: a folder of an earlier sweep that holds only these
+#: is adopted).
+SWEEP_OUTPUTS = frozenset({"sweep.yaml", LOCK_FILE, FAILURES, "data", "models", "cells", "submitit", "table.md",
+                           "table.csv", "table.png", "models.md", "models.csv", "models.png"})  # fmt: skip
 IDENTITY = ("name", "fit", "evaluate")  # what makes two sweep configs two sweeps, for one folder
 
 
@@ -212,7 +217,11 @@ def claim(config: SweepConfig) -> Iterator[None]:
     """Hold the sweep's folder for this run: refused (``SweepError``) while another run holds it, or
     when its ``sweep.yaml`` is another sweep's."""
     out = Path(config.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    # its own folder: a folder of a user's files is refused, never written into (formats.records.claim_output)
+    try:
+        claim_output(out, "sweep", SWEEP_OUTPUTS, earlier=(out / "sweep.yaml").is_file() or (out / LOCK_FILE).is_file())
+    except FolderNotOwnedError as error:
+        raise SweepError(f"sweep: {error}") from None
     with open(out / LOCK_FILE, "a+") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -250,7 +259,7 @@ def run(config: SweepConfig) -> dict[str, Any]:
 def _run(config: SweepConfig) -> dict[str, Any]:
     work = plan(config)
     out = work.out
-    (out / "sweep.yaml").write_text(yaml.safe_dump(dataclasses.asdict(config), sort_keys=False))
+    write_text_atomic(out / "sweep.yaml", yaml.safe_dump(dataclasses.asdict(config), sort_keys=False))
     failures: list[dict[str, str]] = []
     submitted: dict[str, list[str]] = {}
     pending_cells = [cell for cell in work.cells if cell.name is None or not work.done("cells", cell.name)]
@@ -296,7 +305,7 @@ def _run(config: SweepConfig) -> dict[str, Any]:
         _prepare_banks([work.evaluations[name]["evaluate"] for name in names])
     wave("cells", run_cell, names, work.evaluations)
     if failures:
-        (out / FAILURES).write_text(json.dumps(failures, indent=2))
+        write_text_atomic(out / FAILURES, json.dumps(failures, indent=2))
     elif (out / FAILURES).is_file():
         (out / FAILURES).unlink()  # the failures of an earlier run have all been run again
     return {"submitted": submitted, "failures": failures}

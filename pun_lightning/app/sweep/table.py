@@ -11,6 +11,7 @@ its models' ``test`` metrics instead. Written: ``table.csv``, ``table.md``, ``ta
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,7 @@ from pun_lightning.app.sweep.stages import CELL_DONE, MODEL_DONE, read_record
 from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.scoring import HIGHER_IS_BETTER, TABLE_COLUMNS
 from pun_lightning.avs.statistics import mean_std_over_seeds, paired_difference
+from pun_lightning.formats.records import write_text_atomic
 from pun_lightning.plots import new_figure, save_figure
 
 COMPARED = ("psnr", "vis")
@@ -190,11 +192,8 @@ def write_table(config: SweepConfig) -> Path:
         "difference shown). Each cell's files: cells/<hash>/evaluate/.",
         *_failure_lines(work, failed, config.seed_keys),
     ]
-    with open(out / "table.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, list(csv_rows[0]))
-        writer.writeheader()
-        writer.writerows(csv_rows)
-    (out / "table.md").write_text("\n".join(lines) + "\n")
+    _write_csv(out / "table.csv", csv_rows)
+    write_text_atomic(out / "table.md", "\n".join(lines) + "\n")
     _plot(figure_rows, out / "table.png", f"{config.name}: PSNR at the final view count")
     if config.fit is not None and config.test_after_fit:  # the models' own test metrics beside the cells'
         _write_model_table(config, "models")
@@ -255,11 +254,8 @@ def _write_model_table(config: SweepConfig, stem: str = "table") -> Path:
     failed = {cell.model: (cell, kind, record) for cell, kind, record in failed_jobs(work, ("models", "data"))
               if cell.model is not None}  # one line per model, not per cell  # fmt: skip
     lines += _failure_lines(work, list(failed.values()), config.seed_keys)
-    with open(out / f"{stem}.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, list(csv_rows[0]))
-        writer.writeheader()
-        writer.writerows(csv_rows)
-    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    _write_csv(out / f"{stem}.csv", csv_rows)
+    write_text_atomic(out / f"{stem}.md", "\n".join(lines) + "\n")
     if figure_rows:
         _plot(figure_rows, out / f"{stem}.png", f"{config.name}: {pearson}")
     return out / f"{stem}.md"
@@ -279,3 +275,12 @@ def _plot(rows: list[tuple[str, float, float, bool]], path: Path, title: str) ->
     axes.set_title(title, fontsize=9)
     figure.tight_layout()
     save_figure(figure, path)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """``rows`` as a CSV file, written whole (``write_text_atomic``)."""
+    handle = io.StringIO(newline="")
+    writer = csv.DictWriter(handle, list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, handle.getvalue())
