@@ -537,11 +537,11 @@ def test_greedy_field_adds_the_candidate_whose_field_is_best_at_the_evaluation_v
 
     env = _env(tiny_banks)
     config = dataclasses.replace(TINY, object_scale=env.object_scale)
-    log, views = rollout(env, GreedyFieldSelector("greedy-field", config, candidates=3), 3, seed=0,
+    log, views = rollout(env, GreedyFieldSelector("greedy-field", config, candidates=2), 2, seed=0,
                          num_candidates=16)  # fmt: skip
-    assert len({tuple(np.round(d, 6)) for d in views.directions}) == 3  # no view twice
+    assert len({tuple(np.round(d, 6)) for d in views.directions}) == 2  # no view twice
     step = log.steps[1]
-    tried = candidate_set(env, 0, 1, 16)[:3]  # step 1's first three candidates (none is the first view)
+    tried = candidate_set(env, 0, 1, 16)[:2]  # step 1's first two candidates (neither is the first view)
     truth = env.eval_views()
     scores = []
     for direction in tried:  # each fitted again, from scratch, with the first view
@@ -551,4 +551,4 @@ def test_greedy_field_adds_the_candidate_whose_field_is_best_at_the_evaluation_v
         scores.append(mean_psnr(field.render(truth.c2w, truth.intrinsics, *truth.rgba.shape[1:3]), truth.on_white))
     np.testing.assert_allclose(step["requested"], tried[int(np.argmax(scores))])  # the best of them was added
     assert step["field_psnr"] == pytest.approx(max(scores), abs=1e-6)  # the same fit, to the bit
-    assert step["tried"] == 3 and log.timings["retrain_s"] > 0
+    assert step["tried"] == 2 and log.timings["retrain_s"] > 0

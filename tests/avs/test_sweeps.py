@@ -322,19 +322,19 @@ def test_a_sweep_names_what_it_cannot_read_in_one_line(tiny_banks, tmp_path):
 
 def test_a_config_file_that_sets_a_key_twice_is_refused_by_every_command(tmp_path):
     """jsonargparse kept the last of two values in silence: ``seeds: [0]`` then ``seeds: [1]`` ran seed 1."""
-    import subprocess
-    import sys
+    from data_gen.cli import main as data_gen
+    from pun_lightning.app.cli import main as pun_lightning
 
     config = tmp_path / "twice.yaml"
     config.write_text("out_dir: a\nseeds: [0]\nseeds: [1]\n")
-    for command, name in ((["pun_lightning", "evaluate"], "evaluate"), (["pun_lightning", "fit"], "fit"),
-                          (["data_gen", "generate"], "data_gen")):  # fmt: skip
-        done = subprocess.run([sys.executable, "-m", *command, "--config", str(config)], capture_output=True,
-                              text=True, timeout=300)  # fmt: skip
-        assert done.returncode == 1, (command, done.stderr)
-        assert done.stderr.strip().startswith(f"{name}: {config}: sets a key twice (key 'seeds' on lines 2 and 3); "
-                                              "keep one")  # fmt: skip
-        assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    for name, main, command in (("evaluate", pun_lightning, "evaluate"), ("fit", pun_lightning, "fit"),
+                                ("data_gen", data_gen, "generate")):  # fmt: skip
+        with pytest.raises(SystemExit) as refused:
+            main([command, "--config", str(config)])
+        assert str(refused.value.code).startswith(f"{name}: {config}: sets a key twice (key 'seeds' on lines 2 and "
+                                                  "3); keep one"), refused.value.code  # fmt: skip
+        assert "\n" not in str(refused.value.code)
+    assert not (tmp_path / "a").exists()
     from pun_lightning.app.config_files import check_command_line
     from pun_lightning.settings import duplicate_keys
 
