@@ -142,10 +142,12 @@ def test_next_view_command_with_one_capture_then_two(checkpoint, tiny_banks, tmp
                  "--out", str(uniform), "--centre", "0.2", "0.1", "0.5", "--up", "0", "1", "0"]) == 0  # fmt: skip
     assert len(json.loads(uniform.read_text())["frames"]) == 3
     with pytest.raises(SystemExit, match="PUN's next choice depends on the image"):
-        main(["next-view", "--ckpt", checkpoint, "--captures", str(captures), "--count", "2"])
+        main(["next-view", "--ckpt", checkpoint, "--captures", str(captures), "--count", "2", *rig])
     (captures / "capture_1.png").unlink()
     with pytest.raises(SystemExit, match=r"1 of 2 images are missing, first .*capture_1\.png"):
-        main(["next-view", "--ckpt", checkpoint, "--captures", str(captures)])
+        main(["next-view", "--ckpt", checkpoint, "--captures", str(captures), *rig])
+    with pytest.raises(SystemExit, match=r"frame 0 is 1\.524 from the centre and frame 1 0\.8218, 1\.85x as far"):
+        main(["next-view", "--ckpt", checkpoint, "--captures", str(captures)])  # the centre left at the origin
 
 
 def test_reframing_a_wider_capture_and_a_rolled_camera_gives_the_training_view(tiny_banks):
