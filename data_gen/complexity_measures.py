@@ -79,12 +79,79 @@ def geometry_measures(depth: np.ndarray, c2w: np.ndarray, intrinsics: np.ndarray
 
 def anchor_complexity(truth: Views) -> np.ndarray:
     """(6, K) float64 measures of the K renders of ``truth`` (one per anchor), rows in
-    ``COMPLEXITY_MEASURES`` order: the shards' ``complexity`` member."""
-    rows = []
-    for index in range(len(truth)):
-        values = {
-            **image_measures(truth.on_white[index]),
-            **geometry_measures(truth.depth[index], truth.c2w[index], truth.intrinsics),
-        }
-        rows.append([values[name] for name in COMPLEXITY_MEASURES])
-    return np.asarray(rows, np.float64).T
+    ``COMPLEXITY_MEASURES`` order: the shards' ``complexity`` member.
+
+    The values of ``image_measures`` and ``geometry_measures`` of each render, to the bit
+    (``tests/data_gen/test_complexity_measures.py``), computed on the K renders at once: the filters run
+    on the stack with kernels one deep along it (``_stack_sobel``), which does each image's arithmetic
+    in its order; only Canny, the entropy and the reductions over each image's own pixels go one by one."""
+    colour = np.clip(np.asarray(truth.on_white, np.float64), 0.0, 1.0) * 255.0  # composited once, not K times
+    count, height, width = colour.shape[:3]
+    planes = np.moveaxis(colour, -1, 1).reshape(count * 3, height, width)
+    color_grad = _stack_sobel(planes).reshape(count, 3, -1).mean(axis=2)
+    laplacian = ndimage.convolve(planes, _LAPLACE[None], mode="reflect")
+    laplacian_energy = np.square(laplacian).reshape(count, 3, -1).mean(axis=2)
+    entropy = [_entropy(np.round(colour[index]).astype(np.uint8)) for index in range(count)]
+    geometry = _stack_geometry(np.asarray(truth.depth, np.float64), truth.c2w, truth.intrinsics)
+    values = {"color_grad": [float(np.mean(row)) for row in color_grad], "color_entropy": entropy,
+              "laplacian_energy": [float(np.mean(row)) for row in laplacian_energy], **geometry}  # fmt: skip
+    return np.asarray([values[name] for name in COMPLEXITY_MEASURES], np.float64).reshape(6, count)
+
+
+#: skimage's Sobel weights (``skimage.filters.edges``) and its 3×3 Laplacian (``skimage.restoration.uft``).
+_SOBEL_SMOOTH, _SOBEL_EDGE = np.array([0.25, 0.5, 0.25]), np.array([1.0, 0.0, -1.0])
+_LAPLACE = np.array([[0.0, -1.0, 0.0], [-1.0, 4.0, -1.0], [0.0, -1.0, 0.0]])
+
+
+def _stack_sobel(images: np.ndarray) -> np.ndarray:
+    """``skimage.filters.sobel`` of each (H, W) image of a (K, H, W) float64 stack (its magnitude: the root
+    of the mean of the two axes' squares), with kernels one deep along the stack."""
+    output = np.zeros(images.shape, images.dtype)
+    for edge_axis, smooth_axis in ((1, 2), (2, 1)):
+        kernel = _SOBEL_EDGE.reshape([3 if axis == edge_axis else 1 for axis in range(3)])
+        kernel = kernel * _SOBEL_SMOOTH.reshape([3 if axis == smooth_axis else 1 for axis in range(3)])
+        along = ndimage.convolve(images, kernel, mode="reflect")
+        along *= along
+        output += along
+    return np.sqrt(output) / np.sqrt(2, dtype=output.dtype)
+
+
+def _entropy(values: np.ndarray) -> float:
+    """``skimage.measure.shannon_entropy`` of 8-bit values (bits): the entropy of their counts."""
+    from scipy.stats import entropy
+
+    counts = np.bincount(values.reshape(-1), minlength=256)
+    return float(entropy(counts[counts > 0], base=2))
+
+
+def _stack_geometry(depth: np.ndarray, c2w: np.ndarray, intrinsics: np.ndarray) -> dict[str, list[float]]:
+    """``geometry_measures`` of each (H, W) depth map of a (K, H, W) stack, as lists over the K."""
+    inside = np.isfinite(depth)
+    filled = np.where(inside, depth, 0.0)
+    interior = ndimage.binary_erosion(inside, np.ones((1, 3, 3), bool))
+    gradient = _stack_sobel(filled)
+    core = ndimage.binary_erosion(inside, np.ones((1, 5, 5), bool))
+    points = np.full((*depth.shape, 3), np.nan)
+    values: dict[str, list[float]] = {"normal_roughness": [], "depth_grad_var": [], "edge_density": []}
+    for index in range(len(depth)):
+        seen = inside[index]
+        values["depth_grad_var"].append(float(gradient[index][interior[index]].var()) if interior[index].any()
+                                        else 0.0)  # fmt: skip
+        edge_density = 0.0
+        if seen.any():
+            near, far = depth[index][seen].min(), depth[index][seen].max()
+            scaled = np.where(seen, (filled[index] - near) / max(far - near, 1e-12), 1.0)
+            edge_density = float(feature.canny(scaled, sigma=1.0).mean())
+            rows, cols = np.nonzero(seen)
+            points[index, rows, cols] = unproject(pixel_centres(rows, cols), depth[index][rows, cols], c2w[index],
+                                                  intrinsics)  # fmt: skip
+        values["edge_density"].append(edge_density)
+    along_rows, along_cols = np.gradient(points, axis=(1, 2))
+    normals = np.cross(along_cols, along_rows)
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True).clip(1e-12)
+    mean = np.stack([ndimage.uniform_filter(np.nan_to_num(normals[..., axis]), (1, 3, 3)) for axis in range(3)], -1)
+    mean /= np.linalg.norm(mean, axis=-1, keepdims=True).clip(1e-12)
+    rough = 1.0 - np.sum(normals * mean, axis=-1)
+    values["normal_roughness"] = [float(rough[index][core[index]].mean()) if core[index].any() else 0.0
+                                  for index in range(len(depth))]  # fmt: skip
+    return values

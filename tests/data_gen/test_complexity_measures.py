@@ -76,3 +76,30 @@ def test_anchor_complexity_stacks_the_six_measures_in_the_release_order():
     row = {name: values[index] for index, name in enumerate(COMPLEXITY_MEASURES)}
     assert row["color_grad"] == pytest.approx([16 * 255 / math.sqrt(2) / 64] * 2)
     assert row["depth_grad_var"] == pytest.approx([0.0, 1 / 6 - 1 / 18])
+
+
+def test_the_measures_of_a_stack_are_each_renders_own_to_the_bit():
+    """``anchor_complexity`` filters the K renders at once; each value is the one-image functions' exactly
+    (the dataset's ``complexity`` members did not change when it did)."""
+    rng = np.random.default_rng(0)
+    count, size = 6, 24
+    yy, xx = np.mgrid[:size, :size]
+    depth = np.full((count, size, size), np.inf, np.float32)
+    rgba = np.ones((count, size, size, 4), np.float32)
+    for index in range(count):  # blobs of random colour, alpha and depth; one render is empty
+        centre, radius = rng.uniform(6, 18, 2), rng.uniform(4, 9)
+        inside = (yy - centre[0]) ** 2 + (xx - centre[1]) ** 2 < radius**2
+        if index == count - 1:
+            inside[:] = False
+        depth[index][inside] = 2.0 + rng.uniform(-0.4, 0.4, inside.sum())
+        rgba[index][inside] = rng.uniform(0, 1, (inside.sum(), 4))
+        rgba[index][~inside, 3] = 0.0
+    directions = rng.normal(size=(count, 3))
+    views = Views(look_at_directions(directions / np.linalg.norm(directions, axis=1, keepdims=True), 2.732), rgba,
+                  depth, intrinsics(30.0, size))  # fmt: skip
+    expected = []
+    for index in range(count):
+        one = {**image_measures(views.on_white[index]),
+               **geometry_measures(views.depth[index], views.c2w[index], views.intrinsics)}  # fmt: skip
+        expected.append([one[name] for name in COMPLEXITY_MEASURES])
+    np.testing.assert_array_equal(anchor_complexity(views), np.asarray(expected).T)
