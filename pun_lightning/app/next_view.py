@@ -48,8 +48,8 @@ def _read_image(image: Any, where: str) -> np.ndarray:
             with Image.open(image) as opened:
                 opened.load()
                 return image_pixels(opened)
-        except (OSError, ValueError) as error:
-            raise ValueError(f"{where}: {image} cannot be read as an image ({error})") from error
+        except (OSError, ValueError, Image.DecompressionBombError) as error:  # a header claiming a huge image
+            raise ValueError(f"{where}: {image} cannot be read as an image ({error})") from None
     return np.asarray(image)
 
 

@@ -106,8 +106,8 @@ def read_image(path: str | Path) -> np.ndarray:
     try:
         image = Image.open(path)
         image.load()
-    except (OSError, ValueError) as error:
-        raise DatasetError(f"{path}: not a readable image ({error})") from error
+    except (OSError, ValueError, Image.DecompressionBombError) as error:  # a header claiming a huge image
+        raise DatasetError(f"{path}: not a readable image ({error})") from None
     pixels = image_pixels(image)
     if pixels.shape[-1] == 4:  # composited on white as renders are
         return upnet_image(pixels.astype(np.float32) / 255.0)

@@ -261,3 +261,21 @@ def test_a_cut_or_edited_captures_file_is_refused_by_name(tmp_path):
         np.savez(captures, **{**arrays, key: value})
         with pytest.raises(ValueError, match=rf"{captures}: {message}"):
             NextBestView.load(session)
+
+
+def test_an_image_whose_header_claims_a_huge_size_is_named_not_a_traceback(tmp_path):
+    """PIL's DecompressionBombError is no OSError: ``next-view`` and ``predict`` stopped with its traceback."""
+    import struct
+    import zlib
+
+    from pun_lightning.formats.shards import DatasetError
+
+    folder = _captures(tmp_path / "captures")
+    bomb = folder / "0.png"
+    data = bytearray(bomb.read_bytes())  # IHDR: width and height at bytes 16-24, its CRC after them
+    data[16:24] = struct.pack(">II", 200_000, 200_000)
+    data[29:33] = struct.pack(">I", zlib.crc32(bytes(data[12:29])))
+    bomb.write_bytes(bytes(data))
+    _refused(["--captures", str(folder)], "0.png cannot be read as an image", "decompression bomb")
+    with pytest.raises(DatasetError, match=r"0\.png: not a readable image .*decompression bomb"):
+        read_image(bomb)
