@@ -180,6 +180,9 @@ def test_a_second_corrupt_cell_keeps_the_first(tmp_path):
         ("object_scale", 0.0, "object_scale must be a positive length or null, got 0.0"),
         ("object_scale", float("nan"), "object_scale must be a positive length or null, got nan"),
         ("score_at", [0, 5], r"score_at: \[0\] are not numbers of views"),
+        ("score_at", [25, 30], r"score_at: none of \[25, 30\] is at most num_views 20: nothing would be scored"),
+        ("holdout_views", 0, "holdout_views must be a positive number of views or null, got 0"),
+        ("lpips_weights", "/nonexistent/vgg.pth", "lpips_weights: /nonexistent/vgg.pth is not a file"),
     ],
 )
 def test_values_that_gave_wrong_tables_are_refused_naming_the_key(key, value, message, tmp_path):

@@ -242,6 +242,9 @@ class EvaluateConfig(SelectionSettings):
         bad = [k for k in self.score_at if not isinstance(k, int) or k < 1]
         if bad:  # (one past num_views is left out of the tables: a sweep over num_views keeps one score_at)
             problems.append(f"score_at: {bad} are not numbers of views")
+        elif isinstance(self.num_views, int) and self.score_at and min(self.score_at) > self.num_views:
+            problems.append(f"score_at: none of {self.score_at} is at most num_views {self.num_views}: nothing "
+                            "would be scored")  # fmt: skip
         return problems
 
     def method_seeds(self, spec: str) -> list[int]:
