@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 import yaml
 
 from pun_lightning.app.evaluate import EvaluateConfig, evaluate
@@ -190,3 +191,18 @@ def test_values_that_gave_wrong_tables_are_refused_naming_the_key(key, value, me
 
     with pytest.raises(ValueError, match=rf"^evaluate: {message}"):
         EvaluateConfig(methods=["random"], banks=str(tmp_path), **{key: value})
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="the case of a login node without a GPU")
+def test_a_slurm_run_for_gpu_nodes_plans_on_a_login_node_without_one(tiny_checkpoint, tiny_banks, tmp_path):
+    """With ``executor: slurm`` the cells load the model on their nodes' device; the submitting process only
+    plans, and loaded the model on ``radiance_field.device`` (cuda), which a CPU login node refused."""
+    from pun_lightning.app.evaluate import EvaluateConfig, evaluate
+
+    checkpoint, _ = tiny_checkpoint
+    config = EvaluateConfig(out_dir=str(tmp_path / "eval"), banks=str(tiny_banks), ckpt=checkpoint,
+                            methods=["pun"], seeds=[0], num_views=2, num_candidates=8, score_at=[2], resume=True,
+                            scored_only=True, executor={"name": "slurm", "cluster": "debug"},
+                            radiance_field={"device": "cuda"})  # fmt: skip
+    result = evaluate(config, progress=False)
+    assert len(result["pending"]) == 2 and not result["rows"]  # planned: 2 objects, nothing scored here

@@ -25,6 +25,7 @@ numbers (``pun_lightning/resources/paper/table1.json``).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections import defaultdict
@@ -37,7 +38,7 @@ from pun_lightning.app.evaluate.objects import environments
 from pun_lightning.app.evaluate.tasks import CLAIMED, FAILED, close_objects, parts_for, score_cell
 from pun_lightning.app.parts import mesh_object_scale, training_objects
 from pun_lightning.app.reports import write_protocol, write_reports
-from pun_lightning.app.sweep.executors import run_wave
+from pun_lightning.app.sweep.executors import SUBMISSIONS, run_wave
 from pun_lightning.avs.methods import get_method
 from pun_lightning.avs.rollout import log_name
 from pun_lightning.devices import require_device
@@ -47,7 +48,8 @@ from pun_lightning.formats.shards import file_sha256
 #: What evaluate writes in its ``out_dir`` (``formats.records.claim_output``: a folder written before the
 #: marker is adopted when it holds only these).
 EVALUATE_OUTPUTS = frozenset({"logs", CELLS, "scores.csv", "table.csv", "table.md", "wins.md", "timing.md",
-                              "metric_vs_views.png", "summary.json", "failures.json"})  # fmt: skip
+                              "metric_vs_views.png", "summary.json", "failures.json", SUBMISSIONS,
+                              "submitit"})  # fmt: skip
 
 
 def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
@@ -78,7 +80,12 @@ def evaluate(config: EvaluateConfig, progress: bool = True) -> dict[str, Any]:
                 "pending": [{**cell, "suite": name} for name, result in results.items()
                             for cell in result["pending"]]}  # fmt: skip
     out = Path(config.out_dir)
-    parts = parts_for(config, fresh=True)  # the model, loaded once: this process scores with it too
+    planning = config
+    if config.executor["name"] != "local" and config.radiance_field.device != "cpu":
+        # a Slurm array's cells load the model on their nodes' device; this process (a login node, often
+        # without a GPU) only plans, so it reads the model on the CPU
+        planning = dataclasses.replace(config, radiance_field=dataclasses.replace(config.radiance_field, device="cpu"))
+    parts = parts_for(planning, fresh=True)  # the model, loaded once: a local run scores with it too
     trained_on = training_objects(parts.model) if parts.model is not None else None
     if parts.model is not None and trained_on is None:
         print(f"evaluate: the dataset {parts.model.data_hparams.get('root')} that {parts.checkpoint} was fitted on "

@@ -42,7 +42,7 @@ from pun_lightning.app.sweep.config import (
     split_overrides,
     stable_hash,
 )
-from pun_lightning.app.sweep.executors import run_wave
+from pun_lightning.app.sweep.executors import SUBMISSIONS, run_wave
 from pun_lightning.app.sweep.stages import (
     CELL_DONE,
     DATASET_DONE,
@@ -61,8 +61,8 @@ ERROR_FILE = "error.json"  # in a failed model's or cell's folder
 LOCK_FILE = "sweep.lock"
 #: What a sweep writes in its ``out_dir`` (``claim_output``: a folder of an earlier sweep that holds only these
 #: is adopted).
-SWEEP_OUTPUTS = frozenset({"sweep.yaml", LOCK_FILE, FAILURES, "data", "models", "cells", "submitit", "table.md",
-                           "table.csv", "table.png", "models.md", "models.csv", "models.png"})  # fmt: skip
+SWEEP_OUTPUTS = frozenset({"sweep.yaml", LOCK_FILE, FAILURES, SUBMISSIONS, "data", "models", "cells", "submitit",
+                           "table.md", "table.csv", "table.png", "models.md", "models.csv", "models.png"})  # fmt: skip
 IDENTITY = ("name", "fit", "evaluate")  # what makes two sweep configs two sweeps, for one folder
 
 
