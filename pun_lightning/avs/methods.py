@@ -54,6 +54,8 @@ A method's traits (``Method``):
 ``tammes-ref``         the reference's discrete Tammes: farthest-point over the 48 from index 0, radius 2
 ``tammes-ref-continuous`` the reference's Coulomb-repulsion Tammes set (seed 42), radius 2
 ``fibonacci-ref``      the reference's Fibonacci set, point 0 at +Z, radius 2 (``pun_lightning.avs.plans``)
+``cap-lattice``        a budget-aware coverage schedule: a lattice of exactly ``k`` views on a cap around
+                       the first view of ``k / 20`` of the sphere (overlapping views at small budgets)
 ``greedy-field``       of the first 8 candidates, the one whose field fitted with it is best at the
                        evaluation views (an upper bound: ``pun_lightning.avs.greedy_field``)
 =====================  ========================================================================
@@ -81,6 +83,7 @@ from pun_lightning.avs.radiance_field import RadianceFieldConfig
 from pun_lightning.avs.retraining import Acquisition, RetrainingSelector
 from pun_lightning.avs.selectors import (
     AllEvalSelector,
+    CapLatticeSelector,
     FarthestSelector,
     PUNSelector,
     RandomSelector,
@@ -375,6 +378,15 @@ register_method(
         budgeted=True,
         radius_m=REFERENCE_RADIUS_M,
         planned=True,
+    )
+)
+register_method(
+    Method(
+        "cap-lattice",
+        _plain(CapLatticeSelector),
+        "nothing",
+        "a lattice of exactly the views scored on a cap around the first view that grows with the budget",
+        budgeted=True,
     )
 )
 register_method(

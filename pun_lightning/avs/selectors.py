@@ -27,6 +27,7 @@ from pun_lightning.avs.environment import Environment
 from pun_lightning.avs.policy import PolicyConfig, select
 from pun_lightning.geometry import (
     angular_distance,
+    cap_lattice,
     fibonacci_sphere,
     minimal_rotation,
     nside_for_num_anchors,
@@ -156,6 +157,33 @@ class UniformSelector(SelectorBase):
         if self._plan is None:
             points = fibonacci_sphere(self.num_views)
             rotated = points @ minimal_rotation(points[0], self.directions[0]).T
+            self._plan = rotated[farthest_first_order(rotated)]
+        return Choice(self._plan[len(self.directions)])
+
+
+#: ``cap-lattice``: a budget of this many views or more spreads over the whole sphere; fewer, over a cap of
+#: ``k / CAP_FULL_VIEWS`` of its area (5 views: a quarter, a cap of 60° radius). A prior, not yet tuned
+#: (studies/instrument: the 5-view sets that scored best were the least spread-out).
+CAP_FULL_VIEWS = 20
+
+
+class CapLatticeSelector(UniformSelector):
+    """``cap-lattice``: a budget-aware coverage schedule. A lattice of ``num_views`` points on a cap centred
+    on the first view whose area grows with the budget (``geometry.cap_lattice``), so that a small budget's
+    views overlap and a large one's cover the sphere; the first view stands for the lattice's point nearest
+    the centre, and the rest are visited farthest-first from it. From ``CAP_FULL_VIEWS`` views on it is
+    ``uniform-budget``'s lattice."""
+
+    def choose(self, candidates: np.ndarray) -> Choice:
+        if len(self.directions) >= self.num_views:
+            raise ValueError(f"{self.name}: its plan has num_views = {self.num_views} views and all are chosen; plan "
+                             "more views (num_views) to go on")  # fmt: skip
+        if self._plan is None:
+            points = cap_lattice(self.num_views, CAP_FULL_VIEWS)
+            # a cap is centred on the first view, which stands for the point nearest its centre; the whole
+            # sphere's lattice has its first point on the first view, as uniform's
+            centre = points[0] if self.num_views >= CAP_FULL_VIEWS else np.array([0.0, 0.0, 1.0])
+            rotated = points @ minimal_rotation(centre, self.directions[0]).T
             self._plan = rotated[farthest_first_order(rotated)]
         return Choice(self._plan[len(self.directions)])
 

@@ -24,6 +24,7 @@ _HOMES = {
     "angular_distance": "sphere",
     "angular_distance_torch": "sphere",
     "camera_rays": "cameras",
+    "cap_lattice": "samplers",
     "camera_rays_torch": "cameras",
     "canonical_anchors": "anchors",
     "cartesian_to_spherical": "sphere",

@@ -62,6 +62,22 @@ def sample_directions(name: SamplerName, count: int, seed: int | np.random.Gener
     raise ValueError(f"unknown sampler {name!r}; expected one of {', '.join(SAMPLERS)}")
 
 
+def cap_lattice(count: int, full: int) -> np.ndarray:
+    """(count, 3) ``count`` near-evenly spaced directions on the cap around +Z that holds
+    ``min(1, count / full)`` of the sphere's area: ``fibonacci_sphere``'s spiral with its bands squeezed
+    into the cap (point ``i`` at ``z = 1 − f (2i + 1)/count``, f the fraction); the whole sphere's
+    ``fibonacci_sphere(count)`` from ``full`` points on."""
+    count = _check_count(count)
+    if full < 1:
+        raise ValueError(f"full must be a positive number of views, got {full}")
+    if count >= full:
+        return fibonacci_sphere(count)
+    index = np.arange(count, dtype=np.float64)
+    z = 1.0 - (count / full) * (2.0 * index + 1.0) / count
+    phi = np.mod(index * _GOLDEN_ANGLE_RAD, 2.0 * np.pi)
+    return spherical_to_cartesian(np.arccos(z), phi)
+
+
 def fibonacci_sphere(count: int) -> np.ndarray:
     """``count`` near-evenly spaced directions (golden-angle spiral), deterministic.
 

@@ -106,6 +106,7 @@ def test_the_traits_of_the_registered_methods():
         "tammes-ref",
         "tammes-ref-continuous",
         "fibonacci-ref",
+        "cap-lattice",
         "greedy-field",
     )
     assert method_names(needs="truth") == ("greedy-field",)

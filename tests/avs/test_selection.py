@@ -728,3 +728,18 @@ def test_select_on_a_broken_mesh_or_with_a_render_typo_is_one_line(tiny_banks, t
     with pytest.raises(SystemExit, match=r"render: unknown key\(s\) \['samplez'\].*did you mean 'samples'"):
         main(["select", "--object", bank, "--method", "random", "--num-views", "2", "--score", "false",
               "--render", "{samplez: 3}"])  # fmt: skip
+
+
+def test_cap_lattice_keeps_a_small_budget_around_the_first_view_and_spreads_a_large_one(env):
+    first = candidate_set(env, 0, 0, 32)[0]
+    for budget, radius_deg in ((5, 60.0), (10, 90.0)):  # a quarter, a half of the sphere
+        log, _ = rollout(env, make_selector("cap-lattice"), budget, seed=0, num_candidates=32)
+        requested = np.asarray([step["requested"] for step in log.steps])
+        np.testing.assert_allclose(requested[0], first)  # the shared first view
+        angles = np.degrees(np.arccos(np.clip(requested @ first, -1, 1)))
+        assert angles.max() <= radius_deg + 1e-6 and len(requested) == budget
+    whole, _ = rollout(env, make_selector("cap-lattice"), 20, seed=0, num_candidates=32)
+    spread = np.degrees(np.arccos(np.clip(np.asarray([s["requested"] for s in whole.steps]) @ first, -1, 1)))
+    assert spread.max() > 150  # 20 views: the whole sphere, uniform-budget's lattice
+    lattice, _ = rollout(env, make_selector("uniform-budget"), 20, seed=0, num_candidates=32)
+    np.testing.assert_allclose([s["requested"] for s in whole.steps], [s["requested"] for s in lattice.steps])

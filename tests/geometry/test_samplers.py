@@ -63,3 +63,21 @@ def test_bad_sampler_input_is_rejected():
         sample_directions("gaussian", 4, seed=0)
     with pytest.raises(ValueError, match="non-negative integer"):
         sample_area_uniform(-1, seed=0)
+
+
+def test_cap_lattice_covers_a_cap_that_grows_with_the_budget():
+    from pun_lightning.geometry import cap_lattice
+
+    np.testing.assert_array_equal(cap_lattice(20, 20), fibonacci_sphere(20))  # the whole sphere from `full` on
+    np.testing.assert_array_equal(cap_lattice(30, 20), fibonacci_sphere(30))
+    for count in (5, 10):
+        points = cap_lattice(count, 20)
+        np.testing.assert_allclose(np.linalg.norm(points, axis=1), 1.0)
+        fraction = count / 20  # the cap holds this share of the area: z from 1 down to 1 - 2f
+        assert points[:, 2].min() >= 1 - 2 * fraction - 1e-12
+        nearest = np.degrees(np.arccos(np.clip(np.sort(points @ points.T, axis=1)[:, -2], -1, 1)))
+        spread = np.degrees(np.arccos(np.clip(np.sort(fibonacci_sphere(count) @ fibonacci_sphere(count).T,
+                                                      axis=1)[:, -2], -1, 1)))  # fmt: skip
+        assert nearest.mean() < 0.75 * spread.mean()  # closer together than the whole sphere's lattice
+    with pytest.raises(ValueError, match="full must be a positive"):
+        cap_lattice(5, 0)
