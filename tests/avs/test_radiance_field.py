@@ -552,3 +552,19 @@ def test_greedy_field_adds_the_candidate_whose_field_is_best_at_the_evaluation_v
     np.testing.assert_allclose(step["requested"], tried[int(np.argmax(scores))])  # the best of them was added
     assert step["field_psnr"] == pytest.approx(max(scores), abs=1e-6)  # the same fit, to the bit
     assert step["tried"] == 2 and log.timings["retrain_s"] > 0
+
+
+def test_steps_per_view_grows_a_fit_with_its_views_and_leaves_old_records_comparable(tiny_banks):
+    from pun_lightning.avs.radiance_field import recorded
+
+    env = _env(tiny_banks)
+    views = env.bank.views[np.arange(0, 96, 24)]  # 4 views
+    config = dataclasses.replace(TINY, object_scale=env.object_scale, coarse_resolution=TINY.resolution)
+    assert RadianceFieldBackbone(config).fit(views).steps == TINY.iterations
+    grown = dataclasses.replace(config, steps_per_view=20)  # 4 views × 20 > 30 iterations
+    assert RadianceFieldBackbone(grown).fit(views).steps == 80
+    assert RadianceFieldBackbone(grown).fit(views[np.arange(1)]).steps == TINY.iterations  # at least iterations
+    assert "steps_per_view" not in recorded(dataclasses.asdict(config))  # at None, as cells scored before it
+    assert recorded(dataclasses.asdict(grown))["steps_per_view"] == 20
+    with pytest.raises(ValueError, match="steps_per_view"):
+        RadianceFieldConfig(steps_per_view=0)

@@ -28,9 +28,9 @@ from pun_lightning.views import Views
 class RadianceFieldBackbone:
     """The ``Backbone`` that trains a ``RadianceField`` on the chosen views (module docstring).
 
-    ``fit(views)`` trains from scratch for ``iterations`` steps; ``fit(views, init=field)`` continues
-    ``field`` for ``iterations_per_view`` steps per view added since it was trained. ``variance``
-    trains ActiveNeRF's variance channel with its loss (``retraining``).
+    ``fit(views)`` trains from scratch for ``iterations`` steps (at least ``steps_per_view`` a view);
+    ``fit(views, init=field)`` continues ``field`` for ``iterations_per_view`` steps per view added since
+    it was trained. ``variance`` trains ActiveNeRF's variance channel with its loss (``retraining``).
     """
 
     name = "radiance-field"
@@ -52,7 +52,7 @@ class RadianceFieldBackbone:
                                      "(alpha 0 everywhere); there is no object to reconstruct")  # fmt: skip
         hull = carve_hull(views, config, device) if config.hull else None
         if init is None:
-            steps = config.iterations
+            steps = max(config.iterations, (config.steps_per_view or 0) * len(views))
             coarse_steps = int(config.coarse_fraction * steps) if config.coarse_resolution < config.resolution else 0
             resolution = config.coarse_resolution if coarse_steps else config.resolution
             offset, size = hull_block(hull, config.half_side, resolution, device)

@@ -14,7 +14,7 @@ FIELD_REVISION = 2
 #: Settings added after cells were first recorded, with the value that leaves the fit as it was: a
 #: record leaves them out at that value (``recorded``), so the cells scored before they existed stay
 #: comparable, and a cell scored with another value is not.
-ADDED_SETTINGS = {"lr_final": None}
+ADDED_SETTINGS = {"lr_final": None, "steps_per_view": None}
 
 
 def recorded(settings: dict) -> dict:
@@ -33,6 +33,10 @@ class RadianceFieldConfig:
         coarse_fraction: share of the steps at the coarse resolution.
         iterations: Adam steps of a fit from scratch.
         iterations_per_view: steps per added view of a warm-started fit (``fit(views, init=...)``).
+        steps_per_view: a fit from scratch runs at least this many steps per training view,
+            ``max(iterations, steps_per_view × views)``, so that each view's pixels are drawn about as
+            often at 40 views as at 20 (the instrument issue's "steps grow with the number of views");
+            None: ``iterations`` whatever the views (not yet measured: studies/instrument/README.md).
         rays_per_step: rays per Adam step, drawn from the pixels the views' hull reaches.
         step_ratio: distance between samples along a ray, in voxels of the current grid.
         lr: Adam's learning rate for the grid.
@@ -81,6 +85,7 @@ class RadianceFieldConfig:
     coarse_fraction: float = 0.4
     iterations: int = 300
     iterations_per_view: int = 40
+    steps_per_view: int | None = None
     rays_per_step: int = 2048
     step_ratio: float = 1.0
     lr: float = 0.3
@@ -111,6 +116,7 @@ class RadianceFieldConfig:
             "coarse_fraction": 0.0 <= self.coarse_fraction < 1.0,
             "iterations": self.iterations >= 1,
             "iterations_per_view": self.iterations_per_view >= 0,
+            "steps_per_view": self.steps_per_view is None or self.steps_per_view >= 1,
             "rays_per_step": self.rays_per_step >= 1,
             "step_ratio": self.step_ratio > 0,
             "lr": self.lr > 0,
