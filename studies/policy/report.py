@@ -6,7 +6,8 @@ Reads an evaluate run's ``scores.csv`` and prints, for every number of views and
 asked (``psnr`` at the 40 reference poses, ``psnr_holdout`` at the held-out grid), each method's mean
 over objects of its mean over seeds, and each method minus the better of the ``--against`` methods
 at that budget (the one with the higher mean), with the 95 % bootstrap interval over objects and the
-objects it wins (``pun_lightning.avs.statistics.object_difference``).
+objects it wins (``pun_lightning.avs.statistics.object_difference``). Only the objects every method ran
+with every seed count (a run reported part-way, ``--scored_only true``, has others).
 """
 
 from __future__ import annotations
@@ -39,8 +40,12 @@ def main() -> None:
     options = parser.parse_args()
     rows = read_scores(options.run)
     methods = list(dict.fromkeys(row["method"] for row in rows))
-    objects = sorted({row["object"] for row in rows})
     seeds = sorted({row["seed"] for row in rows})
+    # only the objects that every method ran with every seed (a run reported part-way has others)
+    done = {(row["object"], row["method"], row["seed"]) for row in rows}
+    objects = sorted(name for name in {row["object"] for row in rows}
+                     if all((name, m, s) in done for m in methods for s in seeds))  # fmt: skip
+    rows = [row for row in rows if row["object"] in objects]
     print(f"{options.run}: {len(objects)} objects ({', '.join(objects)}), seeds {seeds}\n")
     for column in options.columns:
         if not any(np.isfinite(row.get(column, np.nan)) for row in rows):
