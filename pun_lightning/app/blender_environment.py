@@ -15,7 +15,7 @@ import numpy as np
 from data_gen.objects.sources import ObjectRef, mesh_file_object
 from data_gen.settings import RenderSettings
 from pun_lightning.avs.environment import BankEnvironment, Environment, EnvironmentBase
-from pun_lightning.formats.banks import BANK_JSON, BankError, is_bank, load_bank, load_holdout
+from pun_lightning.formats.banks import BANK_JSON, BankError, is_bank
 from pun_lightning.geometry import (
     DEFAULT_OBJECT_SCALE,
     DEFAULT_RADIUS_M,
@@ -128,7 +128,8 @@ class RenderedBankEnvironment(BlenderEnvironment):
         from data_gen.bank import read_data_config
         from data_gen.plan import plan_chunks
 
-        self.bank = load_bank(bank)
+        self.truth = BankEnvironment(bank)  # the ground truth: the bank's evaluation views, grid and mesh
+        self.bank = self.truth.bank
         meta = self.bank.meta
         data_config = meta.get("data_config")
         if not data_config or not Path(data_config).is_file():
@@ -137,12 +138,12 @@ class RenderedBankEnvironment(BlenderEnvironment):
                             "bank was made in)")  # fmt: skip
         refs = {ref.name: ref for chunk in plan_chunks(read_data_config(data_config)) for ref in chunk.refs}
         ref = refs.get(self.bank.name)
-        if ref is None or abs(ref.scale - float(meta["object_scale"])) > 1e-9:
+        if ref is None or abs(ref.scale - self.truth.object_scale) > 1e-9:
             found = "no such object" if ref is None else f"object_scale {ref.scale}, the bank's {meta['object_scale']}"
             raise BankError(f"{self.bank.path / BANK_JSON}: object {self.bank.name!r} of data_config {data_config}: "
                             f"{found}; the bank was made from another data config")  # fmt: skip
         render = RenderSettings(**meta["render"])
-        super().__init__(ref, render, float(meta["radius_m"]), sampler, seed=int(meta["seed"]))
+        super().__init__(ref, render, self.truth.radius_m, sampler, seed=int(meta["seed"]))
         self.field_samples = meta.get("field_samples")
 
     def observe_poses(self, c2w: np.ndarray) -> Views:
@@ -152,19 +153,17 @@ class RenderedBankEnvironment(BlenderEnvironment):
             return render_observations(self.renderer, c2w, self.seed, self.field_samples)
 
     def eval_views(self) -> Views:
-        return self.bank.eval_views
+        return self.truth.eval_views()
 
     def holdout_views(self, count: int) -> Views:
-        if count not in self._holdout:
-            self._holdout[count] = load_holdout(self.bank, count)
-        return self._holdout[count]
+        return self.truth.holdout_views(count)
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.bank.vertices, self.bank.faces
+        return self.truth.mesh()
 
     @property
     def object_scale(self) -> float:
-        return float(self.bank.meta["object_scale"])
+        return self.truth.object_scale
 
     def describe(self) -> dict:
         return {"kind": "rendered-bank", "bank": str(self.bank.path), "sampler": self.sampler}
